@@ -1,0 +1,89 @@
+"""Typed, self-describing model parameters shared by the plant and the controller.
+
+A parameter set is a plain dataclass whose fields are declared with :func:`parameter`. Each field
+carries its SI unit, a description and a constraint (``"positive"``, ``"nonnegative"``,
+``"finite"``, ``"fraction"`` for values in (0, 1], or a tuple of allowed strings). The same
+metadata serves three purposes:
+
+* :func:`validate` rejects values that make no physical sense with one clear message;
+* the FMU adapters register every field as an FMI parameter without repeating names;
+* the FMU build writes the units and descriptions into ``modelDescription.xml``.
+
+No FMI code lives here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Iterator
+
+#: Constraint names understood by :func:`check_value`.
+CONSTRAINTS = ("positive", "nonnegative", "finite", "fraction", "any")
+
+
+class ParameterError(ValueError):
+    """A parameter value that makes no physical sense (the message names it and what is allowed)."""
+
+
+def parameter(default: Any, unit: str = "", description: str = "", constraint: Any = "finite"):
+    """Declare a dataclass field as a model parameter.
+
+    Args:
+        default: start value (float, int, bool or str).
+        unit: SI unit symbol as written in the FMI modelDescription (``""`` for dimensionless).
+        description: one-line human description.
+        constraint: one of :data:`CONSTRAINTS`, or a tuple of allowed strings for a string parameter.
+
+    Returns:
+        a :func:`dataclasses.field` with the metadata attached.
+    """
+    if not isinstance(constraint, tuple) and constraint not in CONSTRAINTS:
+        raise ValueError(f"unknown constraint {constraint!r}; allowed: {CONSTRAINTS} or a tuple of strings")
+    return dataclasses.field(
+        default=default,
+        metadata={"unit": unit, "description": description, "constraint": constraint},
+    )
+
+
+def describe(params_type) -> Iterator[tuple[str, Any, dict]]:
+    """Yield ``(name, default, metadata)`` for every declared parameter of a dataclass type."""
+    for field in dataclasses.fields(params_type):
+        yield field.name, field.default, dict(field.metadata)
+
+
+def check_value(name: str, value: Any, constraint: Any, owner: str = "parameter") -> Any:
+    """Check one parameter value against its constraint and return it (converted where needed).
+
+    Raises:
+        ParameterError: naming the parameter, the value and what is allowed.
+    """
+    if isinstance(constraint, tuple):
+        if value not in constraint:
+            allowed = ", ".join(repr(c) for c in constraint)
+            raise ParameterError(f"{owner} {name} = {value!r} is not allowed; allowed values: {allowed}")
+        return value
+    if isinstance(value, bool) or constraint == "any":
+        return value
+    if not isinstance(value, (int, float)):
+        raise ParameterError(f"{owner} {name} = {value!r} must be a number")
+    if not math.isfinite(value):
+        raise ParameterError(f"{owner} {name} = {value!r} must be a finite number")
+    if constraint == "positive" and not value > 0:
+        raise ParameterError(f"{owner} {name} = {value!r} must be > 0")
+    if constraint == "nonnegative" and not value >= 0:
+        raise ParameterError(f"{owner} {name} = {value!r} must be >= 0")
+    if constraint == "fraction" and not 0 < value <= 1:
+        raise ParameterError(f"{owner} {name} = {value!r} must lie in (0, 1]")
+    return value
+
+
+def validate(params, owner: str | None = None) -> None:
+    """Check every field of a parameter dataclass instance against its declared constraint.
+
+    Raises:
+        ParameterError: for the first field that violates its constraint.
+    """
+    owner = owner or type(params).__name__
+    for name, _default, meta in describe(type(params)):
+        check_value(name, getattr(params, name), meta["constraint"], owner)

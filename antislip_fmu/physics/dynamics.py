@@ -1,0 +1,85 @@
+"""The plant's equations of motion: current amplifier (eq. 10), DC motor and wheel (eq. 1), body (eq. 3).
+
+Current amplifier, eq. (10)::
+
+    T_a de_i/dt + e_i = K_1 e,     e = u - K_i R_i i
+
+Armature and wheel, eq. (1) (the power amplifier gain K_p is inside K_1)::
+
+    L di/dt + R i = e_i - K_e w
+    J dw/dt + B w = K_t i - F r - T_c
+
+Vehicle body and tyre, eqs. (2), (3), (26)::
+
+    M dv/dt + C v = F,     F = mu(lambda) N,     lambda = (r w - v) / max(|r w|, |v|, v_eps)
+
+Coulomb friction ``T_c`` (Karnopp's stick-slip model): ``D sgn(w)`` while the wheel turns; while it
+sticks (w = 0) it balances the applied torque ``K_t i - F r`` exactly as long as that stays within
+``+-D``, so the wheel neither chatters nor creeps. The plant switches between the modes at the
+events located by its integrator (see :mod:`.plant`).
+
+This module is the single place where these equations are written; everything is plain floats in
+SI units.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+#: Right-hand side of the four dynamic states (e_i, i, w, v) -> their time derivatives.
+Derivatives = Callable[[float, float, float, float], tuple]
+
+
+def coulomb_friction(direction: float, applied_torque: float, D: float, stuck: bool) -> float:
+    """Coulomb friction torque T_c [N m] (Karnopp's model).
+
+    Args:
+        direction: +1 or -1 while the wheel turns (the sign of w); ignored while it sticks.
+        applied_torque: torque on the wheel other than Coulomb friction [N m].
+        D: Coulomb friction torque [N m].
+        stuck: whether the wheel is in the sticking mode.
+    """
+    if stuck:
+        return max(-D, min(D, applied_torque))
+    return D if direction > 0.0 else -D if direction < 0.0 else 0.0
+
+
+def applied_wheel_torque(i: float, w: float, F: float, Kt: float, B: float, r: float) -> float:
+    """Torque on the wheel other than Coulomb friction, ``K_t i - B w - F r`` [N m]."""
+    return Kt * i - B * w - F * r
+
+
+def derivative_factory(p, mu_law: Callable[[float], float]):
+    """Bind the parameters once; return ``make(u, stuck, direction) -> Derivatives``.
+
+    Args:
+        p: a :class:`~antislip_fmu.physics.plant.PlantParameters`.
+        mu_law: the friction coefficient as a function of slip ratio (:func:`.tyre.friction_law`).
+
+    The returned ``make`` builds the right-hand side for a held voltage command ``u`` [V] in one
+    friction mode (``stuck``, or turning in ``direction`` +1/-1): ``rhs(e_i, i, w, v)`` returns
+    ``(de_i/dt [V/s], di/dt [A/s], dw/dt [rad/s^2], dv/dt [m/s^2])``.
+    """
+    K1, KiRi, inv_Ta = p.K1, p.KiRi, 1.0 / p.Ta
+    R, Ke, inv_L = p.R, p.Ke, 1.0 / p.L
+    Kt, B, D, r, inv_J = p.Kt, p.B, p.D, p.r, 1.0 / p.J
+    N, C, inv_M, v_eps = p.N, p.C, 1.0 / p.M, p.v_eps
+
+    def make(u: float, stuck: bool, direction: float) -> Derivatives:
+        drive = K1 * u
+        coulomb = D * direction
+
+        def rhs(e_i: float, i: float, w: float, v: float) -> tuple:
+            v_w = r * w  # slip ratio inline (see tyre.slip_ratio): this runs 7 times per step
+            scale = v_w if v_w > 0.0 else -v_w
+            if v > scale:
+                scale = v
+            elif -v > scale:
+                scale = -v
+            F = N * mu_law((v_w - v) / (scale if scale > v_eps else v_eps))
+            dw = 0.0 if stuck else (Kt * i - B * w - F * r - coulomb) * inv_J
+            return ((drive - K1 * KiRi * i - e_i) * inv_Ta, (e_i - R * i - Ke * w) * inv_L, dw, (F - C * v) * inv_M)
+
+        return rhs
+
+    return make

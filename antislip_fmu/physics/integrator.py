@@ -1,0 +1,188 @@
+"""Adaptive Dormand-Prince 5(4) integration of a 4-state ODE plus two quadratures, with event location.
+
+The plant integrates its ODE over each communication step with this driver, so that its accuracy
+is set by a tolerance and not by the master's step. The state is ``y = (y0, y1, y2, y3)`` with
+``y' = f(y0, y1, y2, y3)``, and two quadratures ``q0 = int y2 dt``, ``q1 = int y3 dt`` are carried
+along with the same 5th-order weights (for the plant: wheel angle and travelled distance). The
+stages are written out by hand: with four states, plain floats are several times faster than
+generic vector code in CPython, and the per-step cost of the plant is a product requirement.
+
+Error control: the local error estimate of the embedded 4th-order solution is scaled per state by
+``atol_j + rtol max(|y_j|, |y_j,new|)``; a step is accepted when the RMS of the scaled error is at
+most 1 (Hairer, Norsett & Wanner, Solving ODEs I, II.4). The quadratures do not steer the step.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+State = tuple  # (y0, y1, y2, y3, q0, q1)
+RHS = Callable[[float, float, float, float], tuple]
+
+# Dormand-Prince 5(4) tableau (autonomous right-hand side).
+_A21 = 1 / 5
+_A31, _A32 = 3 / 40, 9 / 40
+_A41, _A42, _A43 = 44 / 45, -56 / 15, 32 / 9
+_A51, _A52, _A53, _A54 = 19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729
+_A61, _A62, _A63, _A64, _A65 = 9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656
+_B1, _B3, _B4, _B5, _B6 = 35 / 384, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84
+_E1, _E3, _E4, _E5, _E6, _E7 = 71 / 57600, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40
+
+_SAFETY, _MIN_FACTOR, _MAX_FACTOR = 0.9, 0.2, 5.0
+
+
+def dopri5_step(f: RHS, y: State, k1: tuple, h: float) -> tuple[State, tuple, tuple]:
+    """One Dormand-Prince step of size ``h`` [s] from ``y`` (4 states + 2 quadratures), ``k1 = f(*y[:4])``.
+
+    Returns:
+        ``(y_new, error, k7)``: the 5th-order state (with quadratures), the local error estimate of
+        the four states, and ``k7 = f(y_new)`` (first-same-as-last: the next step's ``k1`` when the
+        right-hand side does not change in between).
+    """
+    a0, a1, a2, a3, q0, q1 = y
+    b0, b1, b2, b3 = k1
+    s0, s1, s2, s3 = a0 + h * _A21 * b0, a1 + h * _A21 * b1, a2 + h * _A21 * b2, a3 + h * _A21 * b3
+    c0, c1, c2, c3 = f(s0, s1, s2, s3)
+    s0 = a0 + h * (_A31 * b0 + _A32 * c0)
+    s1 = a1 + h * (_A31 * b1 + _A32 * c1)
+    w3, v3 = a2 + h * (_A31 * b2 + _A32 * c2), a3 + h * (_A31 * b3 + _A32 * c3)
+    d0, d1, d2, d3 = f(s0, s1, w3, v3)
+    s0 = a0 + h * (_A41 * b0 + _A42 * c0 + _A43 * d0)
+    s1 = a1 + h * (_A41 * b1 + _A42 * c1 + _A43 * d1)
+    w4 = a2 + h * (_A41 * b2 + _A42 * c2 + _A43 * d2)
+    v4 = a3 + h * (_A41 * b3 + _A42 * c3 + _A43 * d3)
+    e0, e1, e2, e3 = f(s0, s1, w4, v4)
+    s0 = a0 + h * (_A51 * b0 + _A52 * c0 + _A53 * d0 + _A54 * e0)
+    s1 = a1 + h * (_A51 * b1 + _A52 * c1 + _A53 * d1 + _A54 * e1)
+    w5 = a2 + h * (_A51 * b2 + _A52 * c2 + _A53 * d2 + _A54 * e2)
+    v5 = a3 + h * (_A51 * b3 + _A52 * c3 + _A53 * d3 + _A54 * e3)
+    g0, g1, g2, g3 = f(s0, s1, w5, v5)
+    s0 = a0 + h * (_A61 * b0 + _A62 * c0 + _A63 * d0 + _A64 * e0 + _A65 * g0)
+    s1 = a1 + h * (_A61 * b1 + _A62 * c1 + _A63 * d1 + _A64 * e1 + _A65 * g1)
+    w6 = a2 + h * (_A61 * b2 + _A62 * c2 + _A63 * d2 + _A64 * e2 + _A65 * g2)
+    v6 = a3 + h * (_A61 * b3 + _A62 * c3 + _A63 * d3 + _A64 * e3 + _A65 * g3)
+    p0, p1, p2, p3 = f(s0, s1, w6, v6)
+    n0 = a0 + h * (_B1 * b0 + _B3 * d0 + _B4 * e0 + _B5 * g0 + _B6 * p0)
+    n1 = a1 + h * (_B1 * b1 + _B3 * d1 + _B4 * e1 + _B5 * g1 + _B6 * p1)
+    n2 = a2 + h * (_B1 * b2 + _B3 * d2 + _B4 * e2 + _B5 * g2 + _B6 * p2)
+    n3 = a3 + h * (_B1 * b3 + _B3 * d3 + _B4 * e3 + _B5 * g3 + _B6 * p3)
+    k7 = f(n0, n1, n2, n3)
+    # quadratures of y2 and y3: the stage values of y2, y3 are the stage derivatives of q0, q1
+    q0 = q0 + h * (_B1 * a2 + _B3 * w3 + _B4 * w4 + _B5 * w5 + _B6 * w6)
+    q1 = q1 + h * (_B1 * a3 + _B3 * v3 + _B4 * v4 + _B5 * v5 + _B6 * v6)
+    r0, r1, r2, r3 = k7
+    error = (h * (_E1 * b0 + _E3 * d0 + _E4 * e0 + _E5 * g0 + _E6 * p0 + _E7 * r0),
+             h * (_E1 * b1 + _E3 * d1 + _E4 * e1 + _E5 * g1 + _E6 * p1 + _E7 * r1),
+             h * (_E1 * b2 + _E3 * d2 + _E4 * e2 + _E5 * g2 + _E6 * p2 + _E7 * r2),
+             h * (_E1 * b3 + _E3 * d3 + _E4 * e3 + _E5 * g3 + _E6 * p3 + _E7 * r3))
+    return (n0, n1, n2, n3, q0, q1), error, k7
+
+
+class AdaptiveIntegrator:
+    """Adaptive Dormand-Prince 5(4) driver over a given duration, with optional event location.
+
+    Args:
+        rtol: relative tolerance [-].
+        atol: absolute tolerances of the four states (units of the states).
+        max_substep: largest internal step [s].
+        min_substep: smallest internal step [s]; below it the integration fails loudly.
+    """
+
+    def __init__(self, rtol: float, atol: Sequence[float], max_substep: float, min_substep: float = 1e-13):
+        if len(atol) != 4:
+            raise ValueError(f"atol needs 4 entries (one per state), got {len(atol)}")
+        self.rtol = rtol
+        self.atol = tuple(atol)
+        self.max_substep = max_substep
+        self.min_substep = min_substep
+        self.h = max_substep  # step size carried over between calls [s]
+        self.steps = 0  # accepted steps since construction
+        self.rejected = 0  # rejected steps since construction
+
+    def error_norm(self, y: State, y_new: State, err: tuple) -> float:
+        """RMS over the four states of the error scaled by ``atol + rtol max(|y|, |y_new|)``."""
+        rtol = self.rtol
+        a0, a1, a2, a3 = self.atol
+        x0, x1, x2, x3 = y[0], y[1], y[2], y[3]
+        n0, n1, n2, n3 = y_new[0], y_new[1], y_new[2], y_new[3]
+        # |y| by comparison, not abs()/max() calls: this runs once per internal step
+        x0, x1, x2, x3 = (x0 if x0 > 0.0 else -x0), (x1 if x1 > 0.0 else -x1), (x2 if x2 > 0.0 else -x2), \
+            (x3 if x3 > 0.0 else -x3)
+        n0, n1, n2, n3 = (n0 if n0 > 0.0 else -n0), (n1 if n1 > 0.0 else -n1), (n2 if n2 > 0.0 else -n2), \
+            (n3 if n3 > 0.0 else -n3)
+        e0 = err[0] / (a0 + rtol * (x0 if x0 > n0 else n0))
+        e1 = err[1] / (a1 + rtol * (x1 if x1 > n1 else n1))
+        e2 = err[2] / (a2 + rtol * (x2 if x2 > n2 else n2))
+        e3 = err[3] / (a3 + rtol * (x3 if x3 > n3 else n3))
+        return (0.25 * (e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3)) ** 0.5
+
+    def integrate(self, f: RHS, y: State, duration: float,
+                  event: Callable[[State], float] | None = None) -> tuple[State, float, bool]:
+        """Integrate for ``duration`` [s] from ``y``, stopping early at a sign change of ``event``.
+
+        Args:
+            f: right-hand side of the four states, ``f(y0, y1, y2, y3) -> (y0', y1', y2', y3')``.
+            y: initial state (4 states + 2 quadratures).
+            duration: time to integrate [s], > 0.
+            event: optional scalar function of the state; integration stops where it changes sign
+                (located to ~1e-13 of the step by the Illinois method). A zero at the start is not
+                an event: the sign is taken from the first step that leaves zero.
+
+        Returns:
+            ``(y_end, time_advanced, event_hit)``; the state just past the sign change on a hit.
+        """
+        t = 0.0
+        k1 = f(y[0], y[1], y[2], y[3])
+        g0 = event(y) if event is not None else 0.0
+        while duration - t > 1e-15 * duration:
+            remaining = duration - t
+            h = min(self.h, self.max_substep, remaining)
+            y_new, err, k7 = dopri5_step(f, y, k1, h)
+            norm = self.error_norm(y, y_new, err)
+            if not norm <= 1.0:  # also catches NaN
+                self.rejected += 1
+                self.h = h * (_MIN_FACTOR if norm != norm else max(_MIN_FACTOR, _SAFETY * norm ** -0.2))
+                if self.h < self.min_substep:
+                    raise FloatingPointError(
+                        f"internal step {self.h:.3g} s fell below {self.min_substep:.3g} s at state {y}")
+                continue
+            if event is not None:
+                g1 = event(y_new)
+                if g0 != 0.0 and (g1 == 0.0 or (g1 > 0.0) != (g0 > 0.0)):
+                    fraction = self._locate(f, y, k1, h, event, g0, g1)
+                    y_hit = dopri5_step(f, y, k1, fraction * h)[0] if fraction < 1.0 else y_new
+                    self.steps += 1
+                    return y_hit, t + fraction * h, True
+                g0 = g1
+            self.steps += 1
+            t = t + h if h < remaining else duration
+            y, k1 = y_new, k7
+            factor = _MAX_FACTOR if norm == 0.0 else min(_MAX_FACTOR, max(_MIN_FACTOR, _SAFETY * norm ** -0.2))
+            if h == self.h or factor < 1.0:  # grow only from steps not cut short by the interval end
+                self.h = h * factor
+        return y, duration, False
+
+    @staticmethod
+    def _locate(f: RHS, y: State, k1: tuple, h: float, event, g0: float, g1: float) -> float:
+        """Fraction of the step ``h`` just past the zero of ``event`` (Illinois false position)."""
+        lo, hi, g_lo, g_hi = 0.0, 1.0, g0, g1
+        side = 0
+        for _ in range(100):
+            if hi - lo < 1e-13:
+                break
+            mid = hi - g_hi * (hi - lo) / (g_hi - g_lo) if g_hi != g_lo else 0.5 * (lo + hi)
+            mid = min(max(mid, lo + 1e-4 * (hi - lo)), hi - 1e-4 * (hi - lo))
+            g_mid = event(dopri5_step(f, y, k1, mid * h)[0])
+            if g_mid == 0.0 or (g_mid > 0.0) != (g_lo > 0.0):
+                hi, g_hi = mid, g_mid
+                if side == 1:
+                    g_lo *= 0.5
+                side = 1
+                if g_mid == 0.0:
+                    break
+            else:
+                lo, g_lo = mid, g_mid
+                if side == -1:
+                    g_hi *= 0.5
+                side = -1
+        return hi

@@ -1,0 +1,209 @@
+"""The one-wheel EV plant: amplifier, DC motor, wheel with stiction, Magic Formula tyre, vehicle body.
+
+States (SI units):
+    ``e_i`` amplifier output [V], ``i`` armature current [A], ``w`` wheel angular velocity [rad/s],
+    ``v`` vehicle speed [m/s], ``theta`` wheel angle [rad], ``x`` travelled distance [m].
+
+The plant integrates its ODE with an adaptive Dormand-Prince 5(4) method inside every call of
+:meth:`Plant.step`, so its accuracy is set by ``rtol`` and not by the caller's step. The wheel's
+Coulomb friction is a hybrid stick/slip model: the integrator stops exactly where the wheel comes
+to rest or breaks away and switches the mode there (see :mod:`.dynamics`).
+
+No FMI code lives here: ``fmus/AntiSlipPlant.py`` adapts this class to FMI.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from ..parameters import check_value, describe, parameter, validate
+from .dynamics import applied_wheel_torque, coulomb_friction, derivative_factory
+from .integrator import AdaptiveIntegrator
+from .sensor import SpeedSensor
+from .tyre import DEFAULT_SURFACE, MAGIC_FORMULA_FORMS, SURFACES, MagicFormula, friction_law, slip_ratio
+
+#: Allowed values of :attr:`PlantParameters.surface`: the named surfaces, or ``"custom"`` for mf_B..mf_E.
+SURFACE_CHOICES = (*SURFACES, "custom")
+
+
+@dataclass
+class PlantParameters:
+    """Plant parameters; start values are the paper's Table I and simulation condition."""
+
+    J: float = parameter(4.00e-5, "kg.m2", "wheel and rotor moment of inertia", "positive")
+    M: float = parameter(0.06, "kg", "vehicle mass", "positive")
+    r: float = parameter(0.03, "m", "wheel radius", "positive")
+    B: float = parameter(2.48e-5, "N.m.s/rad", "viscous friction of the wheel", "nonnegative")
+    D: float = parameter(7.84e-3, "N.m", "Coulomb friction torque of the wheel", "nonnegative")
+    L: float = parameter(6.0e-3, "H", "armature inductance", "positive")
+    R: float = parameter(4.5, "Ohm", "armature resistance", "positive")
+    Ke: float = parameter(0.07162, "V.s/rad", "back-EMF constant", "nonnegative")
+    Kt: float = parameter(0.07154, "N.m/A", "torque constant", "positive")
+    KiRi: float = parameter(1.0, "V/A", "current feedback gain K_i R_i of the amplifier", "nonnegative")
+    K1: float = parameter(60.0, "1", "amplifier gain G_i K_p", "positive")
+    Ta: float = parameter(0.01, "s", "amplifier time constant", "positive")
+    N: float = parameter(0.7, "N", "vertical force on the wheel", "positive")
+    C: float = parameter(0.0, "N.s/m", "viscous friction of the vehicle body", "nonnegative")
+    surface: str = parameter(DEFAULT_SURFACE, "", "road surface (Magic Formula set)", SURFACE_CHOICES)
+    mf_form: str = parameter("standard", "", "Magic Formula form: standard Pacejka or as printed", MAGIC_FORMULA_FORMS)
+    mf_B: float = parameter(26.66, "1", "Magic Formula B of the custom surface", "positive")
+    mf_C: float = parameter(1.4, "1", "Magic Formula C of the custom surface", "positive")
+    mf_D: float = parameter(0.24, "1", "Magic Formula D (peak mu) of the custom surface", "nonnegative")
+    mf_E: float = parameter(0.4, "1", "Magic Formula E of the custom surface", "finite")
+    v_eps: float = parameter(0.01, "m/s", "speed floor of the slip-ratio denominator", "positive")
+    w0: float = parameter(0.0, "rad/s", "initial wheel angular velocity", "finite")
+    v0: float = parameter(0.0, "m/s", "initial vehicle speed", "finite")
+    noise_enabled: bool = parameter(True, "", "add Gaussian noise to the measured wheel speed", "any")
+    noise_variance: float = parameter(1.0e-6, "V2", "variance of the speed-signal noise", "nonnegative")
+    S_v: float = parameter(3.183e-2, "V.s/rad", "speed-to-voltage constant of the speed detector", "positive")
+    noise_seed: int = parameter(1, "", "seed of the measurement noise", "finite")
+    encoder_ppr: int = parameter(0, "", "encoder pulses per revolution for w_meas (0: no quantisation)", "nonnegative")
+    rtol: float = parameter(1.0e-8, "1", "relative tolerance of the internal integration", "fraction")
+    max_substep: float = parameter(1.0e-3, "s", "largest internal integration step", "positive")
+
+    def magic_formula(self) -> MagicFormula:
+        """Magic Formula coefficients of the selected surface."""
+        if self.surface == "custom":
+            return MagicFormula(self.mf_B, self.mf_C, self.mf_D, self.mf_E)
+        return SURFACES[self.surface]
+
+
+#: Absolute tolerances of the controlled states (e_i [V], i [A], w [rad/s], v [m/s]) per unit rtol.
+_STATE_SCALE = (10.0, 1.0, 10.0, 1.0)
+
+
+class Plant:
+    """The plant as a time-stepping object (in-process twin of the AntiSlipPlant FMU).
+
+    Call :meth:`step` with a held input voltage to advance; read the outputs as attributes:
+    ``t`` [s], ``e_i`` [V], ``i`` [A], ``w`` [rad/s], ``w_meas`` [rad/s], ``v`` [m/s], ``v_w`` [m/s],
+    ``slip`` [-], ``mu`` [-], ``F`` [N], ``tau_f`` [N m], ``theta`` [rad], ``x`` [m], ``stuck`` [bool].
+    """
+
+    def __init__(self, params: PlantParameters | None = None):
+        self.params = params if params is not None else PlantParameters()
+        validate(self.params, "plant parameter")
+        self._refresh()
+        self.reset()
+
+    # -- parameters -------------------------------------------------------------------------------
+    def set_parameter(self, name: str, value) -> None:
+        """Set one parameter (checked against its constraint) and update the derived constants.
+
+        Raises:
+            ParameterError: the value makes no physical sense.
+            AttributeError: there is no such parameter.
+        """
+        meta = {n: m for n, _d, m in describe(PlantParameters)}
+        if name not in meta:
+            raise AttributeError(f"the plant has no parameter {name!r}; parameters: {', '.join(meta)}")
+        setattr(self.params, name, check_value(name, value, meta[name]["constraint"], "plant parameter"))
+        self._refresh()
+
+    def _refresh(self) -> None:
+        """Recompute the friction law, the right-hand-side factory and the integrator settings."""
+        p = self.params
+        self._mu_law = friction_law(p.magic_formula(), p.mf_form)
+        self._make_rhs = derivative_factory(p, self._mu_law)
+        self._breakaway_margin = lambda y: abs(self._applied_torque(y)) - p.D
+        old = getattr(self, "_integrator", None)
+        self._integrator = AdaptiveIntegrator(p.rtol, [p.rtol * s for s in _STATE_SCALE], p.max_substep)
+        if old is not None:
+            self._integrator.h = min(old.h, p.max_substep)
+        if hasattr(self, "_sensor"):
+            self._sensor.configure(p)
+
+    def _applied_torque(self, y) -> float:
+        """Torque on the wheel other than Coulomb friction at state ``y`` [N m]."""
+        p = self.params
+        F = p.N * self._mu_law(slip_ratio(p.r * y[2], y[3], p.v_eps))
+        return applied_wheel_torque(y[1], y[2], F, p.Kt, p.B, p.r)
+
+    # -- state ------------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Return to the initial state (t = 0, currents zero, speeds w0 and v0, sensor reseeded)."""
+        p = self.params
+        self.t = 0.0
+        self._y = (0.0, 0.0, float(p.w0), float(p.v0), 0.0, 0.0)
+        self._integrator.h = p.max_substep
+        self._sensor = SpeedSensor(p)
+        self._update_outputs()
+        self.w_meas = self._sensor.measure(self.w, self.theta, None)
+
+    def step(self, u: float, h: float, t: float | None = None) -> None:
+        """Advance the plant by ``h`` [s] from time ``t`` [s] (default: the current time) with the
+        voltage command ``u`` [V] held constant; afterwards ``self.t = t + h``.
+
+        Raises:
+            ValueError: ``u`` or ``h`` is not finite, or ``h`` is not positive.
+        """
+        if not (math.isfinite(u) and math.isfinite(h) and h > 0.0):
+            raise ValueError(f"plant step needs a finite input u and a step h > 0, got u={u!r}, h={h!r}")
+        start = self.t if t is None else t
+        integrate = self._integrator.integrate
+        remaining = h
+        y = self._y
+        stuck, direction = self._mode(y)
+        for _segment in range(1000):
+            rhs = self._make_rhs(u, stuck, direction)
+            y, advanced, hit = integrate(rhs, y, remaining, self._breakaway_margin if stuck else _wheel_speed)
+            remaining -= advanced
+            if hit:
+                if stuck:  # break-away: the applied torque has just reached +-D
+                    stuck, direction = False, (1.0 if self._applied_torque(y) > 0.0 else -1.0)
+                else:  # the wheel comes to rest exactly here; it sticks or reverses
+                    y = (y[0], y[1], 0.0, y[3], y[4], y[5])
+                    stuck, direction = self._mode(y)
+            if not hit or remaining <= 1e-15 * h:
+                break
+        else:
+            raise FloatingPointError(f"more than 1000 stick/slip transitions in one step at t = {start} s")
+        self._y = y
+        self.t = start + h
+        self._update_outputs()
+        self.w_meas = self._sensor.measure(self.w, self.theta, h)
+
+    def _mode(self, y) -> tuple[bool, float]:
+        """Friction mode at state ``y``: ``(stuck, direction)``.
+
+        A turning wheel keeps turning in its direction; a wheel at rest (w == 0) sticks while the
+        applied torque stays within +-D and breaks away in the direction of that torque otherwise.
+        """
+        if y[2] != 0.0:
+            return False, (1.0 if y[2] > 0.0 else -1.0)
+        applied = self._applied_torque(y)
+        if abs(applied) > self.params.D:
+            return False, (1.0 if applied > 0.0 else -1.0)
+        return True, 0.0
+
+    def _update_outputs(self) -> None:
+        """Compute the algebraic outputs from the state (and check that it is finite)."""
+        p = self.params
+        y = self._y
+        for value in y:
+            if not math.isfinite(value):
+                raise FloatingPointError(f"plant state is not finite at t = {self.t} s: {y}")
+        self.e_i, self.i, self.w, self.v, self.theta, self.x = y
+        self.v_w = p.r * self.w
+        self.slip = slip_ratio(self.v_w, self.v, p.v_eps)
+        self.mu = self._mu_law(self.slip)
+        self.F = p.N * self.mu
+        self.stuck, direction = self._mode(y)
+        applied = applied_wheel_torque(self.i, self.w, self.F, p.Kt, p.B, p.r)
+        self.tau_f = self.F * p.r + coulomb_friction(direction, applied, p.D, self.stuck)
+
+    def state(self) -> tuple:
+        """The state vector (e_i [V], i [A], w [rad/s], v [m/s], theta [rad], x [m])."""
+        return self._y
+
+
+def _wheel_speed(y) -> float:
+    """Event function of the slipping mode: the wheel angular velocity [rad/s]."""
+    return y[2]
+
+
+def parameter_names() -> list[str]:
+    """Names of all plant parameters, in declaration order."""
+    return [f.name for f in dataclasses.fields(PlantParameters)]

@@ -1,0 +1,138 @@
+"""Tyre-road contact: slip ratio and the Magic Formula friction coefficient (paper eqs. 2 and 26).
+
+Slip ratio
+    The paper defines ``lambda = (r w - v) / (r w)`` for driving (``r w > v``). Braking is usually
+    written ``(r w - v) / v``. Both are ``(r w - v) / max(|r w|, |v|)``; a floor ``v_eps`` [m/s] on the
+    denominator keeps the expression finite at standstill::
+
+        lambda = (r w - v) / max(|r w|, |v|, v_eps)
+
+    so ``lambda`` lies in [-2, 2], is 0 when the wheel rolls freely, +1 for a spinning wheel on a
+    stationary body and -1 for a locked wheel on a moving body. Below ``v_eps`` it is a linear
+    (viscous-like) law, which makes standstill regular rather than singular.
+
+Magic Formula
+    Standard Pacejka form (default)::
+
+        mu = D sin(C atan(B lambda - E (B lambda - atan(B lambda))))
+
+    The form as printed in the paper, eq. (26), with ``E/B`` in place of ``E``::
+
+        mu = D sin(C atan(B (1 - E) lambda + (E / B) atan(B lambda)))
+
+    Both are odd in lambda, so braking gives a negative force. SPEC.md explains why the printed
+    ``E/B`` is taken to be a transcription slip; it stays selectable as ``form="paper"``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+#: Names of the two Magic Formula variants.
+MAGIC_FORMULA_FORMS = ("standard", "paper")
+
+
+@dataclass(frozen=True)
+class MagicFormula:
+    """Magic Formula coefficients of one road surface (all dimensionless).
+
+    Attributes:
+        B: stiffness factor [-].
+        C: shape factor [-].
+        D: peak value, the peak friction coefficient mu_peak [-].
+        E: curvature factor [-].
+    """
+
+    B: float
+    C: float
+    D: float
+    E: float
+
+
+#: Road surfaces: the paper's snow set (default) and commonly published Pacejka sets.
+SURFACES: dict[str, MagicFormula] = {
+    "paper_snow": MagicFormula(B=26.66, C=1.4, D=0.24, E=0.4),
+    "dry_asphalt": MagicFormula(B=10.0, C=1.9, D=1.0, E=0.97),
+    "wet_asphalt": MagicFormula(B=12.0, C=2.3, D=0.82, E=1.0),
+    "snow": MagicFormula(B=5.0, C=2.0, D=0.3, E=1.0),
+    "ice": MagicFormula(B=4.0, C=2.0, D=0.1, E=1.0),
+}
+
+#: The surface used when none is named.
+DEFAULT_SURFACE = "paper_snow"
+
+
+def surface(name: str) -> MagicFormula:
+    """Return the Magic Formula coefficients of a named surface.
+
+    Raises:
+        ValueError: naming the unknown surface and the known ones.
+    """
+    try:
+        return SURFACES[name]
+    except KeyError:
+        raise ValueError(f"unknown road surface {name!r}; known surfaces: {', '.join(SURFACES)}") from None
+
+
+def slip_ratio(wheel_speed: float, vehicle_speed: float, v_eps: float) -> float:
+    """Slip ratio [-] from the wheel circumferential speed ``r w`` [m/s] and vehicle speed ``v`` [m/s].
+
+    ``v_eps`` [m/s] is the floor of the denominator that keeps the ratio finite at standstill.
+    """
+    return (wheel_speed - vehicle_speed) / max(abs(wheel_speed), abs(vehicle_speed), v_eps)
+
+
+def friction_law(mf: MagicFormula, form: str = "standard"):
+    """The function ``mu(lambda)`` [-] of slip ratio [-] for coefficients ``mf``, constants bound.
+
+    ``form`` is ``"standard"`` (Pacejka) or ``"paper"`` (eq. 26 as printed). The returned closure is
+    what the plant evaluates in its right-hand side, so it avoids attribute look-ups.
+
+    Raises:
+        ValueError: unknown form.
+    """
+    B, C, D, E = mf.B, mf.C, mf.D, mf.E
+    atan, sin = math.atan, math.sin
+    if form == "standard":
+        def mu(slip: float) -> float:
+            b_slip = B * slip
+            return D * sin(C * atan(b_slip - E * (b_slip - atan(b_slip))))
+    elif form == "paper":
+        e_over_b = E / B
+
+        def mu(slip: float) -> float:
+            b_slip = B * slip
+            return D * sin(C * atan((1.0 - E) * b_slip + e_over_b * atan(b_slip)))
+    else:
+        raise ValueError(f"unknown Magic Formula form {form!r}; allowed: {', '.join(MAGIC_FORMULA_FORMS)}")
+    return mu
+
+
+def friction_coefficient(slip: float, mf: MagicFormula, form: str = "standard") -> float:
+    """Friction coefficient mu [-] at slip ratio ``slip`` [-] (see :func:`friction_law`)."""
+    return friction_law(mf, form)(slip)
+
+
+def peak(mf: MagicFormula, form: str = "standard", slip_max: float = 1.0) -> tuple[float, float]:
+    """Slip ratio [-] and friction coefficient [-] at the peak of mu(lambda) on (0, slip_max].
+
+    Found by golden-section search on a bracket from a coarse scan (the curve is unimodal there).
+    """
+    mu = friction_law(mf, form)
+    n = 2000
+    grid = [slip_max * (k + 1) / n for k in range(n)]
+    best = max(range(n), key=lambda k: mu(grid[k]))
+    lo = grid[max(best - 1, 0)] if best > 0 else 0.0
+    hi = grid[min(best + 1, n - 1)]
+    golden = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = lo, hi
+    c, d = b - golden * (b - a), a + golden * (b - a)
+    for _ in range(100):
+        if mu(c) > mu(d):
+            b = d
+        else:
+            a = c
+        c, d = b - golden * (b - a), a + golden * (b - a)
+    slip_peak = 0.5 * (a + b)
+    return slip_peak, mu(slip_peak)

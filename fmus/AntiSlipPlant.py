@@ -1,0 +1,58 @@
+"""AntiSlipPlant: FMI 2.0 Co-Simulation adapter of :class:`antislip_fmu.physics.plant.Plant`.
+
+Thin by design: it registers the plant's parameters, its input ``u`` and its outputs, and calls
+the plant. Build with ``antislip build`` (which also writes units and the model structure).
+"""
+
+from pythonfmu import DefaultExperiment, Fmi2Slave
+
+from antislip_fmu import __version__
+from antislip_fmu.fmi_support import AdapterVariables
+from antislip_fmu.physics.plant import Plant, PlantParameters
+
+#: (name, unit, description) of every output; each is the plant attribute of the same name.
+OUTPUTS = (
+    ("i", "A", "armature current"),
+    ("w", "rad/s", "wheel angular velocity"),
+    ("w_meas", "rad/s", "measured wheel angular velocity (noise, optional encoder)"),
+    ("v", "m/s", "vehicle speed"),
+    ("v_w", "m/s", "wheel circumferential speed r w"),
+    ("slip", "1", "slip ratio (r w - v) / max(|r w|, |v|, v_eps)"),
+    ("mu", "1", "tyre-road friction coefficient"),
+    ("F", "N", "tyre drive force"),
+    ("tau_f", "N.m", "disturbance torque F r + Coulomb friction"),
+    ("e_i", "V", "current amplifier output voltage"),
+    ("theta", "rad", "wheel angle"),
+    ("x", "m", "travelled distance"),
+)
+
+
+class AntiSlipPlant(Fmi2Slave):
+    """One-wheel EV: current amplifier, DC motor, wheel, Magic Formula tyre, vehicle body."""
+
+    author = "antislip-fmu"
+    description = "One-wheel EV plant of Ratiroch-Anant et al. (2006): amplifier, DC motor, tyre, body"
+    version = __version__
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=2.0, step_size=1e-3)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.plant = Plant(PlantParameters())
+        self.u = 0.3  # default input: the paper's 0.3 V command, so `fmpy simulate` spins the wheel up
+        self.variables = AdapterVariables(self)
+        self.variables.parameters(PlantParameters, lambda name: getattr(self.plant.params, name),
+                                  self.plant.set_parameter, fixed=("w0", "v0", "noise_seed"))
+        self.variables.real_input("u", "V", "voltage command to the current amplifier",
+                                  lambda: self.u, self._set_u)
+        for name, unit, text in OUTPUTS:
+            self.variables.output(name, unit, text, lambda n=name: getattr(self.plant, n))
+
+    def _set_u(self, value: float) -> None:
+        self.u = float(value)
+
+    def exit_initialization_mode(self):
+        self.plant.reset()  # start values and parameters set during initialisation take effect
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        self.plant.step(self.u, step_size, current_time)
+        return True
