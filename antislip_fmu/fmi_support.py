@@ -4,18 +4,60 @@ PythonFMU 0.7 has no notion of units or of output dependencies. The adapters reg
 variables through :class:`AdapterVariables`, which records both; ``antislip build``
 (:mod:`antislip_fmu.build`) writes them into ``modelDescription.xml`` afterwards.
 
+It also works around a reference-counting bug of PythonFMU 0.7.0 (:func:`exception_safe`).
+
 This module imports PythonFMU and is used only by the adapters and the build, never by the
 physics or control code.
 """
 
 from __future__ import annotations
 
+import ctypes
+import functools
 from typing import Any, Callable, Iterable
 
 from pythonfmu import Fmi2Causality, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real, String
 
 from .parameters import describe
+
+
+#: Methods of ``Fmi2Slave`` that PythonFMU's C++ layer calls (each may raise into it).
+FMI_ENTRY_POINTS = ("setup_experiment", "enter_initialization_mode", "exit_initialization_mode", "do_step",
+                    "terminate", "get_real", "get_integer", "get_boolean", "get_string", "set_real",
+                    "set_integer", "set_boolean", "set_string", "_get_fmu_state", "_set_fmu_state")
+
+
+def exception_safe(cls):
+    """Class decorator: let exceptions from the FMU methods reach PythonFMU without corrupting memory.
+
+    PythonFMU 0.7.0 turns a Python exception into ``fmi2Fatal`` with the exception's text in the
+    log, which is what the FMU should report. But its C++ handler (``handle_py_exception``) releases
+    the slave class, instance and log queue once, and the destructor releases them again at
+    ``fmi2FreeInstance``: one reference too many per exception, which later crashes an in-process
+    host such as FMPy (reproduced here: a failing ``fmi2SetReal`` followed by ~100 FMU runs
+    segfaults in the garbage collector). Before an exception propagates, the wrapper adds exactly
+    that one reference to each of the three objects, so the counts balance and the objects are
+    freed normally with the instance.
+    """
+    incref = ctypes.pythonapi.Py_IncRef
+    incref.argtypes = [ctypes.py_object]
+    incref.restype = None
+
+    def guard(method):
+        @functools.wraps(method)
+        def guarded(self, *args, **kwargs):
+            try:
+                return method(self, *args, **kwargs)
+            except BaseException:
+                for obj in (type(self), self, self.log_queue):
+                    incref(obj)
+                raise
+        return guarded
+
+    for name in FMI_ENTRY_POINTS:
+        setattr(cls, name, guard(getattr(cls, name)))
+    return cls
 
 
 def _variable_type(value: Any):

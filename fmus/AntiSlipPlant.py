@@ -7,7 +7,7 @@ the plant. Build with ``antislip build`` (which also writes units and the model 
 from pythonfmu import DefaultExperiment, Fmi2Slave
 
 from antislip_fmu import __version__
-from antislip_fmu.fmi_support import AdapterVariables
+from antislip_fmu.fmi_support import AdapterVariables, exception_safe
 from antislip_fmu.physics.plant import Plant, PlantParameters
 
 #: (name, unit, description) of every output; each is the plant attribute of the same name.
@@ -27,6 +27,7 @@ OUTPUTS = (
 )
 
 
+@exception_safe
 class AntiSlipPlant(Fmi2Slave):
     """One-wheel EV: current amplifier, DC motor, wheel, Magic Formula tyre, vehicle body."""
 

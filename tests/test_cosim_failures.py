@@ -1,0 +1,115 @@
+"""Failing FMUs and interrupted runs: clear errors, partial results, everything freed."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+
+import numpy as np
+import pytest
+
+from antislip_fmu.cosim import Master, SimulationError, System
+from antislip_fmu.cosim.testfmus import build_test_fmus
+
+
+@pytest.fixture(scope="session")
+def cosim_fmus(tmp_path_factory):
+    """Paths of the test FMUs (shared by the test_cosim_* modules through the session base temp)."""
+    return build_test_fmus(tmp_path_factory.getbasetemp() / "cosim_fmus")
+
+
+H = 0.01
+
+
+def failing_system(fmus, t_fail=0.05, mode=0):
+    system = System()
+    system.add_fmu("src", fmus["Source"])
+    system.add_fmu("breaker", fmus["Failing"], {"t_fail": t_fail, "mode": mode})
+    system.add_fmu("integ", fmus["Integrator"])
+    system.connect("src.y", "breaker.u")
+    system.connect("breaker.y", "integ.u")
+    return system
+
+
+@pytest.fixture
+def private_tempdir(tmp_path, monkeypatch):
+    """Point tempfile at an empty folder so leftover extraction folders can be detected."""
+    folder = tmp_path / "tmp"
+    folder.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(folder))
+    return folder
+
+
+def test_failing_fmu_raises_with_name_time_log_and_partial_result(cosim_fmus, private_tempdir):
+    master = Master(failing_system(cosim_fmus), H, 0.1)
+    with pytest.raises(SimulationError) as info:
+        master.run()
+    error = info.value
+    message = str(error)
+    assert "'breaker'" in message and "fmi2DoStep" in message and "t = 0.05 s" in message
+    assert "fmi2Fatal" in message
+    assert "CosimFailing: t_fail=0.05 reached at t=0.05" in message  # the FMU's own log text
+    assert error.fmu == "breaker" and error.time == 0.05
+    assert any("t_fail=0.05 reached" in entry for entry in error.log)
+    partial = error.result
+    assert partial is master.last_result
+    assert partial.metadata.complete is False and partial.complete is False
+    assert partial.metadata.error == message
+    assert partial.metadata.n_steps == 10 and partial.metadata.n_rows == 6
+    np.testing.assert_array_equal(partial["time"], np.arange(6) * H)  # t_0 .. t_5 = the failing step's start
+    assert np.all(np.isfinite(partial["integ.x"]))
+    assert os.listdir(private_tempdir) == []  # extracted FMUs removed
+
+
+def test_discard_from_do_step_stops_the_run(cosim_fmus, private_tempdir):
+    with pytest.raises(SimulationError, match=r"(?s)'breaker'.*fmi2DoStep returned fmi2Discard at t = 0\.03 s") as info:
+        Master(failing_system(cosim_fmus, t_fail=0.03, mode=1), H, 0.1, algorithm="jacobi").run()
+    assert len(info.value.result) == 4 and not info.value.result.complete
+    assert "CosimFailing: t_fail=0.03 reached" in str(info.value)
+    assert os.listdir(private_tempdir) == []
+
+
+def test_failures_can_be_repeated_without_leaking_or_crashing(cosim_fmus, private_tempdir):
+    master = Master(failing_system(cosim_fmus, t_fail=0.02), H, 0.1)
+    for _ in range(20):
+        with pytest.raises(SimulationError) as info:
+            master.run()
+        assert len(info.value.result) == 3
+    assert os.listdir(private_tempdir) == []
+    healthy = Master(failing_system(cosim_fmus, t_fail=1.0), H, 0.1).run()
+    assert healthy.complete and len(healthy) == 11
+
+
+def test_failure_at_the_first_step(cosim_fmus):
+    with pytest.raises(SimulationError, match="t = 0.0 s") as info:
+        Master(failing_system(cosim_fmus, t_fail=0.0), H, 0.1).run()
+    assert len(info.value.result) == 1
+
+
+def test_keyboard_interrupt_frees_everything_and_keeps_the_partial_result(cosim_fmus, private_tempdir):
+    def interrupt(k, n):
+        if k >= 0:
+            raise KeyboardInterrupt
+
+    master = Master(failing_system(cosim_fmus, t_fail=1.0), H, 0.1, progress=interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        master.run()
+    assert master.last_result is not None and not master.last_result.complete
+    assert len(master.last_result) == 1 and master.last_result.metadata.error == "KeyboardInterrupt"
+    assert os.listdir(private_tempdir) == []
+    assert Master(failing_system(cosim_fmus, t_fail=1.0), H, 0.1).run().complete
+
+
+def test_external_input_that_raises_becomes_a_simulation_error(cosim_fmus, private_tempdir):
+    system = System()
+    system.add_fmu("integ", cosim_fmus["Integrator"])
+
+    def u(t):
+        if t > 0.025:
+            raise ValueError("no data after 25 ms")
+        return 1.0
+
+    with pytest.raises(SimulationError, match=r"external input 'integ.u' failed at t = 0.03 s: ValueError: no data") as info:
+        Master(system, H, 0.1, external_inputs={"integ.u": u}).run()
+    assert len(info.value.result) == 3
+    assert os.listdir(private_tempdir) == []
