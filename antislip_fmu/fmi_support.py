@@ -4,7 +4,7 @@ PythonFMU 0.7 has no notion of units or of output dependencies. The adapters reg
 variables through :class:`AdapterVariables`, which records both; ``antislip build``
 (:mod:`antislip_fmu.build`) writes them into ``modelDescription.xml`` afterwards.
 
-It also works around a reference-counting bug of PythonFMU 0.7.0 (:func:`exception_safe`).
+It also works around a reference-counting bug of PythonFMU 0.7.0 (:func:`fmu_adapter`).
 
 This module imports PythonFMU and is used only by the adapters and the build, never by the
 physics or control code.
@@ -28,21 +28,36 @@ FMI_ENTRY_POINTS = ("setup_experiment", "enter_initialization_mode", "exit_initi
                     "set_integer", "set_boolean", "set_string", "_get_fmu_state", "_set_fmu_state")
 
 
-def exception_safe(cls):
-    """Class decorator: let exceptions from the FMU methods reach PythonFMU without corrupting memory.
+def fmu_adapter(cls):
+    """Class decorator for the PythonFMU adapters: a fast ``get_real`` and exception safety.
 
-    PythonFMU 0.7.0 turns a Python exception into ``fmi2Fatal`` with the exception's text in the
-    log, which is what the FMU should report. But its C++ handler (``handle_py_exception``) releases
-    the slave class, instance and log queue once, and the destructor releases them again at
-    ``fmi2FreeInstance``: one reference too many per exception, which later crashes an in-process
-    host such as FMPy (reproduced here: a failing ``fmi2SetReal`` followed by ~100 FMU runs
-    segfaults in the garbage collector). Before an exception propagates, the wrapper adds exactly
-    that one reference to each of the three objects, so the counts balance and the objects are
-    freed normally with the instance.
+    Fast reads
+        PythonFMU's ``get_real`` looks every value reference up in an ordered dict and checks its
+        type on every call; a master reads all outputs every step. The replacement indexes a table
+        of getters built once from the registered variables (same results, same errors for a
+        non-Real reference).
+
+    Exception safety
+        PythonFMU 0.7.0 turns a Python exception into ``fmi2Fatal`` with the exception's text in the
+        log, which is what the FMU should report. But its C++ handler (``handle_py_exception``)
+        releases the slave class, instance and log queue once, and the destructor releases them
+        again at ``fmi2FreeInstance``: one reference too many per exception, which later crashes an
+        in-process host such as FMPy (reproduced: a failing ``fmi2SetReal`` followed by ~100 FMU
+        runs segfaults in the garbage collector). Before an exception propagates, the wrapper adds
+        exactly that one reference to each of the three objects, so the counts balance and the
+        objects are freed normally with the instance.
     """
     incref = ctypes.pythonapi.Py_IncRef
     incref.argtypes = [ctypes.py_object]
     incref.restype = None
+
+    def get_real(self, vrs):
+        table = self.__dict__.get("_real_getters")
+        if table is None:
+            table = self._real_getters = _real_getter_table(self.vars)
+        return [table[vr]() for vr in vrs]
+
+    cls.get_real = get_real
 
     def guard(method):
         @functools.wraps(method)
@@ -58,6 +73,20 @@ def exception_safe(cls):
     for name in FMI_ENTRY_POINTS:
         setattr(cls, name, guard(getattr(cls, name)))
     return cls
+
+
+def _real_getter_table(variables: dict) -> list:
+    """Getter per value reference (``variables`` maps vr -> ScalarVariable); non-Real ones raise."""
+    def not_real(vr):
+        def fail():
+            raise TypeError(f"Variable with valueReference={vr} is not of type Real!")
+        return fail
+    size = max(variables) + 1 if variables else 0
+    table = [not_real(vr) for vr in range(size)]
+    for vr, var in variables.items():
+        if isinstance(var, Real):
+            table[vr] = var.getter
+    return table
 
 
 def _variable_type(value: Any):

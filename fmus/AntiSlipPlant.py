@@ -4,10 +4,12 @@ Thin by design: it registers the plant's parameters, its input ``u`` and its out
 the plant. Build with ``antislip build`` (which also writes units and the model structure).
 """
 
+from functools import partial
+
 from pythonfmu import DefaultExperiment, Fmi2Slave
 
 from antislip_fmu import __version__
-from antislip_fmu.fmi_support import AdapterVariables, exception_safe
+from antislip_fmu.fmi_support import AdapterVariables, fmu_adapter
 from antislip_fmu.physics.plant import Plant, PlantParameters
 
 #: (name, unit, description) of every output; each is the plant attribute of the same name.
@@ -27,7 +29,7 @@ OUTPUTS = (
 )
 
 
-@exception_safe
+@fmu_adapter
 class AntiSlipPlant(Fmi2Slave):
     """One-wheel EV: current amplifier, DC motor, wheel, Magic Formula tyre, vehicle body."""
 
@@ -46,7 +48,7 @@ class AntiSlipPlant(Fmi2Slave):
         self.variables.real_input("u", "V", "voltage command to the current amplifier",
                                   lambda: self.u, self._set_u)
         for name, unit, text in OUTPUTS:
-            self.variables.output(name, unit, text, lambda n=name: getattr(self.plant, n))
+            self.variables.output(name, unit, text, partial(getattr, self.plant, name))
 
     def _set_u(self, value: float) -> None:
         self.u = float(value)

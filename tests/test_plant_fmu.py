@@ -188,7 +188,7 @@ print("survived")
 
 def test_fmu_errors_do_not_corrupt_the_host_interpreter(plant_fmu, tmp_path):
     """Regression: PythonFMU 0.7.0 over-releases objects on every Python exception (see
-    ``antislip_fmu.fmi_support.exception_safe``); without the guard this run segfaults."""
+    ``antislip_fmu.fmi_support.fmu_adapter``); without the guard this run segfaults."""
     script = tmp_path / "errors_then_runs.py"
     script.write_text(CRASH_SCRIPT)
     run = subprocess.run([sys.executable, str(script), str(plant_fmu), str(Path(__file__).parent)],
