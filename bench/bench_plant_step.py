@@ -5,7 +5,7 @@ best time per step (microseconds) of:
 
 * ``in-process``  -- ``Plant.step`` called directly (the baseline, measured in the same run);
 * ``fmu doStep``  -- ``fmi2DoStep`` through FMPy's ctypes binding, input set once;
-* ``fmu exchange``-- ``fmi2SetReal(u)`` + ``fmi2DoStep`` + ``fmi2GetReal`` of all 12 outputs per step,
+* ``fmu exchange``-- ``fmi2SetReal(u)`` + ``fmi2DoStep`` + ``fmi2GetReal`` of all outputs per step,
   with preallocated ctypes arrays (what a co-simulation master does every step).
 
 Target (issue 2): the FMU step at most 50 us on the 2-core development machine.
@@ -30,7 +30,6 @@ from antislip_fmu.physics.plant import Plant, PlantParameters
 
 STEP = 1e-3
 STEPS = 2000
-OUTPUTS = ("i", "w", "w_meas", "v", "v_w", "slip", "mu", "F", "tau_f", "e_i", "theta", "x")
 TARGET_US = 50.0
 
 
@@ -43,7 +42,7 @@ def in_process() -> float:
     return time.perf_counter() - start
 
 
-def fmu_run(fmu: FMU2Slave, vr: dict, exchange: bool) -> float:
+def fmu_run(fmu: FMU2Slave, vr: dict, outputs: list[str], exchange: bool) -> float:
     """Seconds for one open-loop run of an instantiated FMU (reset and initialised here)."""
     fmu.reset()
     fmu.setupExperiment(startTime=0.0)
@@ -53,9 +52,9 @@ def fmu_run(fmu: FMU2Slave, vr: dict, exchange: bool) -> float:
     do_step, set_real, get_real = fmu.fmi2DoStep, fmu.fmi2SetReal, fmu.fmi2GetReal
     u_vr = (ctypes.c_uint * 1)(vr["u"])
     u_value = (ctypes.c_double * 1)(0.3)
-    out_vr = (ctypes.c_uint * len(OUTPUTS))(*(vr[n] for n in OUTPUTS))
-    out_values = (ctypes.c_double * len(OUTPUTS))()
-    n_out = len(OUTPUTS)
+    n_out = len(outputs)
+    out_vr = (ctypes.c_uint * n_out)(*(vr[n] for n in outputs))
+    out_values = (ctypes.c_double * n_out)()
     set_real(component, u_vr, 1, u_value)
     start = time.perf_counter()
     if exchange:
@@ -83,14 +82,15 @@ def main(argv=None) -> int:
             path = build_fmu(FMU_SOURCE_DIR / "AntiSlipPlant.py", workdir)
         md = read_model_description(str(path))
         vr = {v.name: v.valueReference for v in md.modelVariables}
+        outputs = [v.name for v in md.modelVariables if v.causality == "output"]
         fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path), str(workdir / "unzip")),
                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench")
         fmu.instantiate()
         try:
             results = {
                 "in-process": min(in_process() for _ in range(args.repeat)),
-                "fmu doStep": min(fmu_run(fmu, vr, False) for _ in range(args.repeat)),
-                "fmu exchange": min(fmu_run(fmu, vr, True) for _ in range(args.repeat)),
+                "fmu doStep": min(fmu_run(fmu, vr, outputs, False) for _ in range(args.repeat)),
+                "fmu exchange": min(fmu_run(fmu, vr, outputs, True) for _ in range(args.repeat)),
             }
         finally:
             fmu.terminate()
@@ -99,7 +99,8 @@ def main(argv=None) -> int:
         shutil.rmtree(workdir, ignore_errors=True)
 
     baseline = results["in-process"] / STEPS * 1e6
-    print(f"plant step, {STEPS} steps of {STEP * 1e3:g} ms (open loop, snow), best of {args.repeat}")
+    print(f"plant step, {STEPS} steps of {STEP * 1e3:g} ms (open loop, snow), best of {args.repeat}; "
+          f"exchange reads {len(outputs)} outputs")
     print(f"{'case':<14} {'us/step':>9} {'vs in-process':>14}")
     for name, seconds in results.items():
         per_step = seconds / STEPS * 1e6

@@ -26,6 +26,8 @@ OUTPUTS = (
     ("e_i", "V", "current amplifier output voltage"),
     ("theta", "rad", "wheel angle"),
     ("x", "m", "travelled distance"),
+    ("mu_peak", "1", "peak friction coefficient of the current surface"),
+    ("slip_peak", "1", "slip ratio at the peak of the current surface's mu(slip) curve"),
 )
 
 

@@ -22,7 +22,7 @@ from ..parameters import check_value, describe, parameter, validate
 from .dynamics import applied_wheel_torque, coulomb_friction, derivative_factory
 from .integrator import AdaptiveIntegrator
 from .sensor import SpeedSensor
-from .tyre import DEFAULT_SURFACE, MAGIC_FORMULA_FORMS, SURFACES, MagicFormula, friction_law, slip_ratio
+from .tyre import DEFAULT_SURFACE, MAGIC_FORMULA_FORMS, SURFACES, MagicFormula, friction_law, peak, slip_ratio
 
 #: Allowed values of :attr:`PlantParameters.surface`: the named surfaces, or ``"custom"`` for mf_B..mf_E.
 SURFACE_CHOICES = (*SURFACES, "custom")
@@ -79,7 +79,8 @@ class Plant:
 
     Call :meth:`step` with a held input voltage to advance; read the outputs as attributes:
     ``t`` [s], ``e_i`` [V], ``i`` [A], ``w`` [rad/s], ``w_meas`` [rad/s], ``v`` [m/s], ``v_w`` [m/s],
-    ``slip`` [-], ``mu`` [-], ``F`` [N], ``tau_f`` [N m], ``theta`` [rad], ``x`` [m], ``stuck`` [bool].
+    ``slip`` [-], ``mu`` [-], ``F`` [N], ``tau_f`` [N m], ``theta`` [rad], ``x`` [m], ``stuck`` [bool],
+    and of the current surface ``mu_peak`` [-] and ``slip_peak`` [-] (the top of its mu(lambda) curve).
     """
 
     def __init__(self, params: PlantParameters | None = None):
@@ -106,6 +107,7 @@ class Plant:
         """Recompute the friction law, the right-hand-side factory and the integrator settings."""
         p = self.params
         self._mu_law = friction_law(p.magic_formula(), p.mf_form)
+        self.slip_peak, self.mu_peak = peak(p.magic_formula(), p.mf_form)
         self._make_rhs = derivative_factory(p, self._mu_law)
         self._breakaway_margin = lambda y: abs(self._applied_torque(y)) - p.D
         old = getattr(self, "_integrator", None)

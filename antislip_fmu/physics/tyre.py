@@ -26,6 +26,7 @@ Magic Formula
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -114,6 +115,7 @@ def friction_coefficient(slip: float, mf: MagicFormula, form: str = "standard") 
     return friction_law(mf, form)(slip)
 
 
+@functools.lru_cache(maxsize=64)
 def peak(mf: MagicFormula, form: str = "standard", slip_max: float = 1.0) -> tuple[float, float]:
     """Slip ratio [-] and friction coefficient [-] at the peak of mu(lambda) on (0, slip_max].
 
