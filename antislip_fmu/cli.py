@@ -27,6 +27,77 @@ def _cmd_build(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+class ProgressBar:
+    """A text progress bar on stderr that appears only once a run has lasted more than a second."""
+
+    def __init__(self, label: str, stream=None, delay: float = 1.0):
+        import time
+
+        self._clock = time.monotonic
+        self._start = self._clock()
+        self.label, self.stream, self.delay = label, stream or sys.stderr, delay
+        self.shown = False
+
+    def __call__(self, k: int, n: int) -> None:
+        if not self.shown and self._clock() - self._start < self.delay:
+            return  # short runs finish without a bar
+        self.shown = True
+        width = 30
+        filled = int(width * k / n) if n else width
+        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] {100 * k / max(n, 1):5.1f} %")
+        if k >= n:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def _run_one(path, fmu_dir, quiet: bool = False):
+    """Run one scenario with a progress bar; returns the result (raises on failure)."""
+    from .runner import run_scenario
+    from .scenario import load_scenario
+
+    scenario = load_scenario(path)
+    bar = None if quiet else ProgressBar(scenario.name)
+    return run_scenario(scenario, fmu_dir=fmu_dir, progress=bar)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .cosim import ConfigurationError, SimulationError
+    from .runner import write_run
+    from .scenario import ScenarioError
+
+    out_dir = args.output if args.output is not None else Path("out") / Path(args.scenario).stem
+    try:
+        result = _run_one(args.scenario, args.fmu_dir, args.quiet)
+    except (ScenarioError, ConfigurationError) as exc:
+        print(f"antislip run: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except SimulationError as exc:
+        print(f"antislip run: simulation failed: {exc}", file=sys.stderr)
+        if exc.result is not None and len(exc.result):
+            written = write_run(exc.result, out_dir)
+            print(f"antislip run: partial result (incomplete) in {written[0]}", file=sys.stderr)
+        return EXIT_FAILED
+    for path in write_run(result, out_dir):
+        print(path)
+    return EXIT_OK
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from .cosim import ConfigurationError, SimulationError
+    from .demo import run_demo
+    from .scenario import ScenarioError
+
+    try:
+        run_demo(args.output, fmu_dir=args.fmu_dir, scenario_dir=args.scenarios, stream=sys.stdout)
+    except (ScenarioError, ConfigurationError) as exc:
+        print(f"antislip demo: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except SimulationError as exc:
+        print(f"antislip demo: simulation failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
 def make_parser() -> argparse.ArgumentParser:
     """The argument parser with all subcommands."""
     parser = argparse.ArgumentParser(prog="antislip", description=__doc__.splitlines()[0])
@@ -37,6 +108,20 @@ def make_parser() -> argparse.ArgumentParser:
     build.add_argument("-o", "--output", type=Path, default=None, help="destination folder (default: fmus/)")
     build.add_argument("--source", type=Path, default=None, help="folder of the adapter scripts (default: fmus/)")
     build.set_defaults(handler=_cmd_build)
+
+    run = commands.add_parser("run", help="run a scenario file: result.csv, metrics.json and figures")
+    run.add_argument("scenario", help="scenario TOML file (see scenarios/)")
+    run.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: out/<scenario>)")
+    run.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
+    run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(handler=_cmd_run)
+
+    demo = commands.add_parser("demo", help="build the FMUs, run the paper's open-loop and adaptive scenarios, "
+                                            "compare them")
+    demo.add_argument("-o", "--output", type=Path, default=Path("out") / "demo", help="output folder")
+    demo.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
+    demo.add_argument("--scenarios", type=Path, default=None, help="folder of the scenario files")
+    demo.set_defaults(handler=_cmd_demo)
     return parser
 
 

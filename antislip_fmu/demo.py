@@ -1,0 +1,74 @@
+"""``antislip demo``: the paper's open-loop and adaptive runs side by side, with a metrics table."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import TextIO
+
+from .build import PACKAGE_DIR
+
+#: The default scenarios of the demo, in display order (file stems in ``scenarios/``).
+DEMO_SCENARIOS = ("paper_open_loop", "paper_adaptive")
+SCENARIO_DIR = PACKAGE_DIR.parent / "scenarios"
+
+#: Metrics shown in the table: (key, heading, format).
+TABLE = (
+    ("peak_slip", "peak slip", "{:.3f}"),
+    ("peak_slip_after_0.1s", "peak slip t>0.1s", "{:.3f}"),
+    ("time_above_slip_threshold", "t(slip>0.1) [s]", "{:.3f}"),
+    ("rms_speed_estimate_error", "rms(v_hat-v) [m/s]", "{:.4f}"),
+    ("distance", "distance [m]", "{:.3f}"),
+    ("traction_efficiency", "traction eff.", "{:.3f}"),
+    ("final_error_J_hat", "J_hat err [%]", "{:+.2f}"),
+    ("final_error_M_hat", "M_hat err [%]", "{:+.2f}"),
+)
+
+
+def metrics_table(rows: dict[str, dict[str, float]]) -> str:
+    """A plain-text table: one row per scenario, one column per metric of :data:`TABLE`."""
+    width = max(len(name) for name in rows) + 2
+    header = "scenario".ljust(width) + "  ".join(h.rjust(len(h)) for _k, h, _f in TABLE)
+    lines = [header, "-" * len(header)]
+    for name, metrics in rows.items():
+        cells = []
+        for key, heading, fmt in TABLE:
+            value = metrics.get(key)
+            cells.append((fmt.format(value) if value is not None else "-").rjust(len(heading)))
+        lines.append(name.ljust(width) + "  ".join(cells))
+    return "\n".join(lines)
+
+
+def run_demo(out_dir: str | os.PathLike = "out/demo", fmu_dir: str | os.PathLike | None = None,
+             scenario_dir: str | os.PathLike | None = None, stream: TextIO | None = None) -> dict[str, dict]:
+    """Build the FMUs if needed, run the demo scenarios, write their results and a comparison.
+
+    Writes ``out_dir/<scenario>/`` (result.csv, metrics.json, figures) for each scenario and
+    ``out_dir/comparison.png``; prints the metrics table to ``stream``.
+
+    Returns:
+        scenario name -> metrics.
+    """
+    from .cli import ProgressBar
+    from .metrics import compute_metrics
+    from .plots import comparison_figure, save_figures
+    from .runner import ensure_fmus, run_scenario, true_plant_parameters, write_run
+    from .scenario import load_scenario
+
+    out_dir = Path(out_dir)
+    scenario_dir = Path(scenario_dir) if scenario_dir is not None else SCENARIO_DIR
+    fmu_paths = ensure_fmus(fmu_dir)
+    results, rows = {}, {}
+    for stem in DEMO_SCENARIOS:
+        scenario = load_scenario(scenario_dir / f"{stem}.toml")
+        result = run_scenario(scenario, fmu_dir=fmu_paths["plant"].parent, progress=ProgressBar(scenario.name))
+        write_run(result, out_dir / scenario.name)
+        results[scenario.name] = result
+        rows[scenario.name] = compute_metrics(result, true_plant_parameters(scenario))
+    first = next(iter(results.values()))
+    figure = comparison_figure(results, true_plant_parameters(first.scenario))
+    (written,) = save_figures({"comparison": figure}, out_dir)
+    if stream is not None:
+        stream.write(metrics_table(rows) + "\n")
+        stream.write(f"results and figures in {out_dir}/ (side by side: {written})\n")
+    return rows

@@ -1,0 +1,77 @@
+"""Performance metrics of a closed-loop result (plain numpy on the recorded columns).
+
+All metrics take the recorded result (a structured array or :class:`~antislip_fmu.cosim.Result`
+with ``time``, ``plant.*`` and ``controller.*`` columns) and the true plant parameters of the run.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+import numpy as np
+
+#: Slip ratio above which the wheel counts as slipping for :func:`time_above_slip` [-].
+DEFAULT_SLIP_THRESHOLD = 0.1
+
+
+def _column(result, name: str) -> np.ndarray | None:
+    names = result.dtype.names if hasattr(result, "dtype") else result.names
+    return np.asarray(result[name], dtype=float) if name in names else None
+
+
+def time_above_slip(time: np.ndarray, slip: np.ndarray, threshold: float = DEFAULT_SLIP_THRESHOLD) -> float:
+    """Time [s] during which |slip| exceeds ``threshold`` (each sample holds for one step)."""
+    if len(time) < 2:
+        return 0.0
+    step = np.diff(time)
+    return float(np.sum(step[np.abs(slip[:-1]) > threshold]))
+
+
+def traction_efficiency(F: np.ndarray, mu_peak: np.ndarray, N: float) -> float:
+    """Mean drive force over the mean force available at the friction peak, mean(F) / mean(mu_peak N) [-]."""
+    available = float(np.mean(mu_peak)) * N
+    return float(np.mean(F)) / available if available > 0 else math.nan
+
+
+def compute_metrics(result, plant_parameters: Mapping[str, Any],
+                    slip_threshold: float = DEFAULT_SLIP_THRESHOLD) -> dict[str, float]:
+    """Metrics of one run.
+
+    Args:
+        result: the recorded result.
+        plant_parameters: the true plant parameters of the run (``J``, ``B``, ``M``, ``r``, ``N``).
+        slip_threshold: threshold for ``time_above_slip_threshold`` [-].
+
+    Returns:
+        ``peak_slip`` [-], ``peak_slip_after_0.1s`` [-], ``time_above_slip_threshold`` [s],
+        ``slip_threshold`` [-], ``rms_speed_estimate_error`` [m/s] (``v_hat - v``), ``distance`` [m],
+        ``final_speed`` [m/s], ``traction_efficiency`` [-], and where the controller estimates them,
+        ``final_error_J_hat``, ``final_error_B_hat``, ``final_error_M_hat`` [%] (relative, signed).
+    """
+    time = _column(result, "time")
+    metrics: dict[str, float] = {}
+    slip = _column(result, "plant.slip")
+    if slip is not None:
+        metrics["peak_slip"] = float(np.max(np.abs(slip)))
+        late = time >= 0.1
+        metrics["peak_slip_after_0.1s"] = float(np.max(np.abs(slip[late]))) if np.any(late) else math.nan
+        metrics["time_above_slip_threshold"] = time_above_slip(time, slip, slip_threshold)
+        metrics["slip_threshold"] = slip_threshold
+    v, v_hat = _column(result, "plant.v"), _column(result, "controller.v_hat")
+    if v is not None and v_hat is not None:
+        metrics["rms_speed_estimate_error"] = float(np.sqrt(np.mean((v_hat - v) ** 2)))
+    x = _column(result, "plant.x")
+    if x is not None:
+        metrics["distance"] = float(x[-1])
+    if v is not None:
+        metrics["final_speed"] = float(v[-1])
+    F, mu_peak = _column(result, "plant.F"), _column(result, "plant.mu_peak")
+    if F is not None and mu_peak is not None:
+        metrics["traction_efficiency"] = traction_efficiency(F, mu_peak, float(plant_parameters["N"]))
+    for estimate, true_name in (("J_hat", "J"), ("B_hat", "B"), ("M_hat", "M")):
+        column = _column(result, f"controller.{estimate}")
+        true = float(plant_parameters[true_name])
+        if column is not None and true != 0.0:
+            metrics[f"final_error_{estimate}"] = float(100.0 * (column[-1] - true) / true)
+    return metrics
