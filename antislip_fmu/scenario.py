@@ -58,7 +58,7 @@ import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -253,8 +253,8 @@ class _Validator:
             description=self.string(head.get("description", ""), "scenario.description"),
             stop_time=stop_time, step_size=step_size, algorithm=algorithm, order=order,
             command=self.command(doc["command"]),
-            plant=self.parameters(doc.get("plant", {}), "plant", PlantParameters),
-            controller=self.parameters(doc.get("controller", {}), "controller", _controller_parameters_type()),
+            plant=self.parameters(doc.get("plant", {}), "plant", lambda: PlantParameters),
+            controller=self.parameters(doc.get("controller", {}), "controller", _controller_parameters_type),
             road=tuple(self.road(doc.get("road", []), stop_time)),
             events=tuple(self.events(doc.get("events", []), stop_time)),
             connections=tuple(self.connections(doc["connections"])) if "connections" in doc else DEFAULT_CONNECTIONS,
@@ -295,10 +295,13 @@ class _Validator:
                 self.fail("command.times", "must be strictly increasing")
         return Command(kind, checked)
 
-    def parameters(self, value: Any, instance: str, params_type) -> dict:
+    def parameters(self, value: Any, instance: str, params_type: Callable[[], type]) -> dict:
+        """Check overrides against the parameter dataclass returned by ``params_type()``."""
         if not isinstance(value, Mapping):
             self.fail(instance, f"must be a table of parameter values, got {_type_name(value)}")
-        known = {name: (default, meta) for name, default, meta in describe(params_type)}
+        if not value:
+            return {}
+        known = {name: (default, meta) for name, default, meta in describe(params_type())}
         checked = {}
         for name, item in value.items():
             where = f"{instance}.{name}"
@@ -350,9 +353,8 @@ class _Validator:
             if ("time" in entry) == ("when" in entry):
                 self.fail(where, "needs exactly one of time [s] or when (a condition such as 'plant.x >= 5')")
             instance, _, name = target.partition(".")
-            params_type = PlantParameters if instance == "plant" else _controller_parameters_type()
-            known = {n: (d, m) for n, d, m in describe(params_type)}
-            if name in known:  # a parameter: check its value like an override
+            params_type = (lambda: PlantParameters) if instance == "plant" else _controller_parameters_type
+            if name in {n for n, _d, _m in describe(params_type())}:  # a parameter: check it like an override
                 item_value = self.parameters({name: item_value}, instance, params_type)[name]
             if "time" in entry:
                 t = self.number(entry["time"], f"{where}.time", nonnegative=True)
@@ -427,8 +429,8 @@ def check_against_fmus(scenario: Scenario, model_descriptions: Mapping[str, Any]
         var = variables[instance].get(name)
         if var is None or (causalities and var.causality not in causalities):
             wanted = [n for n, v in variables[instance].items() if not causalities or v.causality in causalities]
-            kind = "/".join(causalities) if causalities else "variable"
-            raise ScenarioError(f"{scenario.source}: {where}: {reference!r} is not a {kind} of {instance}; "
+            kind = "an " + " or ".join(causalities) if causalities else "a variable"
+            raise ScenarioError(f"{scenario.source}: {where}: {reference!r} is not {kind} of {instance}; "
                                 f"{instance} has: {', '.join(wanted)}")
         return var
 

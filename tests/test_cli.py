@@ -1,0 +1,78 @@
+"""The antislip command line, run as a real subprocess (issue 4 items 4 and 5)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+ANTISLIP = [sys.executable, "-m", "antislip_fmu.cli"]
+
+GOOD = """
+[scenario]
+stop_time = 0.05
+step_size = 1e-3
+[command]
+type = "step"
+amplitude = 0.3
+"""
+
+
+def antislip(*args, cwd=None, timeout=600):
+    return subprocess.run(ANTISLIP + [str(a) for a in args], capture_output=True, text=True, timeout=timeout,
+                          cwd=cwd or ROOT)
+
+
+@pytest.mark.parametrize("change, field, text", [
+    ("[scenario]\nstop_time = 0.05\nstep_size = 1e-3\nspeed = 3\n", "scenario.speed", "unknown field"),
+    ("[scenario]\nstop_time = '1'\nstep_size = 1e-3\n", "scenario.stop_time", "must be a number"),
+    ("[scenario]\nstop_time = -1.0\nstep_size = 1e-3\n", "scenario.stop_time", "must be > 0"),
+    (GOOD + "[plant]\nsurface = 'gravel'\n", "plant.surface", "is not allowed; allowed values"),
+    (GOOD + "[[connections]]\nfrom = 'plant.w'\nto = 'controller.omega'\n", "connections[0].to",
+     "'controller.omega' is not an input of controller"),
+    (GOOD + "[[connections]]\nfrom = 'plant.wheel'\nto = 'controller.w'\n", "connections[0].from",
+     "'plant.wheel' is not an output of plant"),
+])
+def test_bad_scenarios_exit_2_with_one_clear_message(tmp_path, built_fmus, change, field, text):
+    if change.startswith("[scenario]"):
+        change += "[command]\ntype = 'step'\namplitude = 0.3\n"
+    path = tmp_path / "bad.toml"
+    path.write_text(change)
+    out = tmp_path / "out"
+    run = antislip("run", path, "-o", out, "--fmu-dir", built_fmus["AntiSlipPlant"].parent)
+    assert run.returncode == 2, run.stderr
+    assert "Traceback" not in run.stderr
+    message = run.stderr.strip()
+    assert len(message.splitlines()) == 1, message
+    assert str(path) in message and field in message and text in message, message
+    assert not out.exists() or not any(out.iterdir())  # nothing half-written
+
+
+def test_missing_scenario_file_exits_2(tmp_path):
+    run = antislip("run", tmp_path / "nope.toml", "-o", tmp_path / "out")
+    assert run.returncode == 2
+    assert "nope.toml: no such scenario file" in run.stderr and "Traceback" not in run.stderr
+
+
+def test_run_writes_result_metrics_and_figures(tmp_path, built_fmus):
+    path = tmp_path / "short.toml"
+    path.write_text(GOOD + "[controller]\nmode = 'adaptive'\n")
+    out = tmp_path / "out"
+    run = antislip("run", path, "-o", out, "--fmu-dir", built_fmus["AntiSlipPlant"].parent)
+    assert run.returncode == 0, run.stderr
+    header = (out / "result.csv").read_text().splitlines()[0].split(",")
+    assert header[0] == "time"
+    assert all(h.startswith(("plant.", "controller.")) for h in header[1:])
+    assert {"plant.w", "plant.slip", "controller.u", "controller.v_hat"} <= set(header)
+    data = np.genfromtxt(out / "result.csv", delimiter=",", names=True)
+    np.testing.assert_array_equal(data["time"], np.arange(51) * 1e-3)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["metadata"]["algorithm"] == "gauss-seidel" and metrics["metadata"]["complete"]
+    assert metrics["metrics"]["distance"] > 0
+    for stem in ("speeds", "slip", "torque", "disturbance", "estimates", "overview"):
+        assert (out / f"{stem}.png").stat().st_size > 10_000

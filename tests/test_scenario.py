@@ -1,0 +1,145 @@
+"""Scenario files: schema validation with clear errors (issue 4 item 4), commands, property tests."""
+
+from __future__ import annotations
+
+import copy
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from antislip_fmu.scenario import DEFAULT_CONNECTIONS, Command, ScenarioError, load_scenario
+
+BASE = {
+    "scenario": {"stop_time": 0.01, "step_size": 1e-3},
+    "command": {"type": "step", "amplitude": 0.3},
+}
+
+
+def with_changes(**sections):
+    data = copy.deepcopy(BASE)
+    for key, value in sections.items():
+        if isinstance(value, dict) and isinstance(data.get(key), dict):
+            data[key].update(value)
+        else:
+            data[key] = value
+    return data
+
+
+def test_minimal_scenario_has_the_documented_defaults():
+    s = load_scenario(BASE, "minimal")
+    assert (s.name, s.algorithm, s.order, s.n_steps) == ("minimal", "gauss-seidel", ("plant", "controller"), 10)
+    assert s.connections == DEFAULT_CONNECTIONS
+    assert s.output is None and s.road == () and s.events == ()
+
+
+@pytest.mark.parametrize("data, field, text", [
+    (with_changes(scenario={"stop_tme": 1.0}), "scenario.stop_tme", "unknown field; allowed: algorithm"),
+    (with_changes(scenario={"stop_time": "2"}), "scenario.stop_time", "must be a number, got string '2'"),
+    (with_changes(scenario={"stop_time": -1.0}), "scenario.stop_time", "must be > 0"),
+    (with_changes(scenario={"stop_time": 0.0105}), "scenario.stop_time", "not a whole number of steps"),
+    (with_changes(scenario={"algorithm": "newton"}), "scenario.algorithm", "allowed: gauss-seidel, jacobi"),
+    (with_changes(scenario={"order": ["plant"]}), "scenario.order", "exactly once"),
+    (with_changes(plant={"surface": "mud"}), "plant.surface", "allowed values: 'paper_snow'"),
+    (with_changes(plant={"M": -0.06}), "plant.M", "M = -0.06 must be > 0"),
+    (with_changes(plant={"mass": 0.06}), "plant.mass", "unknown parameter; parameters of plant: J, M"),
+    (with_changes(plant={"M": True}), "plant.M", "must be a number, got boolean"),
+    (with_changes(command={"type": "sine"}), "command.type", "allowed: constant, step, pulse, ramp, table"),
+    ({**BASE, "command": {"type": "pulse", "amplitude": 0.3}}, "command.width", "is required"),
+    ({**BASE, "command": {"type": "ramp", "start": 1.0, "end": 0.5, "final": 1.0}}, "command.end", "after"),
+    ({**BASE, "command": {"type": "table", "times": [0, 1], "values": [1]}}, "command.values", "as many"),
+    ({**BASE, "command": {"type": "step", "amplitude": 0.3, "width": 1.0}}, "command.width", "unknown field"),
+    (with_changes(road=[{"surface": "ice"}]), "road[0]", "exactly one of at_time"),
+    (with_changes(road=[{"surface": "gravel", "at_time": 0.005}]), "road[0].surface", "allowed"),
+    (with_changes(events=[{"time": 0.005, "set": "wheel.N", "value": 1.0}]), "events[0].set", "instance one of"),
+    (with_changes(events=[{"when": "plant.x => 1", "set": "plant.N", "value": 1.0}]), "events[0].when", "look like"),
+    (with_changes(events=[{"time": 0.005, "set": "plant.N", "value": -1.0}]), "plant.N", "must be > 0"),
+    (with_changes(connections=[{"from": "plant.w"}]), "connections[0].to", "is required"),
+    (with_changes(fmus={"plant": "plant.zip"}), "fmus.plant", "must be an .fmu file"),
+    (with_changes(output={"variables": []}), "output.variables", "non-empty"),
+    (with_changes(extra={"x": 1}), "extra", "unknown field"),
+])
+def test_bad_scenarios_name_the_field_and_what_is_allowed(data, field, text):
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(data)
+    message = str(info.value)
+    assert message.startswith("<mapping>: ")
+    assert f" {field}: " in message or f": {field}:" in message, message
+    assert text in message, message
+
+
+def test_file_errors_name_the_file(tmp_path):
+    missing = tmp_path / "missing.toml"
+    with pytest.raises(ScenarioError, match="missing.toml: no such scenario file"):
+        load_scenario(missing)
+    broken = tmp_path / "broken.toml"
+    broken.write_text("[scenario\nstop_time = 1")
+    with pytest.raises(ScenarioError, match="broken.toml: not valid TOML"):
+        load_scenario(broken)
+    typo = tmp_path / "typo.toml"
+    typo.write_text("[scenario]\nstop_time = -2.0\nstep_size = 1e-3\n[command]\ntype = 'step'\namplitude = 0.3\n")
+    with pytest.raises(ScenarioError, match=r"typo.toml: scenario.stop_time: must be > 0"):
+        load_scenario(typo)
+
+
+def test_commands_sample_on_the_grid():
+    t = np.arange(11) * 0.1
+    assert np.array_equal(Command("step", {"amplitude": 0.3, "start": 0.5}).sample(t), np.where(t >= 0.5 - 1e-12, 0.3, 0.0))
+    pulse = Command("pulse", {"amplitude": 1.0, "start": 0.2, "width": 0.3}).sample(t)
+    assert pulse.tolist() == [0, 0, 1, 1, 1, 0, 0, 0, 0, 0, 0]
+    ramp = Command("ramp", {"start": 0.0, "end": 1.0, "initial": 0.0, "final": 2.0}).sample(t)
+    np.testing.assert_allclose(ramp, 2 * t)
+    hold = Command("table", {"times": [0.0, 0.35], "values": [1.0, -1.0], "interpolation": "hold"}).sample(t)
+    assert hold.tolist() == [1, 1, 1, 1, -1, -1, -1, -1, -1, -1, -1]
+    linear = Command("table", {"times": [0.0, 1.0], "values": [0.0, 1.0]}).sample(t)
+    np.testing.assert_allclose(linear, t)
+
+
+def test_shipped_scenarios_load():
+    from antislip_fmu.demo import SCENARIO_DIR
+
+    names = {p.stem for p in SCENARIO_DIR.glob("*.toml")}
+    assert {"paper_open_loop", "paper_adaptive", "mass_plus_50", "surface_change", "dry_asphalt", "braking"} <= names
+    for path in SCENARIO_DIR.glob("*.toml"):
+        scenario = load_scenario(path)
+        assert scenario.name == path.stem
+
+
+# -- property-based: the loader never lets a raw exception through --------------------------------
+
+scalars = st.one_of(st.none(), st.booleans(), st.integers(-10, 10), st.floats(allow_nan=True, allow_infinity=True),
+                    st.text(max_size=8), st.sampled_from(["plant.x >= 1", "ice", "pulse", "gauss-seidel", "plant.w"]))
+values = st.recursive(scalars, lambda inner: st.one_of(st.lists(inner, max_size=3),
+                                                       st.dictionaries(st.text(max_size=6), inner, max_size=3)),
+                      max_leaves=8)
+field_names = st.sampled_from(["stop_time", "step_size", "algorithm", "order", "type", "amplitude", "width",
+                               "start", "times", "values", "surface", "M", "mode", "at_time", "at_distance",
+                               "set", "value", "when", "time", "from", "to", "variables", "name"])
+sections = st.dictionaries(field_names, values, max_size=4)
+documents = st.dictionaries(st.sampled_from(["scenario", "command", "plant", "controller", "road", "events",
+                                             "connections", "fmus", "output", "junk"]),
+                            st.one_of(sections, st.lists(sections, max_size=2), values), max_size=5)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(documents)
+def test_loader_never_raises_anything_but_scenario_error(document):
+    try:
+        load_scenario(document)
+    except ScenarioError:
+        pass
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.sampled_from(["scenario", "command"]), field_names, values)
+def test_mutating_a_valid_scenario_gives_a_scenario_or_a_scenario_error(section, key, value):
+    document = copy.deepcopy(BASE)
+    document[section][key] = value
+    try:
+        load_scenario(document)
+    except ScenarioError:
+        pass
