@@ -113,3 +113,35 @@ def test_external_input_that_raises_becomes_a_simulation_error(cosim_fmus, priva
         Master(system, H, 0.1, external_inputs={"integ.u": u}).run()
     assert len(info.value.result) == 3
     assert os.listdir(private_tempdir) == []
+
+
+@pytest.fixture
+def closed_states(monkeypatch):
+    """Record (instance name, state after close) for every FmuInstance.close call."""
+    from antislip_fmu.cosim import loading
+
+    seen = []
+    original = loading.FmuInstance.close
+
+    def spy(self, *args, **kwargs):
+        problems = original(self, *args, **kwargs)
+        seen.append((self.name, self.state))
+        return problems
+
+    monkeypatch.setattr(loading.FmuInstance, "close", spy)
+    return seen
+
+
+def test_every_instance_is_closed_on_success_and_on_discard(cosim_fmus, closed_states):
+    Master(failing_system(cosim_fmus, t_fail=1.0), H, 0.1).run()
+    assert sorted(closed_states) == [("breaker", "freed"), ("integ", "freed"), ("src", "freed")]
+    closed_states.clear()
+    with pytest.raises(SimulationError):
+        Master(failing_system(cosim_fmus, t_fail=0.03, mode=1), H, 0.1).run()
+    assert sorted(closed_states) == [("breaker", "freed"), ("integ", "freed"), ("src", "freed")]
+
+
+def test_after_fatal_only_that_fmu_file_is_left_allocated(cosim_fmus, closed_states):
+    with pytest.raises(SimulationError):
+        Master(failing_system(cosim_fmus, t_fail=0.03, mode=0), H, 0.1).run()
+    assert sorted(closed_states) == [("breaker", "abandoned"), ("integ", "freed"), ("src", "freed")]

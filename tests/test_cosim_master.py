@@ -229,3 +229,13 @@ def test_metadata(cosim_fmus):
     assert m.fmpy_version == fmpy.__version__
     assert m.connections == ("src.y -> gain.u", "gain.y -> integ.u")
     assert set(m.to_dict()) >= {"algorithm", "order", "step_size", "complete", "error", "fmpy_version", "wall_time"}
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_recorded_connected_input_shows_the_value_it_steps_with(cosim_fmus, algorithm):
+    result = Master(closed_loop(cosim_fmus, A), H, N * H, algorithm=algorithm,
+                    record=["integ.x", "integ.u", "gain.u", "gain.y"]).run()
+    np.testing.assert_array_equal(result["integ.u"], result["gain.y"])
+    np.testing.assert_array_equal(result["gain.u"], result["integ.x"])
+    x = result["integ.x"]
+    np.testing.assert_allclose(x[1:], x[:-1] + H * result["integ.u"][:-1], rtol=0, atol=1e-15)

@@ -1,0 +1,60 @@
+"""A generic FMI 2.0 Co-Simulation master built on fmpy.
+
+It knows nothing about this project's FMUs: it loads any FMI 2.0 CS FMUs, connects outputs to
+inputs by name, steps them with Gauss-Seidel or Jacobi on the grid ``t_k = t_0 + k*h`` and records
+every communication point. Semantics: see :mod:`antislip_fmu.cosim.master` and
+``docs/cosimulation.md``.
+
+Modules (one concern each):
+    system     -- :class:`System`: named FMU instances, parameters, connections (picklable)
+    master     -- :class:`Master`: validation, initialization, the stepping loop, cleanup
+    recording  -- :class:`Result`, the record buffer, :func:`write_csv` (atomic)
+    events     -- :class:`TimedEvent`, :class:`ThresholdEvent`
+    inputs     -- :class:`ExternalInput`: u(t) callables and tables for unconnected inputs
+    loading    -- :class:`FmuInstance`: one fmpy FMU2Slave with captured log and status checks
+    variables  -- FMI variable kinds, typed value coercion, who may set what
+    errors     -- :class:`ConfigurationError`, :class:`SimulationError`
+    testfmus   -- tiny pythonfmu FMUs (Source, Gain, Integrator, Failing, Echo) for tests and benchmarks
+
+Example::
+
+    from antislip_fmu.cosim import System, Master, write_csv
+
+    system = System()
+    system.add_fmu("plant", "fmus/AntiSlipPlant.fmu")
+    system.add_fmu("controller", "fmus/AntiSlipController.fmu")
+    system.connect("plant.w", "controller.w")
+    system.connect("controller.u", "plant.u")
+    result = Master(system, step_size=1e-3, stop_time=2.0).run()
+    write_csv(result, "out/closed_loop.csv")
+"""
+
+from .errors import ConfigurationError, CosimError, SimulationError
+from .events import ThresholdEvent, TimedEvent
+from .inputs import ExternalInput
+from .master import ALGORITHMS, GAUSS_SEIDEL, JACOBI, Master, simulate
+from .recording import Result, ResultMetadata, atomic_write, read_csv, write_csv
+from .system import Connection, FmuSpec, System, parse_reference
+
+__all__ = [
+    "ALGORITHMS",
+    "GAUSS_SEIDEL",
+    "JACOBI",
+    "ConfigurationError",
+    "Connection",
+    "CosimError",
+    "ExternalInput",
+    "FmuSpec",
+    "Master",
+    "Result",
+    "ResultMetadata",
+    "SimulationError",
+    "System",
+    "ThresholdEvent",
+    "TimedEvent",
+    "atomic_write",
+    "parse_reference",
+    "read_csv",
+    "simulate",
+    "write_csv",
+]

@@ -1,0 +1,206 @@
+"""Simulation results: a preallocated record buffer, the result object, CSV files written atomically.
+
+A :class:`Result` holds
+
+* ``data``: a numpy structured array (FMPy's ``SimulationResult`` convention) with the field
+  ``"time"`` (seconds) followed by one float64 field ``"<instance>.<variable>"`` per recorded
+  variable (Integer and Boolean values converted to float), one row per communication point,
+  ``t_0`` included;
+* ``metadata``: a :class:`ResultMetadata` (algorithm, order, step size, start/stop time, number of
+  steps, fmpy version, wall time, complete flag, error message, fired events, units).
+
+``result["plant.w"]`` and ``len(result)`` work directly on the result. :func:`write_csv` writes
+``time,plant.w,...`` with full precision (``%.17g``, which round-trips every float64) to a
+temporary file in the target folder and renames it into place, so a file with the target name
+is always complete.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import os
+import tempfile
+from dataclasses import asdict, dataclass, field
+from typing import IO, Any, Iterator, Sequence
+
+import numpy as np
+from numpy.lib import recfunctions
+
+__all__ = ["Result", "ResultMetadata", "Recorder", "write_csv", "read_csv", "atomic_write"]
+
+
+@dataclass
+class ResultMetadata:
+    """How a result was produced.
+
+    Attributes:
+        algorithm: ``"gauss-seidel"`` or ``"jacobi"``.
+        order: instance names in the order used (Gauss-Seidel order; initialization order).
+        step_size: communication step size h in seconds.
+        start_time: t_0 in seconds.
+        stop_time: the requested stop time in seconds (``t_0 + n_steps*h`` within 1e-9 relative).
+        n_steps: number of communication steps of the full run.
+        n_rows: number of recorded rows (``n_steps + 1`` when complete).
+        complete: True if every communication point was computed and all FMUs terminated cleanly.
+        error: the error message if the run failed, else ``None``.
+        wall_time: elapsed wall-clock time of the run in seconds (loading and cleanup included).
+        fmpy_version: version of fmpy that loaded the FMUs.
+        master_version: version of antislip_fmu.
+        events: fired events, each ``{"time": t_k, "kind": "timed"|"threshold", "event": text}``.
+        warnings: number of fmi2Warning statuses returned by the FMUs.
+        units: unit of each recorded column (from the modelDescription) where declared.
+        connections: the connections as ``"a.y -> b.u"`` strings.
+    """
+
+    algorithm: str
+    order: tuple[str, ...]
+    step_size: float
+    start_time: float
+    stop_time: float
+    n_steps: int
+    n_rows: int = 0
+    complete: bool = False
+    error: str | None = None
+    wall_time: float = 0.0
+    fmpy_version: str = ""
+    master_version: str = ""
+    events: list[dict[str, Any]] = field(default_factory=list)
+    warnings: int = 0
+    units: dict[str, str] = field(default_factory=dict)
+    connections: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        """The metadata as a JSON-serialisable dictionary."""
+        d = asdict(self)
+        d["order"] = list(self.order)
+        d["connections"] = list(self.connections)
+        return d
+
+
+class Result:
+    """A simulation result: structured array ``data`` plus :class:`ResultMetadata`.
+
+    Indexing is forwarded to ``data``: ``result["time"]``, ``result["plant.w"]``, ``result[:10]``.
+    """
+
+    def __init__(self, data: np.ndarray, metadata: ResultMetadata) -> None:
+        """Wrap a structured array whose first field is ``"time"`` (seconds)."""
+        if data.dtype.names is None or data.dtype.names[0] != "time":
+            raise ValueError("result data must be a structured array whose first field is 'time'")
+        self.data = data
+        self.metadata = metadata
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Field names: ``"time"`` then ``"<instance>.<variable>"``."""
+        return self.data.dtype.names
+
+    @property
+    def time(self) -> np.ndarray:
+        """The communication points in seconds."""
+        return self.data["time"]
+
+    @property
+    def complete(self) -> bool:
+        """Shortcut for ``metadata.complete``."""
+        return self.metadata.complete
+
+    def __getitem__(self, key: Any) -> Any:
+        return self.data[key]
+
+    def __len__(self) -> int:
+        return len(self.data)
+
+    def __repr__(self) -> str:
+        m = self.metadata
+        state = "complete" if m.complete else f"incomplete ({m.error})"
+        return (f"Result({len(self)} rows x {len(self.names) - 1} columns, {m.algorithm}, "
+                f"h={m.step_size:g} s, {state})")
+
+
+class Recorder:
+    """A preallocated float64 buffer: one row per communication point, ``time`` in column 0.
+
+    The master writes row ``k`` (columns ``1:``) in place and sets :attr:`rows`; :meth:`result`
+    returns a zero-copy structured view of the rows written so far.
+    """
+
+    def __init__(self, columns: Sequence[str], times: np.ndarray) -> None:
+        """Allocate ``len(times)`` rows for ``columns`` and fill the time column with ``times`` (s)."""
+        self.columns = tuple(columns)
+        self.buffer = np.full((len(times), 1 + len(self.columns)), np.nan, dtype=np.float64)
+        self.buffer[:, 0] = times
+        self.rows = 0
+        self.dtype = np.dtype([("time", np.float64)] + [(c, np.float64) for c in self.columns])
+
+    def result(self, metadata: ResultMetadata) -> Result:
+        """The first :attr:`rows` rows as a :class:`Result` (``metadata.n_rows`` is set)."""
+        rows = self.buffer[: self.rows]
+        data = rows.view(self.dtype).reshape(self.rows)
+        metadata.n_rows = self.rows
+        return Result(data, metadata)
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | os.PathLike, mode: str = "w", **open_kwargs: Any) -> Iterator[IO[Any]]:
+    """Open a temporary file next to ``path``; on success rename it to ``path`` (``os.replace``).
+
+    If the block raises, the temporary file is removed and ``path`` is left untouched, so a file
+    with the target name is never half-written.
+    """
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, mode, **open_kwargs) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.remove(tmp)
+        raise
+
+
+def write_csv(result: Result | np.ndarray, path: str | os.PathLike, columns: Sequence[str] | None = None) -> None:
+    """Write a result as CSV: header ``time,<instance>.<variable>,...``, values as ``%.17g``.
+
+    Parameters:
+        result: a :class:`Result` or a structured array whose first field is ``"time"``.
+        path: the CSV file; written atomically (temporary file in the same folder, then renamed).
+        columns: fields to write after ``time`` (default: all).
+    """
+    data = result.data if isinstance(result, Result) else result
+    names = list(data.dtype.names)
+    if names[0] != "time":
+        raise ValueError("the first field of the result must be 'time'")
+    if columns is not None:
+        unknown = [c for c in columns if c not in names]
+        if unknown:
+            raise ValueError(f"unknown columns {unknown}; available: {', '.join(names[1:])}")
+        names = ["time"] + [c for c in columns if c != "time"]
+        data = data[names]
+    values = recfunctions.structured_to_unstructured(data, dtype=np.float64)
+    with atomic_write(path, "w", newline="") as f:
+        f.write(",".join(names) + "\n")
+        if len(values):
+            np.savetxt(f, values, fmt="%.17g", delimiter=",")
+
+
+def read_csv(path: str | os.PathLike) -> np.ndarray:
+    """Read a CSV written by :func:`write_csv` into a float64 structured array (names kept as is)."""
+    with open(path, newline="") as f:
+        header = next(csv.reader(f))
+        body = f.read()
+    names = [h.strip().strip('"') for h in header]
+    if body.strip():
+        values = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2, dtype=np.float64)
+    else:
+        values = np.zeros((0, len(names)), dtype=np.float64)
+    if values.shape[1] != len(names):
+        raise ValueError(f"{path}: {values.shape[1]} values per row but {len(names)} header names")
+    dtype = np.dtype([(n, np.float64) for n in names])
+    return np.ascontiguousarray(values).view(dtype).reshape(len(values))
