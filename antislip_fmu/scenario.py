@@ -265,7 +265,8 @@ class _Validator:
         return scenario
 
     def order(self, value: Any) -> list[str]:
-        if not isinstance(value, list) or sorted(value) != sorted(INSTANCES) or len(set(value)) != len(value):
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value) \
+                or sorted(value) != sorted(INSTANCES):
             self.fail("scenario.order", f"must list each of {', '.join(INSTANCES)} exactly once, got {value!r}")
         return value
 

@@ -1,0 +1,424 @@
+"""The adaptive anti-slip controller of the paper (Figs. 2, 3), sampled at T, as a plain Python object.
+
+Per sample k, with inputs ``i`` [A] (current detector), ``w`` [rad/s] (measured wheel speed) and ``u_r``
+[V] (command):
+
+1. disturbance observer, eq. (7): ``tau_f_hat`` [N m] with the current ``J_hat``
+   (:mod:`.observer`, Tustin);
+2. drive-force estimate ``F_hat = (tau_f_hat - Q[D sgn w]) / r`` [N], low-passed by ``1/(1 + T3 s)``
+   (Fig. 3) and fed to the body model of eq. (9), ``M_hat dv_hat/dt + C v_hat = F_hat`` (trapezoidal
+   rule, in momentum form so that ``v_hat`` always reflects the current ``J_hat`` and ``M_hat``),
+   giving ``v_hat`` [m/s]; at a standing wheel the body keeps the last decelerating force until it
+   stops;
+3. feedback, eq. (12): ``u = u_r - K_fb (r w - v_hat)`` [V], the correction saturated at ``u_fb_max``
+   (``u = u_r`` in ``open_loop`` mode);
+4. estimation (modes ``open_loop`` and ``adaptive``): the filters G0, G1 of eqs. (20)-(21), the
+   no-slip RLS of eqs. (15)-(17) and the slip RLS of eqs. (18)-(19) or its variant, each run only
+   while its model applies; ``J_hat`` (slip model), ``M_hat = (theta1_noslip - J_hat) / r^2``.
+
+Sampled-data semantics: :meth:`AntiSlipController.output` computes the outputs at sample k from the
+state and the inputs of sample k (direct feedthrough of ``w`` into ``u``) without changing the state;
+:meth:`AntiSlipController.update` advances the state by one period with the same inputs. So, for a
+plant at the same sample: ``u = ctrl.output(i, w, u_r).u; ctrl.update(i, w, u_r); plant.step(u, T)``.
+
+Which model applies when (docs/estimation.md explains the choices):
+
+* Until ``noslip_samples`` no-slip updates have been made, the controller assumes grip: the no-slip
+  model (``J + M r^2``, ``B + C r^2``, ``D``) is identified from every sample with ``|w| > w_min``
+  (the paper's identification "in advance"); the slip model is frozen and ``J_hat = J0``,
+  ``M_hat = M0`` (as in ``fixed`` mode).
+* Afterwards the estimated slip ratio decides. It compares ``v_hat`` with the wheel speed passed
+  through the same lags as ``v_hat`` (``Q`` of the observer and the T3 low-pass), so that the lag of
+  the estimate is not mistaken for slip. Deep slip (``|lambda| > slip_on``, off below ``slip_off``,
+  with the sign of the estimated tyre force) runs the slip model; grip (``|lambda| < slip_grip``) runs
+  the no-slip model; in between, neither.
+* A sample is used only if its condition held for ``n_pre = ceil(4 T1 / T)`` samples before it (the
+  memory of G0, G1) and ``n_post = ceil((T2 + T3) / T)`` samples after it (the lag of the detector),
+  which costs a short delay line of regression data.
+
+Every estimate is projected onto its bounds after every RLS step (``J_hat`` also below
+``theta1 - M_min r^2``), the covariance diagonal is capped at its initial value, ``M_hat`` is clipped to
+``[M_min, M_max]``, ``v_hat`` is kept on the physically possible side of the wheel speed where the
+direction of the tyre force is certain, and the feedback correction is saturated: whatever the data,
+the observer and the speed estimator only see plausible parameters and the command stays within
+``u_fb_max`` of ``u_r``.
+
+Switching ``mode`` to ``fixed`` while running freezes the estimates where they are (``fixed`` from the
+start uses the initial guesses).
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..parameters import ParameterError, check_value, describe
+from .filters import Biquad, Lag, g0_coefficients, g1_coefficients, lag_coefficients
+from .observer import DisturbanceObserver
+from .parameters import ControllerParameters
+from .rls import RLS2, RLS3
+
+#: Values of :attr:`ControllerOutputs.phase`: which model the last update fed.
+PHASE_NONE, PHASE_NOSLIP, PHASE_SLIP = 0, 1, 2
+
+
+class ControllerOutputs:
+    """Outputs of the controller at one sample (SI units).
+
+    Attributes:
+        u: voltage command to the amplifier [V].
+        tau_f_hat: observed disturbance torque [N m].
+        F_hat: estimated drive force after the T3 low-pass [N].
+        v_hat: estimated vehicle speed [m/s].
+        slip_hat: estimated slip ratio (r w - v_hat) / max(|r w|, |v_hat|, v_eps) [-].
+        slip_detect: slip ratio used for detection, with the wheel speed lagged like v_hat [-].
+        J_hat: inertia estimate used by the observer [kg m^2].
+        B_hat: viscous friction estimate [N m s/rad].
+        M_hat: vehicle mass estimate used by the speed estimator [kg].
+        theta1_noslip: no-slip estimate of J + M r^2 [kg m^2].
+        theta2_noslip: no-slip estimate of B + C r^2 [N m s/rad].
+        theta3_noslip: no-slip estimate of D [N m].
+        tau_c_hat: friction-torque parameter of the slip model variant [N m] (0 for ``paper``).
+        lambda_f: forgetting factor of the slip RLS [-].
+        lambda_f_noslip: forgetting factor of the no-slip RLS [-].
+        slip_detected: deep slip detected at the last update [bool].
+        phase: model fed at the last update: 0 none, 1 no-slip, 2 slip.
+    """
+
+    __slots__ = ("u", "tau_f_hat", "F_hat", "v_hat", "slip_hat", "slip_detect", "J_hat", "B_hat", "M_hat",
+                 "theta1_noslip", "theta2_noslip", "theta3_noslip", "tau_c_hat", "lambda_f", "lambda_f_noslip",
+                 "slip_detected", "phase")
+
+    def as_dict(self) -> dict:
+        """All outputs as a name -> value dict."""
+        return {name: getattr(self, name) for name in self.__slots__}
+
+
+#: Names of the real-valued outputs, in the order of :class:`ControllerOutputs`.
+OUTPUT_NAMES = ControllerOutputs.__slots__
+
+
+class AntiSlipController:
+    """Adaptive anti-slip controller: observer, speed estimator, feedback and RLS estimation.
+
+    Args:
+        params: the parameters (validated here; a :class:`ParameterError` names the offending one).
+    """
+
+    def __init__(self, params: ControllerParameters | None = None):
+        self.params = params if params is not None else ControllerParameters()
+        self.params.validate()
+        self._configure()
+        self.reset()
+
+    # -- configuration ----------------------------------------------------------------------------
+    #: Parameters that may change while running (they hold no state); all others need :meth:`reset`.
+    TUNABLE = ("K_fb", "u_fb_max", "mode")
+
+    def set_parameter(self, name: str, value, apply: bool = True) -> None:
+        """Set one parameter [its SI unit].
+
+        Args:
+            name: a field of :class:`ControllerParameters`.
+            value: the new value (checked against the field's constraint at once).
+            apply: validate the whole set and take the value into use now: a tunable parameter
+                (:attr:`TUNABLE`) keeps the state, any other resets the controller. With
+                ``apply=False`` the value is only stored (several related parameters can then be
+                changed in any order) until :meth:`apply_parameters`.
+
+        Raises:
+            ParameterError: unknown name, invalid value, or (with ``apply``) an invalid combination;
+                the previous value is kept.
+        """
+        meta = {n: m for n, _d, m in describe(ControllerParameters)}
+        if name not in meta:
+            raise ParameterError(f"the controller has no parameter {name!r}; parameters: {', '.join(meta)}")
+        value = check_value(name, value, meta[name]["constraint"], "controller parameter")
+        old = getattr(self.params, name)
+        setattr(self.params, name, value)
+        if not apply:
+            return
+        try:
+            self.params.validate()
+        except ParameterError:
+            setattr(self.params, name, old)
+            raise
+        self._configure()
+        if name not in self.TUNABLE:
+            self.reset()
+
+    def apply_parameters(self) -> None:
+        """Validate the parameters and restart from the initial state with them.
+
+        Raises:
+            ParameterError: naming the offending parameter.
+        """
+        self.params.validate()
+        self._configure()
+        self.reset()
+
+    def _configure(self) -> None:
+        """Precompute every coefficient from the parameters."""
+        p = self.params
+        T = p.T
+        self._half_T = 0.5 * T
+        self._a = 1.0 / p.T2
+        self._beta_q, self._gamma_q = lag_coefficients(p.T2, T)
+        self._g0 = g0_coefficients(p.T1, T)
+        self._g1 = g1_coefficients(p.T1, T)
+        self._feedback = 0.0 if p.mode == "open_loop" else p.K_fb
+        self._estimate = p.mode != "fixed"
+        self._paper = p.slip_model == "paper"
+        self._n_pre = int(math.ceil(4.0 * p.T1 / T - 1e-9))
+        self._n_post = max(1, int(math.ceil((p.T2 + p.T3) / T - 1e-9)))
+        self._need = self._n_pre + self._n_post + 1
+        r2 = p.r * p.r
+        self._r2 = r2
+        theta1_0 = p.J0 + p.M0 * r2
+        theta2_0 = p.B0 + p.C * r2
+        scale_b = max(theta2_0, p.J0 / 1.0)  # a finite prior even for B0 = 0: J0 per second
+        P0 = p.P0
+        self._ns_init = ((theta1_0, theta2_0, p.D),
+                         (P0 * theta1_0 ** 2, P0 * scale_b ** 2, P0 * max(p.D, 1e-4) ** 2))
+        self._ns_bounds = ((p.J_min + p.M_min * r2, 0.0, 0.0),
+                           (p.J_max + p.M_max * r2, p.B_max + p.C * r2, 4.0 * p.D + 1e-2))
+        tau_max = 4.0 * p.D + 0.1
+        if self._paper:
+            self._sl_init = ((p.J0, p.B0), (P0 * p.J0 ** 2, P0 * scale_b ** 2))
+            self._sl_bounds = ((p.J_min, 0.0), (p.J_max, p.B_max))
+        else:
+            self._sl_init = ((p.J0, p.D), (P0 * p.J0 ** 2, P0 * max(p.D, 1e-4) ** 2))
+            self._sl_bounds = ((p.J_min, -tau_max), (p.J_max, tau_max))
+
+    # -- state ------------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Back to the initial state: everything at rest, estimates at the initial guesses."""
+        p = self.params
+        self._obs = DisturbanceObserver(p.T2, p.T, p.Kt, p.B0)
+        self._lag_f = Lag(p.T3, p.T)  # T3 low-pass of the J-independent part of F_hat
+        self._lag_x = Lag(p.T3, p.T)  # T3 low-pass of the part of F_hat per unit J_hat
+        self._lag_vw = Lag(p.T3, p.T)  # T3 low-pass of r Q[w] (lag-matched wheel speed)
+        self._f_tau = Biquad(*self._g0)
+        self._f_w = Biquad(*self._g0)
+        self._f_wdot = Biquad(*self._g1)
+        self._f_sgn = Biquad(*self._g0)
+        (t0, P0d), (lo, hi) = self._ns_init, self._ns_bounds
+        self._rls_ns = RLS3(t0, P0d, p.lambda_f0, p.mu_f, lo, hi, P_cap=P0d)
+        (t0, P0d), (lo, hi) = self._sl_init, self._sl_bounds
+        self._rls_sl = RLS2(t0, P0d, p.lambda_f0, p.mu_f, lo, hi, P_cap=P0d)
+        self._c_y = 0.0  # Q[D sgn w]: output and input of the previous sample
+        self._c_x = 0.0
+        # body model as momenta: v_hat = (p1 - J_hat px) / M_hat, so that v_hat is always the estimate
+        # that the current J_hat and M_hat give (no memory of earlier wrong guesses)
+        self._p1 = self._px = 0.0  # [N s], [N s / (kg m^2)]
+        self._f1 = self._x = 0.0  # low-passed inputs of the previous sample
+        self._v = 0.0  # v_hat of the previous sample [m/s]
+        self._F_hold = 0.0  # estimated tyre force held while the wheel stands still [N]
+        self.J_hat = p.J0
+        self.M_hat = p.M0
+        self.B_hat = p.B0
+        self._trusted = p.noslip_samples == 0
+        self._ns_updates = 0
+        self._slip = False
+        self._phase = PHASE_NONE
+        self._run_slip = 0
+        self._run_ns = 0
+        self._episode = False
+        n = self._n_post
+        self._buffer = [None] * n
+        self._index = 0
+        self._cache_key = None
+        self._cache = None
+        self.k = 0  # samples advanced since reset
+
+    @property
+    def noslip_identified(self) -> bool:
+        """True once the no-slip model counts as identified (slip detection gates the models)."""
+        return self._trusted
+
+    # -- per sample -------------------------------------------------------------------------------
+    def _signals(self, i: float, w: float, u_r: float) -> tuple:
+        """Everything at the current sample that depends on the inputs; no state change."""
+        if not (math.isfinite(i) and math.isfinite(w) and math.isfinite(u_r)):
+            raise ValueError(f"controller inputs must be finite, got i={i!r}, w={w!r}, u_r={u_r!r}")
+        p = self.params
+        J_hat, M_hat = self.J_hat, self.M_hat
+        q1, q2 = self._obs.filtered(i, w)
+        xi = self._a * (w - q2)  # Q s w [rad/s^2]
+        tau = q1 - J_hat * xi
+        v_prev = self._v
+        if abs(w) >= p.w_stop:
+            moving = True
+            x_c = p.D if w > 0.0 else -p.D
+            c = self._beta_q * self._c_y + self._gamma_q * (x_c + self._c_x)
+            f1_raw = (q1 - c) / p.r  # drive force without the inertial term [N]
+            x_raw = xi / p.r  # drive force per unit J_hat [N/(kg m^2)]
+        else:
+            # standing wheel: its friction is static friction and the tyre force is not observable. The
+            # vehicle keeps sliding with the last estimated force while that force decelerates it.
+            moving = False
+            x_c = c = tau
+            f1_raw = self._F_hold if v_prev * self._F_hold < 0.0 else 0.0
+            x_raw = 0.0
+        f1 = self._lag_f.output(f1_raw)
+        x = self._lag_x.output(x_raw)
+        h = self._half_T * p.C / M_hat
+        g = 1.0 / (1.0 + h)
+        p1 = (self._p1 * (1.0 - h) + self._half_T * (f1 + self._f1)) * g
+        px = (self._px * (1.0 - h) + self._half_T * (x + self._x)) * g
+        F = f1 - J_hat * x
+        v_raw = (p1 - J_hat * px) / M_hat
+        v_wf = self._lag_vw.output(p.r * q2)
+        if not moving and v_raw * v_prev <= 0.0:
+            v_raw = 0.0  # stopped: friction does not reverse the motion
+        elif (v_raw > v_wf and F > 0.0 and f1 > 0.0) or (v_raw < v_wf and F < 0.0 and f1 < 0.0):
+            # A driving tyre cannot let the body overtake the wheel, nor a braking one the reverse. Where
+            # the force estimate and the motor's drive force f1 (independent of J_hat) agree on the
+            # direction, v_hat is projected onto the possible side of the equally lagged wheel speed,
+            # state included (so an estimation error cannot accumulate into v_hat and feed back).
+            v_raw = v_wf
+            p1 = M_hat * v_wf + J_hat * px
+        slip_det = (v_wf - v_raw) / max(abs(v_wf), abs(v_raw), p.v_eps)
+        v_hat = v_raw
+        v_w = p.r * w
+        slip_hat = (v_w - v_hat) / max(abs(v_w), abs(v_hat), p.v_eps)
+        correction = self._feedback * (v_w - v_hat)
+        lim = p.u_fb_max
+        u = u_r - (lim if correction > lim else -lim if correction < -lim else correction)
+        return (u, tau, F, v_hat, slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1, px, moving, v_wf,
+                v_raw)
+
+    def output(self, i: float, w: float, u_r: float) -> ControllerOutputs:
+        """Outputs at the current sample for inputs ``i`` [A], ``w`` [rad/s], ``u_r`` [V]; no state change.
+
+        Raises:
+            ValueError: an input is not finite.
+        """
+        key = (i, w, u_r)
+        if key == self._cache_key:
+            s = self._cache
+        else:
+            s = self._signals(i, w, u_r)
+            self._cache_key, self._cache = key, s
+        out = ControllerOutputs()
+        out.u, out.tau_f_hat, out.F_hat, out.v_hat, out.slip_hat, out.slip_detect = s[:6]
+        out.J_hat, out.B_hat, out.M_hat = self.J_hat, self.B_hat, self.M_hat
+        ns = self._rls_ns
+        out.theta1_noslip, out.theta2_noslip, out.theta3_noslip = ns.t1, ns.t2, ns.t3
+        out.tau_c_hat = 0.0 if self._paper else self._rls_sl.t2
+        out.lambda_f, out.lambda_f_noslip = self._rls_sl.lam, ns.lam
+        out.slip_detected, out.phase = self._slip, self._phase
+        return out
+
+    def update(self, i: float, w: float, u_r: float) -> None:
+        """Advance the state by one period T with the inputs of the current sample.
+
+        Raises:
+            ValueError: an input is not finite.
+        """
+        key = (i, w, u_r)
+        s = self._cache if key == self._cache_key else self._signals(i, w, u_r)
+        self._cache_key = self._cache = None
+        (u, tau, F, v_hat, slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1, px, moving, v_wf,
+         v_raw) = s
+        p = self.params
+        # observer, Coulomb lag, force low-passes, body momenta, lag-matched wheel speed
+        self._obs.advance(i, w, q1, q2)
+        self._c_y, self._c_x = c, x_c
+        if moving:
+            self._F_hold = F
+        elif v_raw == 0.0:
+            # the vehicle has stopped: forget the impulse history
+            self._F_hold = f1_raw = x_raw = f1 = x = p1 = px = 0.0
+        self._lag_f.advance(f1_raw, f1)
+        self._lag_x.advance(x_raw, x)
+        self._f1, self._x, self._p1, self._px, self._v = f1, x, p1, px, v_raw
+        self._lag_vw.advance(p.r * q2, v_wf)
+        # estimation filters, eq. (20)
+        tau_a = self._f_tau.update(p.Kt * i)
+        w_a = self._f_w.update(w)
+        w_a_dot = self._f_wdot.update(w)
+        s_a = self._f_sgn.update(1.0 if w > 0.0 else -1.0 if w < 0.0 else 0.0)
+        self.k += 1
+        if not self._estimate:
+            return
+        self._estimation_step(w, slip_det, F, f1, (tau_a, w_a, w_a_dot, s_a, tau))
+
+    def _estimation_step(self, w: float, slip_det: float, F: float, f1: float, data: tuple) -> None:
+        """Slip detection, model selection through the delay line, RLS updates and the derived estimates."""
+        p = self.params
+        moving = abs(w) > p.w_min
+        if self._trusted:
+            if self._slip:
+                self._slip = moving and abs(slip_det) >= p.slip_off
+            else:
+                # the slip must have the direction of the tyre force (by the estimate or by the motor)
+                self._slip = moving and abs(slip_det) > p.slip_on and (slip_det * F > 0.0 or slip_det * f1 > 0.0)
+            cond_slip = self._slip
+            cond_ns = moving and abs(slip_det) < p.slip_grip
+        else:
+            cond_slip = False
+            cond_ns = moving
+        self._run_slip = self._run_slip + 1 if cond_slip else 0
+        self._run_ns = self._run_ns + 1 if cond_ns else 0
+        # delay line: the sample n_post periods old is used once its whole window satisfied the condition
+        buf, idx = self._buffer, self._index
+        old = buf[idx]
+        buf[idx] = data
+        self._index = idx + 1 if idx + 1 < len(buf) else 0
+        self._phase = PHASE_NONE
+        if old is None:
+            return
+        tau_a, w_a, w_a_dot, s_a, tau_hat = old
+        if self._run_ns >= self._need:
+            self._rls_ns.update(w_a_dot, w_a, s_a, tau_a)
+            self._ns_updates += 1
+            self._phase = PHASE_NOSLIP
+            if not self._trusted and self._ns_updates >= p.noslip_samples:
+                self._trusted = True
+        if self._run_slip >= self._need:
+            rls = self._rls_sl
+            if self._paper:
+                rls.update(w_a_dot, w_a, tau_a - tau_hat)  # eq. (24) as printed
+            else:
+                y = tau_a - self.B_hat * w_a
+                if not self._episode:
+                    # new slip episode: the friction torque is a new unknown; start it from this sample
+                    rls.t2 = min(max(y - rls.t1 * w_a_dot, rls.lo[1]), rls.hi[1])
+                    rls.p22, rls.p12 = self._sl_init[1][1], 0.0
+                rls.update(w_a_dot, 1.0, y)
+            self._episode = True
+            self._phase = PHASE_SLIP
+            # J cannot exceed J + M r^2 less the smallest mass: keep J_hat consistent with theta1
+            j_top = self._rls_ns.t1 - p.M_min * self._r2
+            self.J_hat = rls.t1 if rls.t1 <= j_top else max(j_top, p.J_min)
+        elif self._run_slip == 0:
+            self._episode = False
+        ns = self._rls_ns
+        if self._trusted:
+            # until the no-slip model is identified, the speed estimator keeps M0 (as in fixed mode)
+            m = (ns.t1 - self.J_hat) / self._r2
+            self.M_hat = p.M_min if m < p.M_min else p.M_max if m > p.M_max else m
+        if self._paper:
+            self.B_hat = self._rls_sl.t2
+        else:
+            b = ns.t2 - p.C * self._r2
+            self.B_hat = 0.0 if b < 0.0 else p.B_max if b > p.B_max else b
+
+    def step(self, i: float, w: float, u_r: float) -> ControllerOutputs:
+        """:meth:`output` then :meth:`update` with the same inputs; returns the outputs of this sample."""
+        out = self.output(i, w, u_r)
+        self.update(i, w, u_r)
+        return out
+
+
+def make_controller(**overrides) -> AntiSlipController:
+    """A controller with default parameters except ``overrides`` (field name -> value).
+
+    Raises:
+        ParameterError: an unknown name or an invalid value.
+    """
+    ctrl = AntiSlipController()
+    for name, value in overrides.items():
+        ctrl.set_parameter(name, value, apply=False)
+    ctrl.apply_parameters()
+    return ctrl

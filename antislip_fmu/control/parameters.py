@@ -1,0 +1,95 @@
+"""Parameters of the adaptive anti-slip controller (field names are the FMU parameter names).
+
+Start values: the paper's Table I for the known constants, its sampling period and feedback gain, and
+the choices documented in docs/estimation.md for what the paper leaves open (T1, T2, T3, P0,
+lambda_f0, slip thresholds, bounds).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..parameters import ParameterError, parameter, validate as validate_fields
+
+#: Controller modes: no feedback / feedback with the initial guesses / feedback with estimation.
+MODES = ("open_loop", "fixed", "adaptive")
+
+#: Slip-phase estimation models: eq. (24) as printed, or the variant that converges (docs/estimation.md).
+SLIP_MODELS = ("friction_offset", "paper")
+
+
+@dataclass
+class ControllerParameters:
+    """Controller parameters in SI units (see docs/estimation.md and docs/controller.md)."""
+
+    # sampling and dynamics
+    T: float = parameter(1.0e-3, "s", "sampling period of the controller", "positive")
+    T1: float = parameter(1.0e-2, "s", "time constant of the estimation filters G0, G1 (eq. 20)", "positive")
+    T2: float = parameter(1.0e-2, "s", "disturbance observer time constant, pole a = 1/T2 (eq. 7)", "positive")
+    T3: float = parameter(5.0e-3, "s", "low-pass of the estimated drive force before the body model (Fig. 3)",
+                          "positive")
+    K_fb: float = parameter(1.0, "V.s/m", "feedback gain on r w - v_hat (eq. 12; 1 in the paper)", "nonnegative")
+    u_fb_max: float = parameter(1.0, "V", "bound of the feedback correction |K_fb (r w - v_hat)|", "positive")
+    mode: str = parameter("adaptive", "", "open_loop: u = u_r; fixed: feedback with J0, M0; "
+                          "adaptive: feedback with the estimates", MODES)
+    slip_model: str = parameter("friction_offset", "", "slip-phase estimator: friction_offset (converges) "
+                                "or paper (eq. 24 as printed)", SLIP_MODELS)
+    # initial guesses
+    J0: float = parameter(4.00e-5, "kg.m2", "initial guess of the wheel and rotor inertia J", "positive")
+    B0: float = parameter(2.48e-5, "N.m.s/rad", "viscous friction B (used by the observer, initial guess)",
+                          "nonnegative")
+    M0: float = parameter(0.06, "kg", "initial guess of the vehicle mass M", "positive")
+    # known constants
+    Kt: float = parameter(0.07154, "N.m/A", "torque constant of the motor", "positive")
+    D: float = parameter(7.84e-3, "N.m", "Coulomb friction torque of the wheel", "nonnegative")
+    r: float = parameter(0.03, "m", "wheel radius", "positive")
+    C: float = parameter(0.0, "N.s/m", "viscous friction of the vehicle body", "nonnegative")
+    # recursive least squares
+    P0: float = parameter(1.0e4, "1/(N.m)2", "initial RLS covariance, relative: P(0) = P0 diag(theta0^2)",
+                          "positive")
+    lambda_f0: float = parameter(0.95, "1", "initial forgetting factor lambda_f(0) (eq. 25)", "fraction")
+    mu_f: float = parameter(0.01, "1", "rate of the variable forgetting factor mu (eq. 25)", "fraction")
+    noslip_samples: int = parameter(2000, "1", "no-slip RLS updates on all moving samples before slip "
+                                    "detection takes over (0: J0 + M0 r^2 is already identified)", "nonnegative")
+    # slip detection and validity of the models
+    slip_on: float = parameter(0.3, "1", "estimated slip ratio above which the slip model runs", "positive")
+    slip_off: float = parameter(0.2, "1", "estimated slip ratio below which the slip model stops", "positive")
+    slip_grip: float = parameter(0.02, "1", "estimated slip ratio below which the no-slip model runs", "positive")
+    w_min: float = parameter(2.0, "rad/s", "wheel speed below which no model is updated", "positive")
+    w_stop: float = parameter(0.3, "rad/s", "wheel speed below which the wheel counts as standing still",
+                              "positive")
+    v_eps: float = parameter(0.05, "m/s", "floor of the slip-ratio denominator", "positive")
+    # bounds of the estimates (projection)
+    J_min: float = parameter(1.0e-5, "kg.m2", "lower bound of J_hat", "positive")
+    J_max: float = parameter(4.0e-4, "kg.m2", "upper bound of J_hat", "positive")
+    B_max: float = parameter(1.0e-3, "N.m.s/rad", "upper bound of B_hat (lower bound 0)", "nonnegative")
+    M_min: float = parameter(0.01, "kg", "lower bound of M_hat", "positive")
+    M_max: float = parameter(1.0, "kg", "upper bound of M_hat", "positive")
+
+    def validate(self) -> None:
+        """Check every field and the relations between them.
+
+        Raises:
+            ParameterError (a ValueError): naming the parameter, its value and what is allowed.
+        """
+        validate_fields(self, "controller parameter")
+        _order(self, "J_min", "J0", "J_max")
+        _order(self, "M_min", "M0", "M_max")
+        _order(self, "slip_grip", "slip_off", "slip_on")
+        if self.B0 > self.B_max:
+            raise ParameterError(f"controller parameter B0 = {self.B0!r} must be <= B_max = {self.B_max!r}")
+        if self.T1 < self.T or self.T2 < self.T or self.T3 < self.T:
+            bad = min(("T1", self.T1), ("T2", self.T2), ("T3", self.T3), key=lambda nv: nv[1])
+            raise ParameterError(f"controller parameter {bad[0]} = {bad[1]!r} must be >= the sampling period "
+                                 f"T = {self.T!r} (a filter faster than the sampling cannot be realised)")
+        if self.w_stop >= self.w_min:
+            raise ParameterError(f"controller parameter w_stop = {self.w_stop!r} must be < w_min = {self.w_min!r}")
+        if int(self.noslip_samples) != self.noslip_samples:
+            raise ParameterError(f"controller parameter noslip_samples = {self.noslip_samples!r} must be an integer")
+
+
+def _order(p: ControllerParameters, lo: str, mid: str, hi: str) -> None:
+    a, b, c = getattr(p, lo), getattr(p, mid), getattr(p, hi)
+    if not (a <= b <= c):
+        raise ParameterError(f"controller parameter {mid} = {b!r} must lie in [{lo}, {hi}] = [{a!r}, {c!r}]")
+

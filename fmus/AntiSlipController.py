@@ -1,0 +1,117 @@
+"""AntiSlipController: FMI 2.0 Co-Simulation adapter of :class:`antislip_fmu.control.AntiSlipController`.
+
+Thin by design: it registers the controller's parameters, its inputs ``i``, ``w``, ``u_r`` and its
+outputs, and calls the controller. Build with ``antislip build`` (which also writes units and the
+model structure: ``u`` and the observer-based outputs depend directly on the inputs).
+
+Sampled-data semantics: the output getters compute the outputs lazily from the inputs currently set
+(the controller's ``output()``, cached until an input changes or a step is taken); ``do_step`` advances
+the controller by one sampling period with those inputs (``update()``). The communication step should
+equal the sampling period ``T``; an integer multiple n T runs n samples with the inputs held.
+"""
+
+import math
+
+from pythonfmu import DefaultExperiment, Fmi2Slave
+from pythonfmu.variables import Boolean, Integer
+
+from antislip_fmu import __version__
+from antislip_fmu.control import AntiSlipController as Controller
+from antislip_fmu.control import ControllerParameters
+from antislip_fmu.fmi_support import AdapterVariables, fmu_adapter
+
+#: The inputs: (name, unit, description, start value).
+INPUTS = (
+    ("i", "A", "measured armature current (current detector)", 0.0),
+    ("w", "rad/s", "measured wheel angular velocity (encoder)", 0.0),
+    ("u_r", "V", "voltage command", 0.3),
+)
+#: Direct-feedthrough outputs: (name, unit, description, inputs it depends on at the same instant).
+FEEDTHROUGH = ("i", "w", "u_r")
+OUTPUTS = (
+    ("u", "V", "voltage command to the current amplifier, u_r - K_fb (r w - v_hat)", FEEDTHROUGH),
+    ("tau_f_hat", "N.m", "observed disturbance torque (eq. 7)", ("i", "w")),
+    ("F_hat", "N", "estimated tyre drive force after the T3 low-pass", ("i", "w")),
+    ("v_hat", "m/s", "estimated vehicle speed (eq. 9)", ("i", "w")),
+    ("slip_hat", "1", "estimated slip ratio (r w - v_hat) / max(|r w|, |v_hat|, v_eps)", ("i", "w")),
+    ("slip_detect", "1", "slip ratio used for detection (wheel speed lagged like v_hat)", ("i", "w")),
+    ("J_hat", "kg.m2", "inertia estimate used by the observer", ()),
+    ("B_hat", "N.m.s/rad", "viscous friction estimate", ()),
+    ("M_hat", "kg", "vehicle mass estimate, (theta1_noslip - J_hat) / r^2", ()),
+    ("theta1_noslip", "kg.m2", "no-slip estimate of J + M r^2", ()),
+    ("theta2_noslip", "N.m.s/rad", "no-slip estimate of B + C r^2", ()),
+    ("theta3_noslip", "N.m", "no-slip estimate of D", ()),
+    ("tau_c_hat", "N.m", "friction torque parameter of the friction_offset slip model", ()),
+    ("lambda_f", "1", "forgetting factor of the slip-model RLS", ()),
+    ("lambda_f_noslip", "1", "forgetting factor of the no-slip RLS", ()),
+)
+
+
+@fmu_adapter
+class AntiSlipController(Fmi2Slave):
+    """Adaptive anti-slip controller: disturbance observer, speed estimator, feedback, RLS."""
+
+    author = "antislip-fmu"
+    description = "Adaptive anti-slip controller of Ratiroch-Anant et al. (2006): observer, RLS, feedback"
+    version = __version__
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)  # = example input
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.ctrl = Controller(ControllerParameters())
+        self.inputs = {name: start for name, _u, _d, start in INPUTS}
+        self._key = None
+        self._out = None
+        self._initialised = False
+        self.variables = AdapterVariables(self)
+        tunable = set(Controller.TUNABLE)
+        self.variables.parameters(ControllerParameters, lambda name: getattr(self.ctrl.params, name),
+                                  self._set_parameter,
+                                  fixed=[n for n in ControllerParameters.__dataclass_fields__ if n not in tunable])
+        for name, unit, text, _start in INPUTS:
+            self.variables.real_input(name, unit, text, lambda n=name: self.inputs[n],
+                                      lambda value, n=name: self._set_input(n, value))
+        for name, unit, text, depends in OUTPUTS:
+            self.variables.output(name, unit, text, lambda n=name: getattr(self._outputs(), n), depends_on=depends)
+        self.variables.output("slip_detected", "", "deep slip detected at the last step (slip model active)",
+                              lambda: bool(self._outputs().slip_detected), kind=Boolean)
+        self.variables.output("phase", "", "model fed at the last step: 0 none, 1 no-slip, 2 slip",
+                              lambda: int(self._outputs().phase), kind=Integer)
+
+    def _set_parameter(self, name, value) -> None:
+        # during initialisation values are staged (checked one by one) and applied together at its end;
+        # afterwards only tunable parameters can change, checked against the whole set
+        self.ctrl.set_parameter(name, value, apply=self._initialised)
+
+    def _set_input(self, name: str, value: float) -> None:
+        value = float(value)
+        if not math.isfinite(value):
+            raise ValueError(f"controller input {name} = {value!r} must be finite")
+        self.inputs[name] = value
+
+    def _outputs(self):
+        """Controller outputs for the inputs currently set (computed once per step and input set)."""
+        key = (self.inputs["i"], self.inputs["w"], self.inputs["u_r"], self.ctrl.k)
+        if key != self._key:
+            self._out = self.ctrl.output(key[0], key[1], key[2])
+            self._key = key
+        return self._out
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self._initialised = False  # parameters set from here to the end of initialisation are staged
+
+    def exit_initialization_mode(self):
+        self.ctrl.apply_parameters()  # validates the whole set: an invalid one is an FMI error
+        self._key = None
+        self._initialised = True
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        T = self.ctrl.params.T
+        n = int(round(step_size / T))
+        if n < 1 or abs(n * T - step_size) > 1e-9 * step_size:
+            raise ValueError(f"AntiSlipController samples at T = {T!r} s: the communication step must be T or an "
+                             f"integer multiple of it, got {step_size!r} s")
+        i, w, u_r = self.inputs["i"], self.inputs["w"], self.inputs["u_r"]
+        for _ in range(n):  # n samples per step: the inputs are held over the step
+            self.ctrl.update(i, w, u_r)
+        return True

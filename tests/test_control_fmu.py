@@ -1,0 +1,160 @@
+"""The AntiSlipController FMU: fmpy validate, fmpy simulate with the shipped input file, the same
+numbers as the in-process controller, direct feedthrough, and clear FMI errors."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.validation import validate_fmu
+
+from fmu_helpers import logged_fmu
+
+from antislip_fmu.control import AntiSlipController, ControllerParameters
+
+FMPY = [sys.executable, "-m", "fmpy"]
+EXAMPLE_INPUT = Path(__file__).resolve().parents[1] / "fmus" / "controller_example_input.csv"
+STATE_OUTPUTS = ("J_hat", "B_hat", "M_hat", "theta1_noslip", "theta2_noslip", "theta3_noslip", "tau_c_hat",
+                 "lambda_f", "lambda_f_noslip")
+FEEDTHROUGH_OUTPUTS = ("u", "tau_f_hat", "F_hat", "v_hat", "slip_hat", "slip_detect")
+
+
+@pytest.fixture(scope="module")
+def controller_fmu(built_fmus) -> Path:
+    return built_fmus["AntiSlipController"]
+
+
+def test_fmpy_validate_reports_no_problem(controller_fmu):
+    assert validate_fmu(str(controller_fmu)) == []
+    run = subprocess.run(FMPY + ["validate", str(controller_fmu)], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "No problems found" in run.stdout
+
+
+def test_model_description_contract(controller_fmu):
+    md = read_model_description(str(controller_fmu))
+    by_name = {v.name: v for v in md.modelVariables}
+    assert md.modelName == "AntiSlipController"
+    assert [v.name for v in md.modelVariables if v.causality == "input"] == ["i", "w", "u_r"]
+    for name, unit in {"i": "A", "w": "rad/s", "u_r": "V", "u": "V", "tau_f_hat": "N.m", "v_hat": "m/s",
+                       "J_hat": "kg.m2", "B_hat": "N.m.s/rad", "M_hat": "kg", "T": "s", "T1": "s", "T2": "s",
+                       "T3": "s", "J0": "kg.m2", "B0": "N.m.s/rad", "M0": "kg", "Kt": "N.m/A", "D": "N.m",
+                       "r": "m", "C": "N.s/m", "K_fb": "V.s/m"}.items():
+        assert by_name[name].unit == unit, name
+    defaults = ControllerParameters()
+    for name in ("T", "T1", "T2", "T3", "K_fb", "J0", "B0", "M0", "Kt", "D", "r", "C", "lambda_f0", "mu_f", "P0"):
+        assert by_name[name].causality == "parameter"
+        assert float(by_name[name].start) == getattr(defaults, name), name
+    assert by_name["mode"].start == "adaptive" and by_name["slip_model"].start == "friction_offset"
+    assert by_name["K_fb"].variability == "tunable" and by_name["T1"].variability == "fixed"
+    deps = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs}
+    assert deps["u"] == ["i", "u_r", "w"]
+    assert deps["tau_f_hat"] == ["i", "w"]
+    assert deps["J_hat"] == [] and deps["M_hat"] == []
+    assert [u.variable.name for u in md.initialUnknowns] == [u.variable.name for u in md.outputs]
+
+
+def _in_process_like_fmpy(rows):
+    """What fmpy records: row 0 after initialisation, row k+1 after the k-th doStep with the inputs
+    of sample k still set (fmpy applies the next inputs only before the next step)."""
+    ctrl = AntiSlipController()
+    records = [ctrl.output(*rows[0]).as_dict()]
+    for i, w, u_r in rows[:-1]:
+        ctrl.update(i, w, u_r)
+        records.append(ctrl.output(i, w, u_r).as_dict())
+    return records
+
+
+def test_fmpy_simulate_with_the_example_input_reproduces_the_in_process_controller(controller_fmu, tmp_path):
+    out = tmp_path / "out.csv"
+    run = subprocess.run(FMPY + ["simulate", str(controller_fmu), "--input-file", str(EXAMPLE_INPUT),
+                                 "--stop-time", "1.0", "--output-file", str(out)],
+                         capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert run.returncode == 0, run.stdout + run.stderr
+    data = np.genfromtxt(out, delimiter=",", names=True)
+    inputs = np.genfromtxt(EXAMPLE_INPUT, delimiter=",", names=True)
+    assert len(data) == len(inputs) == 1001
+    np.testing.assert_array_equal(data["time"], inputs["time"])
+    expected = _in_process_like_fmpy(list(zip(inputs["i"], inputs["w"], inputs["u_r"])))
+    for name in STATE_OUTPUTS + FEEDTHROUGH_OUTPUTS:
+        np.testing.assert_allclose(data[name], [r[name] for r in expected], rtol=1e-12, atol=1e-15, err_msg=name)
+    assert data["J_hat"][0] == 4e-5 and np.ptp(data["theta1_noslip"]) > 0  # it estimated something
+    assert data["u"].min() < 0.2  # the feedback acted on the slip of the recorded start
+
+
+def test_outputs_follow_the_inputs_at_the_same_instant(controller_fmu):
+    """Direct feedthrough: changing w changes u before any step, by -K_fb r per rad/s (at rest)."""
+    with logged_fmu(controller_fmu) as fmu:
+        fmu.initialize({"K_fb": 2.0})
+        fmu.set("u_r", 0.3)
+        fmu.set("w", 0.0)
+        (u0,) = fmu.get("u")
+        fmu.set("w", 10.0)
+        (u1, v_hat) = fmu.get("u", "v_hat")
+        assert u0 == pytest.approx(0.3, abs=1e-12)
+        assert u1 == pytest.approx(0.3 - 2.0 * (0.03 * 10.0 - v_hat), rel=1e-12)
+        assert u1 < u0
+        fmu.fmu.doStep(0.0, 1e-3)  # the step uses the inputs currently set
+        fmu.set("w", 10.0)
+        assert fmu.get("J_hat") == [4e-5]
+
+
+@pytest.mark.parametrize("name,value,text", [
+    ("T1", -1.0, "T1 = -1.0 must be > 0"),
+    ("T2", 0.0, "T2 = 0.0 must be > 0"),
+    ("lambda_f0", 1.5, "lambda_f0 = 1.5 must lie in (0, 1]"),
+    ("lambda_f0", 0.0, "lambda_f0 = 0.0 must lie in (0, 1]"),
+    ("J0", float("nan"), "J0 = nan must be a finite number"),
+    ("mode", "manual", "mode = 'manual' is not allowed"),
+])
+def test_invalid_parameters_give_an_fmi_error_with_a_clear_message(controller_fmu, name, value, text):
+    with logged_fmu(controller_fmu) as fmu:
+        fmu.fmu.setupExperiment(startTime=0.0)
+        with pytest.raises(FMICallException):
+            fmu.set(name, value)
+        assert any(text in m for m in fmu.messages), fmu.messages
+
+
+def test_an_invalid_combination_fails_at_the_end_of_initialisation(controller_fmu):
+    with logged_fmu(controller_fmu) as fmu:
+        fmu.fmu.setupExperiment(startTime=0.0)
+        fmu.set("J0", 5e-4)  # above J_max = 4e-4: allowed alone, refused as a set
+        fmu.fmu.enterInitializationMode()
+        with pytest.raises(FMICallException):
+            fmu.fmu.exitInitializationMode()
+        assert any("J0 = 0.0005 must lie in [J_min, J_max]" in m for m in fmu.messages), fmu.messages
+
+
+def test_a_step_that_is_not_a_multiple_of_the_sampling_period_is_refused(controller_fmu):
+    with logged_fmu(controller_fmu) as fmu:
+        fmu.initialize()
+        with pytest.raises(FMICallException):
+            fmu.fmu.doStep(0.0, 1.5e-3)
+        assert any("communication step must be T or an integer multiple" in m for m in fmu.messages), fmu.messages
+
+
+def test_a_step_of_n_periods_runs_n_samples_with_the_inputs_held(controller_fmu):
+    inputs = np.genfromtxt(EXAMPLE_INPUT, delimiter=",", names=True)[:400]
+    ctrl = AntiSlipController()
+    with logged_fmu(controller_fmu) as fmu:
+        fmu.initialize()
+        for k in range(0, 400, 4):
+            i, w, u_r = float(inputs["i"][k]), float(inputs["w"][k]), float(inputs["u_r"][k])
+            for name, value in (("i", i), ("w", w), ("u_r", u_r)):
+                fmu.set(name, value)
+            assert fmu.get("u", "J_hat", "theta1_noslip") == pytest.approx(
+                [getattr(ctrl.output(i, w, u_r), n) for n in ("u", "J_hat", "theta1_noslip")], rel=1e-13)
+            fmu.fmu.doStep(k * 1e-3, 4e-3)
+            for _ in range(4):
+                ctrl.update(i, w, u_r)
+
+
+def test_open_loop_mode_through_the_fmu(controller_fmu):
+    result = simulate_fmu(str(controller_fmu), stop_time=0.2, step_size=1e-3, output_interval=1e-3,
+                          start_values={"mode": "open_loop", "u_r": 0.25, "w": 5.0, "i": 0.1}, output=["u"])
+    np.testing.assert_array_equal(result["u"], 0.25)
