@@ -26,6 +26,8 @@ from pathlib import Path
 from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
+from .cosim.recording import atomic_write
+
 PACKAGE_DIR = Path(__file__).resolve().parent
 #: The adapter scripts, next to the package in a source checkout.
 FMU_SOURCE_DIR = PACKAGE_DIR.parent / "fmus"
@@ -122,20 +124,14 @@ def build_fmu(script: str | os.PathLike, dest_dir: str | os.PathLike) -> Path:
         finally:
             sys.modules.pop(script.stem, None)
         target = dest_dir / raw.name
-        fd, partial = tempfile.mkstemp(prefix=f".{raw.stem}.", suffix=".fmu.part", dir=dest_dir)
-        os.close(fd)
-        try:
-            with zipfile.ZipFile(raw) as source, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as out:
-                for item in source.infolist():
-                    data = source.read(item.filename)
-                    if item.filename == "modelDescription.xml":
-                        data = complete_model_description(data, instance.variables.units,
-                                                          instance.variables.output_dependencies)
-                    out.writestr(item, data)
-            os.replace(partial, target)
-        except BaseException:
-            Path(partial).unlink(missing_ok=True)
-            raise
+        with zipfile.ZipFile(raw) as source, atomic_write(target, "wb") as handle, \
+                zipfile.ZipFile(handle, "w", zipfile.ZIP_DEFLATED) as out:
+            for item in source.infolist():
+                data = source.read(item.filename)
+                if item.filename == "modelDescription.xml":
+                    data = complete_model_description(data, instance.variables.units,
+                                                      instance.variables.output_dependencies)
+                out.writestr(item, data)
     return target
 
 
