@@ -27,8 +27,9 @@ def run(params: PlantParameters, u, n: int, h: float = T) -> dict[str, np.ndarra
 
 
 def held_wheel(**overrides) -> PlantParameters:
-    """Parameters with a Coulomb friction so large that the wheel never moves."""
-    return PlantParameters(D=1e3, noise_enabled=False, **overrides)
+    """Parameters with a Coulomb friction so large that the wheel never moves, integrated tightly
+    (these tests check the equations; the default tolerance is checked in test_plant_fmu.py)."""
+    return PlantParameters(D=1e3, noise_enabled=False, rtol=1e-10, **overrides)
 
 
 def test_amplifier_first_order_step():

@@ -134,6 +134,7 @@ class AdaptiveIntegrator:
         t = 0.0
         k1 = f(y[0], y[1], y[2], y[3])
         g0 = event(y) if event is not None else 0.0
+        max_factor = _MAX_FACTOR
         while duration - t > 1e-15 * duration:
             remaining = duration - t
             h = min(self.h, self.max_substep, remaining)
@@ -141,6 +142,7 @@ class AdaptiveIntegrator:
             norm = self.error_norm(y, y_new, err)
             if not norm <= 1.0:  # also catches NaN
                 self.rejected += 1
+                max_factor = 1.0  # no growth right after a rejection (Hairer, Norsett & Wanner II.4)
                 self.h = h * (_MIN_FACTOR if norm != norm else max(_MIN_FACTOR, _SAFETY * norm ** -0.2))
                 if self.h < self.min_substep:
                     raise FloatingPointError(
@@ -157,9 +159,10 @@ class AdaptiveIntegrator:
             self.steps += 1
             t = t + h if h < remaining else duration
             y, k1 = y_new, k7
-            factor = _MAX_FACTOR if norm == 0.0 else min(_MAX_FACTOR, max(_MIN_FACTOR, _SAFETY * norm ** -0.2))
+            factor = max_factor if norm == 0.0 else min(max_factor, max(_MIN_FACTOR, _SAFETY * norm ** -0.2))
             if h == self.h or factor < 1.0:  # grow only from steps not cut short by the interval end
                 self.h = h * factor
+            max_factor = _MAX_FACTOR
         return y, duration, False
 
     @staticmethod

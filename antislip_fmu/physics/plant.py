@@ -60,7 +60,7 @@ class PlantParameters:
     S_v: float = parameter(3.183e-2, "V.s/rad", "speed-to-voltage constant of the speed detector", "positive")
     noise_seed: int = parameter(1, "", "seed of the measurement noise", "finite")
     encoder_ppr: int = parameter(0, "", "encoder pulses per revolution for w_meas (0: no quantisation)", "nonnegative")
-    rtol: float = parameter(1.0e-8, "1", "relative tolerance of the internal integration", "fraction")
+    rtol: float = parameter(1.0e-7, "1", "relative tolerance of the internal integration", "fraction")
     max_substep: float = parameter(1.0e-3, "s", "largest internal integration step", "positive")
 
     def magic_formula(self) -> MagicFormula:
