@@ -76,3 +76,39 @@ def test_run_writes_result_metrics_and_figures(tmp_path, built_fmus):
     assert metrics["metrics"]["distance"] > 0
     for stem in ("speeds", "slip", "torque", "disturbance", "estimates", "overview"):
         assert (out / f"{stem}.png").stat().st_size > 10_000
+
+
+def test_demo_writes_the_comparison_and_prints_the_metrics_table(tmp_path, built_fmus):
+    """Item 5: ``antislip demo`` runs the paper's two scenarios and writes readable figures."""
+    out = tmp_path / "demo"
+    run = antislip("demo", "-o", out, "--fmu-dir", built_fmus["AntiSlipPlant"].parent)
+    assert run.returncode == 0, run.stderr
+    lines = run.stdout.splitlines()
+    assert lines[0].split()[:3] == ["scenario", "peak", "slip"]
+    rows = {line.split()[0]: line.split() for line in lines[2:4]}
+    assert set(rows) == {"paper_open_loop", "paper_adaptive"}
+    assert float(rows["paper_open_loop"][1]) > 0.3  # open loop: the wheel slips
+    assert float(rows["paper_adaptive"][2]) <= 0.1  # adaptive: slip after 0.1 s stays small
+    assert (out / "comparison.png").stat().st_size > 50_000
+    for name in ("paper_open_loop", "paper_adaptive"):
+        assert (out / name / "result.csv").exists() and (out / name / "overview.png").exists()
+
+
+def test_an_incomplete_result_is_not_written_as_a_result(tmp_path):
+    """A failed run leaves result.incomplete.csv and metadata.json, never result.csv or metrics."""
+    from antislip_fmu.cosim import Result, ResultMetadata
+    from antislip_fmu.runner import write_run
+    from antislip_fmu.scenario import load_scenario
+
+    data = np.zeros(3, dtype=[("time", float), ("plant.w", float)])
+    data["time"] = [0.0, 1e-3, 2e-3]
+    metadata = ResultMetadata("gauss-seidel", ("plant", "controller"), 1e-3, 0.0, 0.01, 10, complete=False,
+                              error="plant: fmi2DoStep failed at t = 0.002 s")
+    result = Result(data, metadata)
+    result.scenario = load_scenario({"scenario": {"stop_time": 0.01, "step_size": 1e-3},
+                                     "command": {"type": "step", "amplitude": 0.3}})
+    written = write_run(result, tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["metadata.json", "result.incomplete.csv"]
+    assert {p.name for p in written} == {"metadata.json", "result.incomplete.csv"}
+    meta = json.loads((tmp_path / "metadata.json").read_text())
+    assert meta["complete"] is False and "fmi2DoStep failed" in meta["error"]
