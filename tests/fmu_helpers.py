@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import sys
 from contextlib import contextmanager
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, \
     fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi2 import calloc, free
+
+
+#: The ``fmpy`` command of this interpreter.
+FMPY = [sys.executable, "-m", "fmpy"]
 
 
 class LoggedFMU:

@@ -6,7 +6,6 @@ as the integrator. Used by the plant accuracy tests.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from scipy.integrate import solve_ivp

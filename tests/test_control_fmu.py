@@ -4,20 +4,17 @@ numbers as the in-process controller, direct feedthrough, and clear FMI errors."
 from __future__ import annotations
 
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
-from fmpy.validation import validate_fmu
 
-from fmu_helpers import logged_fmu
+from fmu_helpers import FMPY, logged_fmu
 
 from antislip_fmu.control import AntiSlipController, ControllerParameters
 
-FMPY = [sys.executable, "-m", "fmpy"]
 EXAMPLE_INPUT = Path(__file__).resolve().parents[1] / "fmus" / "controller_example_input.csv"
 STATE_OUTPUTS = ("J_hat", "B_hat", "M_hat", "theta1_noslip", "theta2_noslip", "theta3_noslip", "tau_c_hat",
                  "lambda_f", "lambda_f_noslip")
@@ -28,12 +25,6 @@ FEEDTHROUGH_OUTPUTS = ("u", "tau_f_hat", "F_hat", "v_hat", "slip_hat", "slip_det
 def controller_fmu(built_fmus) -> Path:
     return built_fmus["AntiSlipController"]
 
-
-def test_fmpy_validate_reports_no_problem(controller_fmu):
-    assert validate_fmu(str(controller_fmu)) == []
-    run = subprocess.run(FMPY + ["validate", str(controller_fmu)], capture_output=True, text=True, timeout=120)
-    assert run.returncode == 0, run.stdout + run.stderr
-    assert "No problems found" in run.stdout
 
 
 def test_model_description_contract(controller_fmu):

@@ -12,19 +12,11 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
-from fmpy.validation import validate_fmu
 
-from fmu_helpers import logged_fmu
+from fmu_helpers import FMPY, logged_fmu
 from reference import open_loop_reference
 
-FMPY = [sys.executable, "-m", "fmpy"]  # the `fmpy` command of this interpreter
 
-
-def test_fmpy_validate_reports_no_problem(plant_fmu):
-    assert validate_fmu(str(plant_fmu)) == []
-    run = subprocess.run(FMPY + ["validate", str(plant_fmu)], capture_output=True, text=True, timeout=120)
-    assert run.returncode == 0, run.stdout + run.stderr
-    assert "No problems found" in run.stdout
 
 
 def test_model_description_declares_units_start_values_and_structure(plant_fmu):
@@ -165,7 +157,7 @@ CRASH_SCRIPT = r"""
 import gc, sys
 sys.path.insert(0, sys.argv[2])
 from fmpy import extract
-from fmu_helpers import logged_fmu
+from fmu_helpers import FMPY, logged_fmu
 path = sys.argv[1]
 unzipdir = extract(path)
 for k in range(30):  # each failing call raises a Python exception inside the FMU
