@@ -27,31 +27,9 @@ def _cmd_build(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-class ProgressBar:
-    """A text progress bar on stderr that appears only once a run has lasted more than a second."""
-
-    def __init__(self, label: str, stream=None, delay: float = 1.0):
-        import time
-
-        self._clock = time.monotonic
-        self._start = self._clock()
-        self.label, self.stream, self.delay = label, stream or sys.stderr, delay
-        self.shown = False
-
-    def __call__(self, k: int, n: int) -> None:
-        if not self.shown and self._clock() - self._start < self.delay:
-            return  # short runs finish without a bar
-        self.shown = True
-        width = 30
-        filled = int(width * k / n) if n else width
-        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] {100 * k / max(n, 1):5.1f} %")
-        if k >= n:
-            self.stream.write("\n")
-        self.stream.flush()
-
-
 def _run_one(path, fmu_dir, quiet: bool = False):
     """Run one scenario with a progress bar; returns the result (raises on failure)."""
+    from .progress import ProgressBar
     from .runner import run_scenario
     from .scenario import load_scenario
 
@@ -61,6 +39,7 @@ def _run_one(path, fmu_dir, quiet: bool = False):
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from .build import BuildError
     from .cosim import ConfigurationError, SimulationError
     from .runner import write_run
     from .scenario import ScenarioError
@@ -71,6 +50,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except (ScenarioError, ConfigurationError) as exc:
         print(f"antislip run: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BuildError as exc:
+        print(f"antislip run: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     except SimulationError as exc:
         print(f"antislip run: simulation failed: {exc}", file=sys.stderr)
         if exc.result is not None and len(exc.result):
@@ -83,6 +65,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
+    from .build import BuildError
     from .cosim import ConfigurationError, SimulationError
     from .demo import run_demo
     from .scenario import ScenarioError
@@ -92,6 +75,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     except (ScenarioError, ConfigurationError) as exc:
         print(f"antislip demo: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BuildError as exc:
+        print(f"antislip demo: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     except SimulationError as exc:
         print(f"antislip demo: simulation failed: {exc}", file=sys.stderr)
         return EXIT_FAILED

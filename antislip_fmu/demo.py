@@ -49,9 +49,9 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", fmu_dir: str | os.PathLike
     Returns:
         scenario name -> metrics.
     """
-    from .cli import ProgressBar
     from .metrics import compute_metrics
     from .plots import comparison_figure, save_figures
+    from .progress import ProgressBar
     from .runner import ensure_fmus, run_scenario, true_plant_parameters, write_run
     from .scenario import load_scenario
 
