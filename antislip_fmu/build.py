@@ -26,6 +26,12 @@ from pathlib import Path
 from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
+# Imported here, at the top: a process that later runs a PythonFMU FMU in-process gets the FMU's
+# resources folder (with a bundled copy of pythonfmu, without the binaries) put first on sys.path;
+# a pythonfmu imported after that would build FMUs with no binaries.
+import pythonfmu
+from pythonfmu.builder import FmuBuilder
+
 from .cosim.recording import atomic_write
 
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -102,10 +108,13 @@ def build_fmu(script: str | os.PathLike, dest_dir: str | os.PathLike) -> Path:
     """Build one FMU from an adapter script into ``dest_dir``; return the path of the ``.fmu``.
 
     Raises:
-        BuildError: the script is missing or PythonFMU fails.
+        BuildError: the script is missing, PythonFMU fails, or it has no binary for this platform.
     """
-    from pythonfmu.builder import FmuBuilder
-
+    if not FmuBuilder.has_binary():
+        raise BuildError(f"pythonfmu was imported from {Path(pythonfmu.__file__).parent}, which has no FMU binary "
+                         f"for this platform: a PythonFMU FMU ran in this process before the build and put its "
+                         f"resources folder first on sys.path; build in a fresh process (antislip build) or "
+                         f"import antislip_fmu.build before running FMUs")
     script = Path(script).resolve()
     if not script.is_file():
         raise BuildError(f"FMU script {script} does not exist")
@@ -124,6 +133,10 @@ def build_fmu(script: str | os.PathLike, dest_dir: str | os.PathLike) -> Path:
         finally:
             sys.modules.pop(script.stem, None)
         target = dest_dir / raw.name
+        with zipfile.ZipFile(raw) as zipped:
+            if not any(name.startswith("binaries/") for name in zipped.namelist()):
+                raise BuildError(f"PythonFMU built {raw.name} without binaries (pythonfmu imported from "
+                                 f"{Path(pythonfmu.__file__).parent})")
         with zipfile.ZipFile(raw) as source, atomic_write(target, "wb") as handle, \
                 zipfile.ZipFile(handle, "w", zipfile.ZIP_DEFLATED) as out:
             for item in source.infolist():
