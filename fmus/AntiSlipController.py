@@ -60,8 +60,7 @@ class AntiSlipController(Fmi2Slave):
         super().__init__(**kwargs)
         self.ctrl = Controller(ControllerParameters())
         self.inputs = {name: start for name, _u, _d, start in INPUTS}
-        self._key = None
-        self._out = None
+        self._out = None  # outputs of the current inputs and state; None when they must be recomputed
         self._initialised = False
         self.variables = AdapterVariables(self)
         tunable = set(Controller.TUNABLE)
@@ -82,19 +81,19 @@ class AntiSlipController(Fmi2Slave):
         # during initialisation values are staged (checked one by one) and applied together at its end;
         # afterwards only tunable parameters can change, checked against the whole set
         self.ctrl.set_parameter(name, value, apply=self._initialised)
+        self._out = None
 
     def _set_input(self, name: str, value: float) -> None:
         value = float(value)
         if not math.isfinite(value):
             raise ValueError(f"controller input {name} = {value!r} must be finite")
         self.inputs[name] = value
+        self._out = None
 
     def _outputs(self):
         """Controller outputs for the inputs currently set (computed once per step and input set)."""
-        key = (self.inputs["i"], self.inputs["w"], self.inputs["u_r"], self.ctrl.k)
-        if key != self._key:
-            self._out = self.ctrl.output(key[0], key[1], key[2])
-            self._key = key
+        if self._out is None:
+            self._out = self.ctrl.output(self.inputs["i"], self.inputs["w"], self.inputs["u_r"])
         return self._out
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
@@ -102,7 +101,7 @@ class AntiSlipController(Fmi2Slave):
 
     def exit_initialization_mode(self):
         self.ctrl.apply_parameters()  # validates the whole set: an invalid one is an FMI error
-        self._key = None
+        self._out = None
         self._initialised = True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
@@ -114,4 +113,5 @@ class AntiSlipController(Fmi2Slave):
         i, w, u_r = self.inputs["i"], self.inputs["w"], self.inputs["u_r"]
         for _ in range(n):  # n samples per step: the inputs are held over the step
             self.ctrl.update(i, w, u_r)
+        self._out = None
         return True
