@@ -171,5 +171,5 @@ def build_all(dest_dir: str | os.PathLike | None = None, source_dir: str | os.Pa
     dest_dir = Path(dest_dir) if dest_dir is not None else source_dir
     scripts = [source_dir / f"{name}.py" for name in MODEL_NAMES if (source_dir / f"{name}.py").is_file()]
     if not scripts:
-        raise BuildError(f"no FMU scripts ({', '.join(MODEL_NAMES)}.py) in {source_dir}")
+        raise BuildError(f"no FMU scripts ({', '.join(n + '.py' for n in MODEL_NAMES)}) in {source_dir}")
     return [build_fmu(script, dest_dir) for script in scripts]

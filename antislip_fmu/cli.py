@@ -15,13 +15,12 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
-    from .build import BuildError, build_all
+    from .build import build_all
 
     try:
         paths = build_all(dest_dir=args.output, source_dir=args.source)
-    except BuildError as exc:
-        print(f"antislip build: {exc}", file=sys.stderr)
-        return EXIT_FAILED
+    except _known_failures() as exc:
+        return _report("build", exc)
     for path in paths:
         print(path)
     return EXIT_OK
@@ -38,49 +37,53 @@ def _run_one(path, fmu_dir, quiet: bool = False):
     return run_scenario(scenario, fmu_dir=fmu_dir, progress=bar)
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
+def _known_failures() -> tuple[type, ...]:
+    """Exceptions that end a command with one line and an exit code instead of a traceback."""
     from .build import BuildError
     from .cosim import ConfigurationError, SimulationError
-    from .runner import write_run
     from .scenario import ScenarioError
+
+    return ScenarioError, ConfigurationError, BuildError, SimulationError
+
+
+def _report(verb: str, exc: BaseException) -> int:
+    """Print one line for a known failure and return its exit code (2 bad input, 1 failed run)."""
+    from .cosim import ConfigurationError, SimulationError
+    from .scenario import ScenarioError
+
+    if isinstance(exc, (ScenarioError, ConfigurationError)):
+        print(f"antislip {verb}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    prefix = "simulation failed: " if isinstance(exc, SimulationError) else ""
+    print(f"antislip {verb}: {prefix}{exc}", file=sys.stderr)
+    return EXIT_FAILED
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .cosim import SimulationError
+    from .runner import write_run
 
     out_dir = args.output if args.output is not None else Path("out") / Path(args.scenario).stem
     try:
         result = _run_one(args.scenario, args.fmu_dir, args.quiet)
-    except (ScenarioError, ConfigurationError) as exc:
-        print(f"antislip run: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except BuildError as exc:
-        print(f"antislip run: {exc}", file=sys.stderr)
-        return EXIT_FAILED
-    except SimulationError as exc:
-        print(f"antislip run: simulation failed: {exc}", file=sys.stderr)
-        if exc.result is not None and len(exc.result):
+    except _known_failures() as exc:
+        code = _report("run", exc)
+        if isinstance(exc, SimulationError) and exc.result is not None and len(exc.result):
             written = write_run(exc.result, out_dir)
             print(f"antislip run: partial result (incomplete) in {written[0]}", file=sys.stderr)
-        return EXIT_FAILED
+        return code
     for path in write_run(result, out_dir):
         print(path)
     return EXIT_OK
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from .build import BuildError
-    from .cosim import ConfigurationError, SimulationError
     from .demo import run_demo
-    from .scenario import ScenarioError
 
     try:
         run_demo(args.output, fmu_dir=args.fmu_dir, scenario_dir=args.scenarios, stream=sys.stdout)
-    except (ScenarioError, ConfigurationError) as exc:
-        print(f"antislip demo: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except BuildError as exc:
-        print(f"antislip demo: {exc}", file=sys.stderr)
-        return EXIT_FAILED
-    except SimulationError as exc:
-        print(f"antislip demo: simulation failed: {exc}", file=sys.stderr)
-        return EXIT_FAILED
+    except _known_failures() as exc:
+        return _report("demo", exc)
     return EXIT_OK
 
 
