@@ -202,6 +202,9 @@ except BuildError as error:
     print("BuildError:", error)
 else:
     print("binaries:", [n for n in zipfile.ZipFile(paths[0]).namelist() if n.startswith("binaries/linux64")])
+sys.stdout.flush()
+import os
+os._exit(0)  # skip interpreter teardown: see "Known issue" in docs/cosimulation.md
 """
 
 
