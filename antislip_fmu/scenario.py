@@ -62,6 +62,8 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from .cosim.errors import ConfigurationError
+from .cosim.events import ThresholdEvent
 from .parameters import ParameterError, check_value, describe
 from .physics.plant import SURFACE_CHOICES, PlantParameters
 
@@ -320,6 +322,13 @@ class _Validator:
                 self.fail(where, str(exc))
         return checked
 
+    def time_in_run(self, value: Any, where: str, stop_time: float) -> float:
+        """A time [s] of an event: a number in [0, stop_time]."""
+        t = self.number(value, where, nonnegative=True)
+        if t > stop_time:
+            self.fail(where, f"{t!r} s is after scenario.stop_time ({stop_time!r} s)")
+        return t
+
     def road(self, value: Any, stop_time: float) -> list[RoadChange]:
         if not isinstance(value, list):
             self.fail("road", f"must be an array of tables ([[road]]), got {_type_name(value)}")
@@ -331,10 +340,8 @@ class _Validator:
             if ("at_time" in entry) == ("at_distance" in entry):
                 self.fail(where, "needs exactly one of at_time [s] or at_distance [m]")
             if "at_time" in entry:
-                at = self.number(entry["at_time"], f"{where}.at_time", nonnegative=True)
-                if at > stop_time:
-                    self.fail(f"{where}.at_time", f"{at!r} s is after scenario.stop_time ({stop_time!r} s)")
-                changes.append(RoadChange(surface, at_time=at))
+                changes.append(RoadChange(surface, at_time=self.time_in_run(entry["at_time"], f"{where}.at_time",
+                                                                            stop_time)))
             else:
                 changes.append(RoadChange(surface, at_distance=self.number(entry["at_distance"], f"{where}.at_distance",
                                                                           nonnegative=True)))
@@ -358,20 +365,15 @@ class _Validator:
             if name in {n for n, _d, _m in describe(params_type())}:  # a parameter: check it like an override
                 item_value = self.parameters({name: item_value}, instance, params_type)[name]
             if "time" in entry:
-                t = self.number(entry["time"], f"{where}.time", nonnegative=True)
-                if t > stop_time:
-                    self.fail(f"{where}.time", f"{t!r} s is after scenario.stop_time ({stop_time!r} s)")
-                events.append(ScenarioEvent(target, item_value, time=t))
+                events.append(ScenarioEvent(target, item_value,
+                                            time=self.time_in_run(entry["time"], f"{where}.time", stop_time)))
             else:
                 condition = self.string(entry["when"], f"{where}.when")
-                parts = condition.split()
-                if len(parts) != 3 or parts[1] not in (">=", ">", "<=", "<"):
-                    self.fail(f"{where}.when", f"{condition!r} must look like 'plant.x >= 5.0' (operators >=, >, <=, <)")
-                self.reference(parts[0], f"{where}.when")
-                try:
-                    float(parts[2])
-                except ValueError:
-                    self.fail(f"{where}.when", f"{parts[2]!r} is not a number")
+                try:  # the master's own parser of conditions, so both accept the same language
+                    parsed = ThresholdEvent.from_condition(condition, target, item_value)
+                except ConfigurationError as exc:
+                    self.fail(f"{where}.when", str(exc))
+                self.reference(parsed.variable, f"{where}.when")
                 events.append(ScenarioEvent(target, item_value, condition=condition))
         return events
 
