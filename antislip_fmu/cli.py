@@ -6,7 +6,6 @@ Exit codes: 0 success, 1 a simulation or build failed, 2 bad input (scenario, pa
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -122,18 +121,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def console_main() -> None:
-    """The ``antislip`` command: run :func:`main`, then leave without interpreter teardown.
-
-    After PythonFMU FMUs have run in this process, tearing the interpreter down occasionally aborts
-    with "corrupted double-linked list" (glibc) after all work is done and written (seen in about
-    one process in a few hundred here; docs/cosimulation.md, "Known issue"). Everything is written
-    and flushed before this point, so the process ends with ``os._exit`` and the command's own exit
-    code instead of a spurious crash.
-    """
-    code = main()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    """The ``antislip`` command: run :func:`main` and exit with its code."""
+    sys.exit(main())
 
 
 if __name__ == "__main__":

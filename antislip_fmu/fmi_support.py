@@ -4,7 +4,7 @@ PythonFMU 0.7 has no notion of units or of output dependencies. The adapters reg
 variables through :class:`AdapterVariables`, which records both; ``antislip build``
 (:mod:`antislip_fmu.build`) writes them into ``modelDescription.xml`` afterwards.
 
-It also works around a reference-counting bug of PythonFMU 0.7.0 (:func:`fmu_adapter`).
+It also gives the adapters a fast ``get_real`` (:func:`fmu_adapter`).
 
 This module imports PythonFMU and is used only by the adapters and the build, never by the
 physics or control code.
@@ -12,8 +12,6 @@ physics or control code.
 
 from __future__ import annotations
 
-import ctypes
-import functools
 from typing import Any, Callable, Iterable
 
 from pythonfmu import Fmi2Causality, Fmi2Variability
@@ -22,35 +20,14 @@ from pythonfmu.variables import Boolean, Integer, Real, String
 from .parameters import describe
 
 
-#: Methods of ``Fmi2Slave`` that PythonFMU's C++ layer calls (each may raise into it).
-FMI_ENTRY_POINTS = ("setup_experiment", "enter_initialization_mode", "exit_initialization_mode", "do_step",
-                    "terminate", "get_real", "get_integer", "get_boolean", "get_string", "set_real",
-                    "set_integer", "set_boolean", "set_string", "_get_fmu_state", "_set_fmu_state")
-
-
 def fmu_adapter(cls):
-    """Class decorator for the PythonFMU adapters: a fast ``get_real`` and exception safety.
+    """Class decorator for the adapters: a ``get_real`` that builds nothing but its result.
 
-    Fast reads
-        PythonFMU's ``get_real`` looks every value reference up in an ordered dict and checks its
-        type on every call; a master reads all outputs every step. The replacement indexes a table
-        of getters built once from the registered variables (same results, same errors for a
-        non-Real reference).
-
-    Exception safety
-        PythonFMU 0.7.0 turns a Python exception into ``fmi2Fatal`` with the exception's text in the
-        log, which is what the FMU should report. But its C++ handler (``handle_py_exception``)
-        releases the slave class, instance and log queue once, and the destructor releases them
-        again at ``fmi2FreeInstance``: one reference too many per exception, which later crashes an
-        in-process host such as FMPy (reproduced: a failing ``fmi2SetReal`` followed by ~100 FMU
-        runs segfaults in the garbage collector). Before an exception propagates, the wrapper adds
-        exactly that one reference to each of the three objects, so the counts balance and the
-        objects are freed normally with the instance.
+    pythonfmu's ``get_real`` looks every value reference up in an ordered dict and checks its type on
+    every call; a master reads all outputs every step. The replacement indexes a table of getters
+    built once from the registered variables (same results; a non-Real reference raises the same
+    ``TypeError``; the FMUs' native layer refuses unknown and mistyped references before Python runs).
     """
-    incref = ctypes.pythonapi.Py_IncRef
-    incref.argtypes = [ctypes.py_object]
-    incref.restype = None
-
     def get_real(self, vrs):
         table = self.__dict__.get("_real_getters")
         if table is None:
@@ -58,20 +35,6 @@ def fmu_adapter(cls):
         return [table[vr]() for vr in vrs]
 
     cls.get_real = get_real
-
-    def guard(method):
-        @functools.wraps(method)
-        def guarded(self, *args, **kwargs):
-            try:
-                return method(self, *args, **kwargs)
-            except BaseException:
-                for obj in (type(self), self, self.log_queue):
-                    incref(obj)
-                raise
-        return guarded
-
-    for name in FMI_ENTRY_POINTS:
-        setattr(cls, name, guard(getattr(cls, name)))
     return cls
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
@@ -24,24 +23,3 @@ def built_fmus(tmp_path_factory) -> dict[str, Path]:
 def plant_fmu(built_fmus) -> Path:
     """Path of the freshly built AntiSlipPlant.fmu."""
     return built_fmus["AntiSlipPlant"]
-
-
-_EXIT_STATUS: list[int] = []
-
-
-def pytest_sessionfinish(session, exitstatus):
-    _EXIT_STATUS.append(int(exitstatus))
-
-
-@pytest.hookimpl(trylast=True)
-def pytest_unconfigure(config):
-    """Leave without interpreter teardown once pytest has reported everything.
-
-    The session runs PythonFMU FMUs in-process; tearing the interpreter down after that occasionally
-    aborts with "corrupted double-linked list" after all tests have passed (a known, unexplained
-    issue of the PythonFMU/FMPy stack, docs/cosimulation.md). The exit status is pytest's own.
-    """
-    if _EXIT_STATUS and os.environ.get("ANTISLIP_TEST_TEARDOWN") != "1":
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(_EXIT_STATUS[-1])

@@ -193,31 +193,23 @@ BUILD_AFTER_RUN = r"""
 import sys, tempfile, zipfile
 if sys.argv[2] == "build-first":
     import antislip_fmu.build
+path_before = list(sys.path)
 from fmpy import simulate_fmu
-simulate_fmu(sys.argv[1], stop_time=0.01)  # PythonFMU puts the FMU's resources folder first on sys.path
-from antislip_fmu.build import BuildError, build_all
-try:
-    paths = build_all(dest_dir=tempfile.mkdtemp())
-except BuildError as error:
-    print("BuildError:", error)
-else:
-    print("binaries:", [n for n in zipfile.ZipFile(paths[0]).namelist() if n.startswith("binaries/linux64")])
-sys.stdout.flush()
-import os
-os._exit(0)  # skip interpreter teardown: see "Known issue" in docs/cosimulation.md
+simulate_fmu(sys.argv[1], stop_time=0.01)
+assert sys.path == path_before, "running an FMU changed sys.path"
+from antislip_fmu.build import build_all
+paths = build_all(dest_dir=tempfile.mkdtemp())
+print("binaries:", [n for n in zipfile.ZipFile(paths[0]).namelist() if n.startswith("binaries/linux64")])
 """
 
 
 @pytest.mark.parametrize("order", ["build-first", "run-first"])
-def test_a_build_after_running_an_fmu_never_makes_an_fmu_without_binaries(plant_fmu, tmp_path, order):
-    """Regression: after a PythonFMU FMU ran in-process, ``import pythonfmu`` finds the FMU's bundled
-    copy (no binaries); the build must then refuse clearly instead of writing an FMU that cannot load."""
+def test_running_an_fmu_in_process_changes_nothing_a_later_build_sees(plant_fmu, tmp_path, order):
+    """An FMU run in-process leaves sys.path as it was, so a build afterwards (or before) in the same
+    process finds the project's own packages and writes a complete FMU."""
     script = tmp_path / "build_after_run.py"
     script.write_text(BUILD_AFTER_RUN)
     run = subprocess.run([sys.executable, str(script), str(plant_fmu), order], capture_output=True, text=True,
                          timeout=300)
     assert run.returncode == 0, run.stderr[-2000:]
-    if order == "build-first":
-        assert "binaries: ['binaries/linux64/AntiSlipPlant.so']" in run.stdout, run.stdout
-    else:
-        assert "BuildError: pythonfmu was imported from" in run.stdout and "fresh process" in run.stdout, run.stdout
+    assert "binaries: ['binaries/linux64/AntiSlipPlant.so']" in run.stdout, run.stdout

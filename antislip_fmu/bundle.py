@@ -1,0 +1,127 @@
+"""What an FMU carries of Python: the modules its adapter imports, under a package name of its own.
+
+An FMU bundles only the modules its adapter script needs from this package and from pythonfmu
+(found by :mod:`modulefinder`, which follows the imports without running them), inside a private
+package whose name is unique to the model and to the bundled code (a content hash), e.g.
+``_antislip_AntiSlipPlant_1a2b3c4d5e6f``. Absolute imports of the bundled roots are rewritten to
+point into that package (``from antislip_fmu.physics.plant import Plant`` becomes
+``from _antislip_AntiSlipPlant_1a2b3c4d5e6f.antislip_fmu.physics.plant import Plant``). So FMUs
+of different models, different builds of one model, and the installed project itself coexist in
+one interpreter without seeing each other's modules.
+"""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import re
+import sys
+from dataclasses import dataclass
+from modulefinder import ModuleFinder
+from pathlib import Path
+
+from .errors import BuildError
+
+#: Top-level packages an adapter may use from outside the standard library; each is bundled.
+BUNDLED_ROOTS = ("antislip_fmu", "pythonfmu")
+#: Name prefix of every FMU's private package.
+PRIVATE_PREFIX = "_antislip_"
+
+
+@dataclass(frozen=True)
+class Bundle:
+    """The Python side of one FMU.
+
+    Attributes:
+        package: the private package name.
+        module: the adapter's module name inside it (the script's stem).
+        files: path inside the package (POSIX, e.g. ``antislip_fmu/physics/plant.py``) -> source text,
+            imports already rewritten.
+    """
+
+    package: str
+    module: str
+    files: dict[str, str]
+
+
+def _root_locations() -> list[str]:
+    """Folders that hold the bundled roots, searched first (then ``sys.path``)."""
+    import pythonfmu
+
+    import antislip_fmu
+
+    return [str(Path(antislip_fmu.__file__).resolve().parent.parent),
+            str(Path(pythonfmu.__file__).resolve().parent.parent)]
+
+
+def imported_modules(script: Path) -> dict[str, Path]:
+    """Modules of :data:`BUNDLED_ROOTS` that ``script`` imports, directly or not.
+
+    Returns:
+        module name -> its source file (a package's ``__init__.py``).
+
+    Raises:
+        BuildError: a bundled module imports something of those roots that cannot be found.
+    """
+    finder = ModuleFinder(path=_root_locations() + sys.path)
+    finder.run_script(str(script))
+    found = {name: Path(module.__file__) for name, module in finder.modules.items()
+             if name.split(".")[0] in BUNDLED_ROOTS and module.__file__}
+    not_found, _maybe_attributes = finder.any_missing_maybe()  # "from pkg import name" may name an attribute
+    missing = sorted(name for name in not_found if name.split(".")[0] in BUNDLED_ROOTS)
+    if missing:
+        raise BuildError(f"{script.name} imports modules that cannot be found: {', '.join(missing)}")
+    return found
+
+
+def _archive_path(name: str, source: Path) -> str:
+    """Path of a module's file inside the private package."""
+    parts = name.split(".")
+    if source.name == "__init__.py":
+        return "/".join(parts + ["__init__.py"])
+    return "/".join(parts[:-1] + [source.name])
+
+
+def rewrite_imports(text: str, package: str, where: str) -> str:
+    """Point the absolute imports of :data:`BUNDLED_ROOTS` in ``text`` into ``package``.
+
+    ``from root... import x`` statements are rewritten in place; plain ``import root...`` would bind
+    another name and is refused.
+
+    Raises:
+        BuildError: a plain ``import`` of a bundled root (``where`` names the file).
+    """
+    lines = text.splitlines(keepends=True)
+    for node in ast.walk(ast.parse(text, filename=where)):
+        if isinstance(node, ast.Import) and any(a.name.split(".")[0] in BUNDLED_ROOTS for a in node.names):
+            raise BuildError(f"{where}:{node.lineno}: write 'from {node.names[0].name} import ...' instead of "
+                             f"'import {node.names[0].name}' in code an FMU bundles")
+        if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module.split(".")[0] in BUNDLED_ROOTS:
+            line = lines[node.lineno - 1]
+            head, tail = line[:node.col_offset], line[node.col_offset:]
+            tail, count = re.subn(r"^from\s+(?=" + re.escape(node.module) + r"\b)", f"from {package}.", tail)
+            if count != 1:
+                raise BuildError(f"{where}:{node.lineno}: cannot rewrite the import of {node.module}")
+            lines[node.lineno - 1] = head + tail
+    return "".join(lines)
+
+
+def make_bundle(script: Path, model_identifier: str, entry_source: str) -> Bundle:
+    """Collect and rewrite what the FMU of ``script`` carries of Python.
+
+    Args:
+        script: the adapter script.
+        model_identifier: the FMU's model identifier (part of the private package name).
+        entry_source: the text of the private package's ``__init__.py`` (the native layer's entry).
+    """
+    modules = imported_modules(script)
+    sources = {_archive_path(name, path): path.read_text(encoding="utf-8") for name, path in sorted(modules.items())}
+    sources[f"{script.stem}.py"] = script.read_text(encoding="utf-8")
+    digest = hashlib.sha256()
+    for path, text in sorted(sources.items()):
+        digest.update(path.encode() + b"\0" + text.encode("utf-8") + b"\0")
+    digest.update(entry_source.encode("utf-8"))
+    package = f"{PRIVATE_PREFIX}{model_identifier}_{digest.hexdigest()[:12]}"
+    files = {path: rewrite_imports(text, package, path) for path, text in sources.items()}
+    files["__init__.py"] = entry_source
+    return Bundle(package=package, module=script.stem, files=files)

@@ -1,0 +1,993 @@
+/* fmi2_layer.c: the FMI 2.0 Co-Simulation interface of a Python-declared FMU.
+ *
+ * Each FMU of this project carries this layer as binaries/<platform>/<model>.so. It maps every
+ * FMI call onto a method of the model's Fmi2Slave instance (pythonfmu's declaration), which lives
+ * in the FMU's private package under resources/ (see fmu_entry.py). The layer itself owns:
+ *   - the FMI state machine: a call in the wrong state gets fmi2Error and a message;
+ *   - the variable table: unknown value references, wrong types and forbidden sets are refused in
+ *     C, before Python runs;
+ *   - error reporting: a Python exception becomes fmi2Error with its text in the log (the instance
+ *     stays usable where nothing was changed), fmi2Fatal only when the interpreter is broken;
+ *   - logging: every message goes to the host's logger as data ("%s"), never as a format;
+ *   - the GIL: every call that runs Python takes it with PyGILState_Ensure and gives it back;
+ *   - object lifetimes: each reference the layer takes is released exactly once, at
+ *     fmi2FreeInstance; at library unload it touches nothing of Python (the host may have
+ *     finalised its interpreter by then).
+ *
+ * Once an interpreter runs, the layer uses only the stable ABI of Python 3.10 (Py_LIMITED_API), so
+ * a host of a newer Python (3.10 to 3.13 tested) is never driven through another version's struct
+ * layouts. Starting an interpreter, when the host runs none, is interpreter.c's job.
+ *
+ * Per-call cost is kept low: bound methods are looked up once, value-reference lists are cached
+ * and reused while a host asks for the same references, value lists are reused.
+ */
+#define Py_LIMITED_API 0x030A0000
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include <ctype.h>
+#include <limits.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "layer.h"
+
+/* ---- states, methods, types --------------------------------------------------------------- */
+
+typedef enum {
+    S_INSTANTIATED, S_INITIALIZATION, S_STEP_COMPLETE, S_STEP_FAILED, S_TERMINATED, S_ERROR, S_FATAL
+} State;
+
+static const char *const STATE_NAMES[] = {
+    "instantiated", "initialization mode", "step complete", "step failed", "terminated", "error", "fatal"};
+
+#define IN(s) (1u << (s))
+#define GETTABLE (IN(S_INITIALIZATION) | IN(S_STEP_COMPLETE) | IN(S_STEP_FAILED) | IN(S_TERMINATED) | IN(S_ERROR))
+#define SETTABLE (IN(S_INSTANTIATED) | IN(S_INITIALIZATION) | IN(S_STEP_COMPLETE))
+#define AFTER_STEP (IN(S_STEP_COMPLETE) | IN(S_STEP_FAILED) | IN(S_TERMINATED) | IN(S_ERROR))
+
+/* The Fmi2Slave methods the layer calls, looked up once per instance. */
+enum {
+    M_SETUP, M_ENTER_INIT, M_EXIT_INIT, M_DO_STEP, M_TERMINATE,
+    M_GET_REAL, M_GET_INTEGER, M_GET_BOOLEAN, M_GET_STRING,
+    M_SET_REAL, M_SET_INTEGER, M_SET_BOOLEAN, M_SET_STRING, M_COUNT
+};
+static const char *const METHOD_NAMES[M_COUNT] = {
+    "setup_experiment", "enter_initialization_mode", "exit_initialization_mode", "do_step", "terminate",
+    "get_real", "get_integer", "get_boolean", "get_string",
+    "set_real", "set_integer", "set_boolean", "set_string"};
+
+/* Variable types, in the order of the M_GET_* and M_SET_* methods. */
+enum { T_REAL, T_INTEGER, T_BOOLEAN, T_STRING, T_COUNT };
+static const char TYPE_CODES[T_COUNT] = {'R', 'I', 'B', 'S'};
+static const char *const TYPE_NAMES[T_COUNT] = {"Real", "Integer", "Boolean", "String"};
+
+#define MAX_CATEGORIES 32
+#define MESSAGE_SIZE 4096
+
+/* A value-reference list handed to Python, reused while the host passes the same references. */
+typedef struct {
+    fmi2ValueReference *refs;
+    size_t count;
+    PyObject *list;
+} RefCache;
+
+typedef struct {
+    char *name;
+    fmi2CallbackLogger logger;
+    fmi2ComponentEnvironment environment;
+    int logging_on;
+    unsigned enabled_categories;           /* bit k: categories[k] is enabled */
+    size_t n_categories;
+    char *categories[MAX_CATEGORIES];
+    State state;
+    double time;                           /* last successful communication point [s] */
+    int terminate_requested;               /* the model asked to end the simulation */
+    char *resources;                       /* local path of the resources folder */
+    int visible;
+    PyObject *package;                     /* the FMU's private package */
+    PyObject *slave;                       /* the Fmi2Slave instance */
+    PyObject *log_queue;                   /* slave.log_queue: LogMsg objects to forward */
+    PyObject *methods[M_COUNT];
+    size_t n_vars;
+    char *table;                           /* 3 bytes per value reference: type, causality, variability */
+    RefCache get_refs[T_COUNT], set_refs[T_COUNT];
+    PyObject *set_values[T_COUNT];         /* value lists reused by the setters */
+    PyObject *strings;                     /* bytes returned by the last fmi2GetString, kept alive */
+} Instance;
+
+/* ---- logging ------------------------------------------------------------------------------- */
+
+static int category_index(const Instance *c, const char *category) {
+    for (size_t k = 0; k < c->n_categories; k++)
+        if (strcmp(c->categories[k], category) == 0) return (int)k;
+    return -1;
+}
+
+/* Errors always reach the host (so a user sees why a call failed); the rest only with debug
+ * logging on and the category (or logAll) enabled. */
+static int wants(const Instance *c, fmi2Status status, const char *category) {
+    if (status >= fmi2Error) return 1;
+    if (!c->logging_on) return 0;
+    int k = category_index(c, category), all = category_index(c, "logAll");
+    return (k >= 0 && (c->enabled_categories >> k & 1u)) || (all >= 0 && (c->enabled_categories >> all & 1u));
+}
+
+/* Send one message, already formatted, to the host: as data, never as a format. The logger's
+ * message argument is a printf format, but hosts that cannot read variadic arguments (ctypes
+ * callbacks such as FMPy's) print it as it is. So the text goes there with every '%' doubled: a
+ * format without conversions, which a printf-style host shows as the text itself, and a verbatim
+ * host as the text with its (rare) percent signs doubled; no text can make a host read arguments. */
+static void send(const Instance *c, fmi2Status status, const char *category, const char *message) {
+    if (!c->logger || !wants(c, status, category)) return;
+    char escaped[2 * MESSAGE_SIZE];
+    size_t n = 0;
+    for (const char *p = message; *p && n + 2 < sizeof escaped; p++) {
+        if (*p == '%') escaped[n++] = '%';
+        escaped[n++] = *p;
+    }
+    escaped[n] = '\0';
+    c->logger(c->environment, c->name, status, category, escaped);
+}
+
+/* Format one message of the layer's own (fixed formats only) and send it. */
+static void say(const Instance *c, fmi2Status status, const char *category, const char *format, ...) {
+    char message[MESSAGE_SIZE];
+    va_list args;
+    va_start(args, format);
+    vsnprintf(message, sizeof message, format, args);
+    va_end(args);
+    send(c, status, category, message);
+}
+
+static const char *status_category(fmi2Status status) {
+    switch (status) {
+    case fmi2Warning: return "logStatusWarning";
+    case fmi2Discard: return "logStatusDiscard";
+    case fmi2Error: return "logStatusError";
+    case fmi2Fatal: return "logStatusFatal";
+    default: return "logAll";
+    }
+}
+
+/* UTF-8 text of a Python object's str(), into buffer (never fails: "?" on error). */
+static void text_of(PyObject *object, char *buffer, size_t size) {
+    PyObject *text = object ? PyObject_Str(object) : NULL;
+    const char *utf8 = text ? PyUnicode_AsUTF8AndSize(text, NULL) : NULL;
+    snprintf(buffer, size, "%s", utf8 ? utf8 : "?");
+    if (!utf8) PyErr_Clear();
+    Py_DecRef(text);
+}
+
+/* Forward the messages the model queued (Fmi2Slave.log) to the host, then empty the queue. GIL held. */
+static void forward_model_log(Instance *c) {
+    Py_ssize_t n = c->log_queue ? PyList_Size(c->log_queue) : 0;
+    if (n <= 0) {
+        if (n < 0) PyErr_Clear();
+        return;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        PyObject *entry = PyList_GetItem(c->log_queue, k); /* borrowed */
+        PyObject *status = PyObject_GetAttrString(entry, "status");
+        PyObject *category = PyObject_GetAttrString(entry, "category");
+        PyObject *msg = PyObject_GetAttrString(entry, "msg");
+        long code = status ? PyLong_AsLong(status) : 0;
+        char category_text[128], message[MESSAGE_SIZE];
+        if (PyErr_Occurred()) PyErr_Clear();
+        if (code < fmi2OK || code > fmi2Fatal) code = fmi2OK;
+        text_of(category, category_text, sizeof category_text);
+        text_of(msg, message, sizeof message);
+        send(c, (fmi2Status)code, category_text, message);
+        Py_DecRef(status);
+        Py_DecRef(category);
+        Py_DecRef(msg);
+    }
+    if (PyList_SetSlice(c->log_queue, 0, n, NULL) < 0) PyErr_Clear();
+}
+
+/* Turn the pending Python exception into a logged error. GIL held.
+ * Returns fmi2Error, or fmi2Fatal (and the fatal state) when the interpreter itself is in trouble
+ * (MemoryError, SystemError). A KeyboardInterrupt is re-armed so that a Python host sees it as
+ * soon as the FMI call returns, instead of it being swallowed here. */
+static fmi2Status python_failure(Instance *c, const char *call) {
+    PyObject *type, *value, *trace;
+    PyErr_Fetch(&type, &value, &trace);
+    PyErr_NormalizeException(&type, &value, &trace);
+    forward_model_log(c);
+    int interrupted = type && PyErr_GivenExceptionMatches(type, PyExc_KeyboardInterrupt);
+    int fatal = type && (PyErr_GivenExceptionMatches(type, PyExc_MemoryError) ||
+                         PyErr_GivenExceptionMatches(type, PyExc_SystemError));
+    char name[128] = "exception", text[MESSAGE_SIZE] = "";
+    PyObject *type_name = type ? PyObject_GetAttrString(type, "__name__") : NULL;
+    if (type_name) text_of(type_name, name, sizeof name);
+    else PyErr_Clear();
+    Py_DecRef(type_name);
+    text_of(value, text, sizeof text);
+
+    char detail[MESSAGE_SIZE] = "";
+    if (c->logging_on && trace) { /* the whole traceback, only when the host asked for debug logging */
+        PyObject *module = PyImport_ImportModule("traceback");
+        PyObject *lines = module ? PyObject_CallMethod(module, "format_exception", "OOO", type, value, trace) : NULL;
+        PyObject *empty = PyUnicode_FromString("");
+        PyObject *joined = lines && empty ? PyUnicode_Join(empty, lines) : NULL;
+        if (joined) text_of(joined, detail, sizeof detail);
+        else PyErr_Clear();
+        Py_DecRef(joined);
+        Py_DecRef(empty);
+        Py_DecRef(lines);
+        Py_DecRef(module);
+    }
+    Py_DecRef(type);
+    Py_DecRef(value);
+    Py_DecRef(trace);
+
+    fmi2Status status = fatal ? fmi2Fatal : fmi2Error;
+    if (interrupted) {
+        PyErr_SetInterrupt();
+        say(c, status, status_category(status), "%s interrupted (KeyboardInterrupt)", call);
+    } else if (*text) {
+        say(c, status, status_category(status), "%s failed: %s: %s%s%s", call, name, text, *detail ? "\n" : "", detail);
+    } else {
+        say(c, status, status_category(status), "%s failed: %s%s%s", call, name, *detail ? "\n" : "", detail);
+    }
+    if (fatal) c->state = S_FATAL;
+    return status;
+}
+
+/* ---- checks -------------------------------------------------------------------------------- */
+
+/* Is the call allowed in the current state? Logs why not. */
+static int allowed(Instance *c, const char *call, unsigned states) {
+    if (c->state == S_FATAL) {
+        say(c, fmi2Error, "logStatusError", "%s: the instance had a fatal error; only fmi2FreeInstance is allowed", call);
+        return 0;
+    }
+    if (!(states & IN(c->state))) {
+        say(c, fmi2Error, "logStatusError", "%s is not allowed in state '%s'", call, STATE_NAMES[c->state]);
+        return 0;
+    }
+    if (!Py_IsInitialized()) {
+        say(c, fmi2Error, "logStatusError", "%s: the process's Python interpreter has been finalised", call);
+        return 0;
+    }
+    return 1;
+}
+
+static int known_reference(Instance *c, const char *call, fmi2ValueReference vr, int type) {
+    if (vr >= c->n_vars || c->table[3 * vr] != TYPE_CODES[type]) {
+        say(c, fmi2Error, "logStatusError", "%s: value reference %u is not a %s variable of %s", call, vr,
+            TYPE_NAMES[type], ANTISLIP_MODEL_IDENTIFIER);
+        return 0;
+    }
+    return 1;
+}
+
+/* May the variable be set in the current state? Inputs and parameters before initialisation ends;
+ * afterwards inputs and tunable parameters only. */
+static int settable(Instance *c, const char *call, fmi2ValueReference vr) {
+    char causality = c->table[3 * vr + 1], variability = c->table[3 * vr + 2];
+    const char *why = NULL;
+    if (variability == 'k') why = "it is a constant";
+    else if (causality != 'p' && causality != 'i') why = "only inputs and parameters can be set";
+    else if (c->state == S_STEP_COMPLETE && causality == 'p' && variability != 't')
+        why = "it is a fixed parameter: set it before fmi2ExitInitializationMode";
+    if (why) {
+        say(c, fmi2Error, "logStatusError", "%s: value reference %u cannot be set in state '%s': %s", call, vr,
+            STATE_NAMES[c->state], why);
+        return 0;
+    }
+    return 1;
+}
+
+/* ---- Python helpers ------------------------------------------------------------------------ */
+
+/* The list [vr_0, ..., vr_n-1] for Python (borrowed from the cache; NULL with an exception). */
+static PyObject *reference_list(RefCache *cache, const fmi2ValueReference vr[], size_t n) {
+    if (cache->list && cache->count == n && memcmp(cache->refs, vr, n * sizeof *vr) == 0) return cache->list;
+    PyObject *list = PyList_New((Py_ssize_t)n);
+    fmi2ValueReference *refs = malloc(n * sizeof *vr);
+    if (!list || !refs) {
+        Py_DecRef(list);
+        free(refs);
+        if (!PyErr_Occurred()) PyErr_NoMemory();
+        return NULL;
+    }
+    for (size_t k = 0; k < n; k++) {
+        PyObject *number = PyLong_FromUnsignedLong(vr[k]);
+        if (!number) {
+            Py_DecRef(list);
+            free(refs);
+            return NULL;
+        }
+        PyList_SetItem(list, (Py_ssize_t)k, number); /* steals number */
+    }
+    memcpy(refs, vr, n * sizeof *vr);
+    Py_DecRef(cache->list);
+    free(cache->refs);
+    cache->list = list;
+    cache->refs = refs;
+    cache->count = n;
+    return list;
+}
+
+static void clear_cache(RefCache *cache) {
+    Py_DecRef(cache->list);
+    free(cache->refs);
+    cache->list = NULL;
+    cache->refs = NULL;
+    cache->count = 0;
+}
+
+/* Load the private package from resources/<package>, or share the copy already loaded (same build:
+ * same code). Returns a new reference, NULL with an exception. */
+static PyObject *load_package(const char *resources) {
+    PyObject *modules = PyImport_GetModuleDict(); /* borrowed */
+    PyObject *package = PyDict_GetItemString(modules, ANTISLIP_PACKAGE); /* borrowed */
+    if (package) {
+        Py_IncRef(package);
+        return package;
+    }
+    char folder[4096], init[4200];
+    snprintf(folder, sizeof folder, "%s/%s", resources, ANTISLIP_PACKAGE);
+    snprintf(init, sizeof init, "%s/__init__.py", folder);
+    PyObject *util = PyImport_ImportModule("importlib.util");
+    PyObject *spec_from_file = util ? PyObject_GetAttrString(util, "spec_from_file_location") : NULL;
+    PyObject *from_spec = util ? PyObject_GetAttrString(util, "module_from_spec") : NULL;
+    PyObject *name = PyUnicode_FromString(ANTISLIP_PACKAGE);
+    PyObject *init_path = PyUnicode_DecodeFSDefault(init);
+    PyObject *folder_path = PyUnicode_DecodeFSDefault(folder);
+    PyObject *search = folder_path ? PyList_New(1) : NULL;
+    PyObject *args = NULL, *kwargs = NULL, *spec = NULL, *loader = NULL, *result = NULL;
+    if (search) {
+        Py_IncRef(folder_path);
+        PyList_SetItem(search, 0, folder_path);
+        args = PyTuple_Pack(2, name, init_path);
+        kwargs = PyDict_New();
+    }
+    if (args && kwargs && spec_from_file && from_spec &&
+        PyDict_SetItemString(kwargs, "submodule_search_locations", search) == 0 &&
+        (spec = PyObject_Call(spec_from_file, args, kwargs)) != NULL &&
+        (package = PyObject_CallFunctionObjArgs(from_spec, spec, NULL)) != NULL &&
+        (loader = PyObject_GetAttrString(spec, "loader")) != NULL &&
+        PyDict_SetItemString(modules, ANTISLIP_PACKAGE, package) == 0) {
+        result = PyObject_CallMethod(loader, "exec_module", "O", package);
+        if (!result) { /* a failed import leaves nothing behind */
+            PyObject *type, *value, *trace;
+            PyErr_Fetch(&type, &value, &trace);
+            if (PyDict_DelItemString(modules, ANTISLIP_PACKAGE) < 0) PyErr_Clear();
+            PyErr_Restore(type, value, trace);
+            Py_DecRef(package);
+            package = NULL;
+        }
+    } else {
+        Py_DecRef(package);
+        package = NULL;
+    }
+    Py_DecRef(result);
+    Py_DecRef(loader);
+    Py_DecRef(spec);
+    Py_DecRef(kwargs);
+    Py_DecRef(args);
+    Py_DecRef(search);
+    Py_DecRef(folder_path);
+    Py_DecRef(init_path);
+    Py_DecRef(name);
+    Py_DecRef(from_spec);
+    Py_DecRef(spec_from_file);
+    Py_DecRef(util);
+    return package;
+}
+
+/* Release every Python reference of the instance (GIL held), telling the package one instance is gone. */
+static void release_python(Instance *c) {
+    for (int k = 0; k < T_COUNT; k++) {
+        clear_cache(&c->get_refs[k]);
+        clear_cache(&c->set_refs[k]);
+        Py_DecRef(c->set_values[k]);
+        c->set_values[k] = NULL;
+    }
+    for (int k = 0; k < M_COUNT; k++) {
+        Py_DecRef(c->methods[k]);
+        c->methods[k] = NULL;
+    }
+    Py_DecRef(c->strings);
+    Py_DecRef(c->log_queue);
+    c->strings = c->log_queue = NULL;
+    if (c->slave && c->package) {
+        Py_DecRef(c->slave);
+        c->slave = NULL;
+        PyObject *done = PyObject_CallMethod(c->package, "release", NULL);
+        if (!done) PyErr_Clear();
+        Py_DecRef(done);
+    }
+    Py_DecRef(c->slave);
+    c->slave = NULL;
+}
+
+/* Create the Fmi2Slave instance and read its variable table and log categories (GIL held).
+ * Returns 0, or -1 with an exception pending. */
+static int create_slave(Instance *c) {
+    PyObject *resources = PyUnicode_DecodeFSDefault(c->resources);
+    PyObject *created = resources ? PyObject_CallMethod(c->package, "instantiate", "ssOsi", ANTISLIP_MODULE,
+                                                        ANTISLIP_MODEL_IDENTIFIER, resources, c->name, c->visible)
+                                  : NULL;
+    Py_DecRef(resources);
+    if (!created) return -1;
+    PyObject *slave = PyTuple_GetItem(created, 0), *table = PyTuple_GetItem(created, 1); /* borrowed */
+    char *bytes = table ? PyBytes_AsString(table) : NULL;
+    if (!slave || !bytes) {
+        Py_DecRef(created);
+        return -1;
+    }
+    Py_IncRef(slave);
+    c->slave = slave;
+    size_t size = (size_t)PyBytes_Size(table);
+    free(c->table);
+    c->table = malloc(size ? size : 1);
+    if (!c->table) {
+        Py_DecRef(created);
+        PyErr_NoMemory();
+        return -1;
+    }
+    memcpy(c->table, bytes, size);
+    c->n_vars = size / 3;
+    Py_DecRef(created);
+
+    for (int k = 0; k < M_COUNT; k++)
+        if (!(c->methods[k] = PyObject_GetAttrString(slave, METHOD_NAMES[k]))) return -1;
+    if (!(c->log_queue = PyObject_GetAttrString(slave, "log_queue")) || !PyList_Check(c->log_queue)) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "Fmi2Slave.log_queue must be a list");
+        return -1;
+    }
+    if (c->n_categories == 0) { /* the categories the model declares, as in its model description */
+        PyObject *declared = PyObject_GetAttrString(slave, "log_categories");
+        PyObject *names = declared ? PyObject_CallMethod(declared, "keys", NULL) : NULL;
+        PyObject *iterator = names ? PyObject_GetIter(names) : NULL, *item;
+        while (iterator && (item = PyIter_Next(iterator)) != NULL) {
+            const char *text = PyUnicode_AsUTF8AndSize(item, NULL);
+            if (text && c->n_categories < MAX_CATEGORIES) c->categories[c->n_categories++] = strdup(text);
+            Py_DecRef(item);
+        }
+        Py_DecRef(iterator);
+        Py_DecRef(names);
+        Py_DecRef(declared);
+        if (PyErr_Occurred()) return -1;
+        c->enabled_categories = (c->n_categories >= 32) ? ~0u : (1u << c->n_categories) - 1u;
+    }
+    return 0;
+}
+
+static void free_instance(Instance *c) {
+    for (size_t k = 0; k < c->n_categories; k++) free(c->categories[k]);
+    free(c->table);
+    free(c->resources);
+    free(c->name);
+    free(c);
+}
+
+/* ---- resource URI -------------------------------------------------------------------------- */
+
+static int hex_value(char ch) {
+    if (ch >= '0' && ch <= '9') return ch - '0';
+    ch = (char)tolower((unsigned char)ch);
+    return (ch >= 'a' && ch <= 'f') ? ch - 'a' + 10 : -1;
+}
+
+/* Local path of a file URI (RFC 3986 and 8089: file:///p, file://localhost/p or file:/p), every
+ * %HH decoded, so any UTF-8 path works. NULL with the reason in why[] when it is not one. */
+static char *uri_to_path(const char *uri, char *why, size_t size) {
+    if (!uri || !*uri) {
+        snprintf(why, size, "no resource location given (the FMU needs its resources folder)");
+        return NULL;
+    }
+    if (strncasecmp(uri, "file:", 5) != 0) {
+        snprintf(why, size, "resource location '%s' is not a file URI", uri);
+        return NULL;
+    }
+    const char *path = uri + 5;
+    if (strncmp(path, "//", 2) == 0) { /* an authority: empty or localhost only */
+        const char *end = strchr(path + 2, '/');
+        size_t length = end ? (size_t)(end - path - 2) : strlen(path + 2);
+        if (length && !(length == 9 && strncasecmp(path + 2, "localhost", 9) == 0)) {
+            snprintf(why, size, "resource location '%s' names a remote host", uri);
+            return NULL;
+        }
+        path = end ? end : "/";
+    }
+    if (*path != '/') {
+        snprintf(why, size, "resource location '%s' is not an absolute file URI", uri);
+        return NULL;
+    }
+    char *decoded = malloc(strlen(path) + 1), *out = decoded;
+    if (!decoded) {
+        snprintf(why, size, "out of memory");
+        return NULL;
+    }
+    for (const char *in = path; *in; in++) {
+        if (*in != '%') {
+            *out++ = *in;
+            continue;
+        }
+        int high = hex_value(in[1]), low = high >= 0 ? hex_value(in[2]) : -1;
+        if (low < 0 || (high == 0 && low == 0)) {
+            snprintf(why, size, "resource location '%s' has a malformed escape at '%.3s'", uri, in);
+            free(decoded);
+            return NULL;
+        }
+        *out++ = (char)(high * 16 + low);
+        in += 2;
+    }
+    while (out > decoded + 1 && out[-1] == '/') out--; /* no trailing slash */
+    *out = '\0';
+    return decoded;
+}
+
+/* ---- FMI: inquiry, instantiation, logging ------------------------------------------------- */
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn) {
+    if (!functions || !functions->logger) return NULL; /* nobody to tell why */
+    Instance *c = calloc(1, sizeof *c);
+    if (!c) return NULL;
+    c->logger = functions->logger;
+    c->environment = functions->componentEnvironment;
+    c->name = strdup(instanceName && *instanceName ? instanceName : "?");
+    c->logging_on = loggingOn != fmi2False;
+    c->visible = visible != fmi2False;
+    c->state = S_INSTANTIATED;
+    char why[MESSAGE_SIZE];
+    if (!c->name) {
+        free(c);
+        return NULL;
+    }
+    if (!instanceName || !*instanceName) {
+        say(c, fmi2Error, "logStatusError", "fmi2Instantiate: the instance name must not be empty");
+        goto fail;
+    }
+    if (fmuType != fmi2CoSimulation) {
+        say(c, fmi2Error, "logStatusError", "fmi2Instantiate: %s supports Co-Simulation only",
+            ANTISLIP_MODEL_IDENTIFIER);
+        goto fail;
+    }
+    if (!fmuGUID || strcmp(fmuGUID, ANTISLIP_GUID) != 0) {
+        say(c, fmi2Error, "logStatusError", "fmi2Instantiate: GUID '%s' does not match this binary's %s",
+            fmuGUID ? fmuGUID : "(null)", ANTISLIP_GUID);
+        goto fail;
+    }
+    if (!(c->resources = uri_to_path(fmuResourceLocation, why, sizeof why))) {
+        say(c, fmi2Error, "logStatusError", "fmi2Instantiate: %s", why);
+        goto fail;
+    }
+    if (antislip_ensure_python(why, sizeof why) != 0) {
+        say(c, fmi2Error, "logStatusError", "fmi2Instantiate: %s", why);
+        goto fail;
+    }
+    PyGILState_STATE gil = PyGILState_Ensure();
+    int ok = (c->package = load_package(c->resources)) != NULL && create_slave(c) == 0;
+    if (ok) forward_model_log(c);
+    else {
+        python_failure(c, "fmi2Instantiate");
+        release_python(c);
+        Py_DecRef(c->package);
+    }
+    PyGILState_Release(gil);
+    if (ok) return c;
+fail:
+    free_instance(c);
+    return NULL;
+}
+
+void fmi2FreeInstance(fmi2Component component) {
+    Instance *c = component;
+    if (!c) return;
+    if (Py_IsInitialized()) { /* otherwise the host finalised Python: its objects are gone with it */
+        PyGILState_STATE gil = PyGILState_Ensure();
+        release_python(c);
+        Py_DecRef(c->package);
+        PyGILState_Release(gil);
+    }
+    free_instance(c);
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[]) {
+    Instance *c = component;
+    if (!c) return fmi2Error;
+    if (nCategories > 0 && !categories) {
+        say(c, fmi2Error, "logStatusError", "fmi2SetDebugLogging: categories is NULL");
+        return fmi2Error;
+    }
+    unsigned enabled = 0;
+    for (size_t k = 0; k < nCategories; k++) {
+        int index = categories[k] ? category_index(c, categories[k]) : -1;
+        if (index < 0) {
+            char known[1024] = "";
+            for (size_t j = 0; j < c->n_categories; j++)
+                snprintf(known + strlen(known), sizeof known - strlen(known), "%s%s", j ? ", " : "", c->categories[j]);
+            say(c, fmi2Error, "logStatusError", "fmi2SetDebugLogging: unknown log category '%s'; known: %s",
+                categories[k] ? categories[k] : "(null)", known);
+            return fmi2Error;
+        }
+        enabled |= 1u << index;
+    }
+    c->logging_on = loggingOn != fmi2False;
+    c->enabled_categories = nCategories ? enabled : ~0u;
+    return fmi2OK;
+}
+
+/* ---- FMI: the simulation --------------------------------------------------------------------- */
+
+/* Call a method with arguments, forward the model's log, map an exception. GIL taken here.
+ * On failure the state becomes failed_state (or stays, with -1). *result receives truthiness. */
+static fmi2Status call_method(Instance *c, const char *call, int method, int failed_state, int *truth,
+                              PyObject *first, PyObject *second, PyObject *third) {
+    PyObject *result = PyObject_CallFunctionObjArgs(c->methods[method], first, second, third, NULL);
+    if (!result) {
+        fmi2Status status = python_failure(c, call);
+        if (failed_state >= 0 && c->state != S_FATAL) c->state = (State)failed_state;
+        return status;
+    }
+    if (truth) *truth = PyObject_IsTrue(result);
+    Py_DecRef(result);
+    forward_model_log(c);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+    Instance *c = component;
+    if (!c || !allowed(c, "fmi2SetupExperiment", IN(S_INSTANTIATED))) return fmi2Error;
+    PyGILState_STATE gil = PyGILState_Ensure();
+    PyObject *start = PyFloat_FromDouble(startTime);
+    PyObject *stop = stopTimeDefined ? PyFloat_FromDouble(stopTime) : (Py_IncRef(Py_None), Py_None);
+    PyObject *tol = toleranceDefined ? PyFloat_FromDouble(tolerance) : (Py_IncRef(Py_None), Py_None);
+    fmi2Status status = (start && stop && tol)
+        ? call_method(c, "fmi2SetupExperiment", M_SETUP, -1, NULL, start, stop, tol)
+        : python_failure(c, "fmi2SetupExperiment");
+    Py_DecRef(start);
+    Py_DecRef(stop);
+    Py_DecRef(tol);
+    PyGILState_Release(gil);
+    if (status == fmi2OK) c->time = startTime;
+    return status;
+}
+
+/* A method without arguments that moves the state machine from one state to the next on success. */
+static fmi2Status transition(fmi2Component component, const char *call, int method, State from, State to) {
+    Instance *c = component;
+    if (!c || !allowed(c, call, IN(from))) return fmi2Error;
+    PyGILState_STATE gil = PyGILState_Ensure();
+    fmi2Status status = call_method(c, call, method, -1, NULL, NULL, NULL, NULL);
+    PyGILState_Release(gil);
+    if (status == fmi2OK) c->state = to;
+    return status;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    return transition(c, "fmi2EnterInitializationMode", M_ENTER_INIT, S_INSTANTIATED, S_INITIALIZATION);
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    /* on failure (an invalid parameter set) the instance stays in initialization mode: fix and retry */
+    return transition(c, "fmi2ExitInitializationMode", M_EXIT_INIT, S_INITIALIZATION, S_STEP_COMPLETE);
+}
+
+fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    Instance *c = component;
+    (void)noSetFMUStatePriorToCurrentPoint; /* no FMU state support: nothing to keep */
+    if (!c || !allowed(c, "fmi2DoStep", IN(S_STEP_COMPLETE))) return fmi2Error;
+    if (!(communicationStepSize > 0)) {
+        say(c, fmi2Error, "logStatusError", "fmi2DoStep: the communication step size must be > 0, got %g",
+            communicationStepSize);
+        return fmi2Error;
+    }
+    PyGILState_STATE gil = PyGILState_Ensure();
+    PyObject *t = PyFloat_FromDouble(currentCommunicationPoint), *h = PyFloat_FromDouble(communicationStepSize);
+    int completed = 0;
+    /* a failed step may have advanced part of the model's state: the instance goes to 'error' */
+    fmi2Status status = (t && h) ? call_method(c, "fmi2DoStep", M_DO_STEP, S_ERROR, &completed, t, h, NULL)
+                                 : python_failure(c, "fmi2DoStep");
+    Py_DecRef(t);
+    Py_DecRef(h);
+    PyGILState_Release(gil);
+    if (status != fmi2OK) return status;
+    if (completed < 0) completed = 0;
+    if (completed) {
+        c->time = currentCommunicationPoint + communicationStepSize;
+        return fmi2OK;
+    }
+    /* do_step returned False: the model asks to end the simulation (fmi2Terminated is true) */
+    c->terminate_requested = 1;
+    c->state = S_STEP_FAILED;
+    say(c, fmi2Discard, "logStatusDiscard", "fmi2DoStep: %s ends the simulation at t = %.17g s",
+        ANTISLIP_MODEL_IDENTIFIER, currentCommunicationPoint);
+    return fmi2Discard;
+}
+
+fmi2Status fmi2Terminate(fmi2Component component) {
+    Instance *c = component;
+    if (!c || !allowed(c, "fmi2Terminate", IN(S_STEP_COMPLETE) | IN(S_STEP_FAILED) | IN(S_ERROR))) return fmi2Error;
+    PyGILState_STATE gil = PyGILState_Ensure();
+    fmi2Status status = call_method(c, "fmi2Terminate", M_TERMINATE, -1, NULL, NULL, NULL, NULL);
+    PyGILState_Release(gil);
+    if (c->state != S_FATAL) c->state = S_TERMINATED;
+    return status;
+}
+
+fmi2Status fmi2Reset(fmi2Component component) {
+    Instance *c = component;
+    if (!c || !allowed(c, "fmi2Reset", ~IN(S_FATAL))) return fmi2Error;
+    /* a new model instance: parameters back to their start values, as after fmi2Instantiate */
+    PyGILState_STATE gil = PyGILState_Ensure();
+    release_python(c);
+    fmi2Status status = fmi2OK;
+    if (create_slave(c) != 0) {
+        status = python_failure(c, "fmi2Reset");
+        c->state = S_FATAL; /* no model instance left */
+    } else {
+        c->state = S_INSTANTIATED;
+        c->time = 0.0;
+        c->terminate_requested = 0;
+    }
+    PyGILState_Release(gil);
+    return status == fmi2OK ? fmi2OK : fmi2Fatal;
+}
+
+/* ---- FMI: getting and setting variables ------------------------------------------------------ */
+
+static fmi2Status get_values(Instance *c, int type, const char *call, const fmi2ValueReference vr[], size_t nvr,
+                             void *values) {
+    if (!c || !allowed(c, call, GETTABLE)) return fmi2Error;
+    if (nvr == 0) return fmi2OK;
+    if (!vr || !values) {
+        say(c, fmi2Error, "logStatusError", "%s: NULL value reference or value array", call);
+        return fmi2Error;
+    }
+    for (size_t k = 0; k < nvr; k++)
+        if (!known_reference(c, call, vr[k], type)) return fmi2Error;
+    PyGILState_STATE gil = PyGILState_Ensure();
+    fmi2Status status = fmi2OK;
+    PyObject *refs = reference_list(&c->get_refs[type], vr, nvr);
+    PyObject *result = refs ? PyObject_CallFunctionObjArgs(c->methods[M_GET_REAL + type], refs, NULL) : NULL;
+    if (result && (!PyList_Check(result) || PyList_Size(result) != (Py_ssize_t)nvr)) {
+        PyErr_Format(PyExc_TypeError, "%s must return a list of %zu values", METHOD_NAMES[M_GET_REAL + type], nvr);
+        Py_DecRef(result);
+        result = NULL;
+    }
+    if (result && type == T_STRING) { /* keep the bytes alive until the next fmi2GetString */
+        Py_DecRef(c->strings);
+        c->strings = PyList_New((Py_ssize_t)nvr);
+        if (!c->strings) {
+            Py_DecRef(result);
+            result = NULL;
+        }
+    }
+    for (size_t k = 0; result && k < nvr; k++) {
+        PyObject *item = PyList_GetItem(result, (Py_ssize_t)k); /* borrowed */
+        if (type == T_REAL) {
+            ((fmi2Real *)values)[k] = PyFloat_AsDouble(item);
+        } else if (type == T_INTEGER) {
+            long number = PyLong_AsLong(item);
+            if (!PyErr_Occurred() && (number < INT_MIN || number > INT_MAX))
+                PyErr_Format(PyExc_OverflowError, "value %ld does not fit an fmi2Integer", number);
+            ((fmi2Integer *)values)[k] = (fmi2Integer)number;
+        } else if (type == T_BOOLEAN) {
+            int truth = PyObject_IsTrue(item);
+            ((fmi2Boolean *)values)[k] = truth > 0 ? fmi2True : fmi2False;
+        } else {
+            PyObject *bytes = PyUnicode_Check(item) ? PyUnicode_AsUTF8String(item) : NULL;
+            if (!bytes && !PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "get_string must return str values");
+            if (bytes) {
+                ((fmi2String *)values)[k] = PyBytes_AsString(bytes);
+                PyList_SetItem(c->strings, (Py_ssize_t)k, bytes); /* steals bytes */
+            }
+        }
+        if (PyErr_Occurred()) {
+            Py_DecRef(result);
+            result = NULL;
+        }
+    }
+    if (!result) status = python_failure(c, call);
+    else forward_model_log(c);
+    Py_DecRef(result);
+    PyGILState_Release(gil);
+    return status;
+}
+
+static fmi2Status set_values(Instance *c, int type, const char *call, const fmi2ValueReference vr[], size_t nvr,
+                             const void *values) {
+    if (!c || !allowed(c, call, SETTABLE)) return fmi2Error;
+    if (nvr == 0) return fmi2OK;
+    if (!vr || !values) {
+        say(c, fmi2Error, "logStatusError", "%s: NULL value reference or value array", call);
+        return fmi2Error;
+    }
+    for (size_t k = 0; k < nvr; k++)
+        if (!known_reference(c, call, vr[k], type) || !settable(c, call, vr[k])) return fmi2Error;
+    PyGILState_STATE gil = PyGILState_Ensure();
+    PyObject *refs = reference_list(&c->set_refs[type], vr, nvr);
+    PyObject *list = c->set_values[type];
+    if (refs && (!list || PyList_Size(list) != (Py_ssize_t)nvr)) {
+        Py_DecRef(list);
+        list = c->set_values[type] = PyList_New((Py_ssize_t)nvr);
+    }
+    int ok = refs && list;
+    for (size_t k = 0; ok && k < nvr; k++) {
+        PyObject *item;
+        if (type == T_REAL) item = PyFloat_FromDouble(((const fmi2Real *)values)[k]);
+        else if (type == T_INTEGER) item = PyLong_FromLong(((const fmi2Integer *)values)[k]);
+        else if (type == T_BOOLEAN) item = PyBool_FromLong(((const fmi2Boolean *)values)[k] != fmi2False);
+        else {
+            const char *text = ((const fmi2String *)values)[k];
+            item = text ? PyUnicode_DecodeUTF8(text, (Py_ssize_t)strlen(text), "strict") : NULL;
+            if (!text) PyErr_Format(PyExc_ValueError, "NULL string for value reference %u", vr[k]);
+        }
+        ok = item && PyList_SetItem(list, (Py_ssize_t)k, item) == 0; /* steals item */
+    }
+    /* a rejected value changes nothing the layer knows of: the state stays as it was */
+    fmi2Status status = ok ? call_method(c, call, M_SET_REAL + type, -1, NULL, refs, list, NULL)
+                           : python_failure(c, call);
+    PyGILState_Release(gil);
+    return status;
+}
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+    return get_values(c, T_REAL, "fmi2GetReal", vr, nvr, value);
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
+    return get_values(c, T_INTEGER, "fmi2GetInteger", vr, nvr, value);
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
+    return get_values(c, T_BOOLEAN, "fmi2GetBoolean", vr, nvr, value);
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
+    return get_values(c, T_STRING, "fmi2GetString", vr, nvr, value);
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
+    return set_values(c, T_REAL, "fmi2SetReal", vr, nvr, value);
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
+    return set_values(c, T_INTEGER, "fmi2SetInteger", vr, nvr, value);
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
+    return set_values(c, T_BOOLEAN, "fmi2SetBoolean", vr, nvr, value);
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
+    return set_values(c, T_STRING, "fmi2SetString", vr, nvr, value);
+}
+
+/* ---- FMI: status queries --------------------------------------------------------------------- */
+
+static int status_allowed(Instance *c, const char *call) {
+    return c && allowed(c, call, AFTER_STEP);
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+    (void)s;
+    (void)value; /* steps are never asynchronous: no status to report */
+    return status_allowed(c, "fmi2GetStatus") ? fmi2Discard : fmi2Error;
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component component, const fmi2StatusKind s, fmi2Real *value) {
+    Instance *c = component;
+    if (!status_allowed(c, "fmi2GetRealStatus")) return fmi2Error;
+    if (s != fmi2LastSuccessfulTime || !value) return fmi2Discard;
+    *value = c->time;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
+    (void)s;
+    (void)value;
+    return status_allowed(c, "fmi2GetIntegerStatus") ? fmi2Discard : fmi2Error;
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component component, const fmi2StatusKind s, fmi2Boolean *value) {
+    Instance *c = component;
+    if (!status_allowed(c, "fmi2GetBooleanStatus")) return fmi2Error;
+    if (s != fmi2Terminated || !value) return fmi2Discard;
+    *value = c->terminate_requested ? fmi2True : fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
+    (void)s;
+    (void)value;
+    return status_allowed(c, "fmi2GetStringStatus") ? fmi2Discard : fmi2Error;
+}
+
+/* ---- FMI: what these models do not provide (the model description says so) ----------------- */
+
+static fmi2Status unsupported(fmi2Component component, const char *call, const char *flag) {
+    Instance *c = component;
+    if (c) say(c, fmi2Error, "logStatusError", "%s: not supported by %s (%s)", call, ANTISLIP_MODEL_IDENTIFIER, flag);
+    return fmi2Error;
+}
+
+#define NO_STATE "canGetAndSetFMUstate=\"false\""
+#define NO_SERIAL "canSerializeFMUstate=\"false\""
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    (void)state;
+    return unsupported(c, "fmi2GetFMUstate", NO_STATE);
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
+    (void)state;
+    return unsupported(c, "fmi2SetFMUstate", NO_STATE);
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    (void)state;
+    return unsupported(c, "fmi2FreeFMUstate", NO_STATE);
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
+    (void)state;
+    (void)size;
+    return unsupported(c, "fmi2SerializedFMUstateSize", NO_SERIAL);
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
+    (void)state;
+    (void)bytes;
+    (void)size;
+    return unsupported(c, "fmi2SerializeFMUstate", NO_SERIAL);
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {
+    (void)bytes;
+    (void)size;
+    (void)state;
+    return unsupported(c, "fmi2DeSerializeFMUstate", NO_SERIAL);
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference unknown[], size_t nUnknown,
+                                        const fmi2ValueReference known[], size_t nKnown, const fmi2Real dvKnown[],
+                                        fmi2Real dvUnknown[]) {
+    (void)unknown;
+    (void)nUnknown;
+    (void)known;
+    (void)nKnown;
+    (void)dvKnown;
+    (void)dvUnknown;
+    return unsupported(c, "fmi2GetDirectionalDerivative", "providesDirectionalDerivative=\"false\"");
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[]) {
+    (void)vr;
+    (void)nvr;
+    (void)order;
+    (void)value;
+    return unsupported(c, "fmi2SetRealInputDerivatives", "canInterpolateInputs=\"false\"");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[]) {
+    (void)vr;
+    (void)nvr;
+    (void)order;
+    (void)value;
+    return unsupported(c, "fmi2GetRealOutputDerivatives", "maxOutputDerivativeOrder=\"0\"");
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) {
+    return unsupported(c, "fmi2CancelStep", "canRunAsynchronuously=\"false\"");
+}

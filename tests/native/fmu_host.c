@@ -1,0 +1,67 @@
+/* fmu_host.c: a minimal non-Python FMI 2.0 Co-Simulation host, for the tests.
+ *
+ * usage: fmu_host LIBRARY RESOURCE_URI GUID STEPS STEP_SIZE [VR ...]
+ * Loads the FMU's shared library with dlopen, instantiates it, steps it STEPS times by STEP_SIZE
+ * seconds from t = 0, prints "vr=value" for each Real value reference given, terminates, frees
+ * and unloads it. Every log message goes to stderr. Exit code 0 on success, 1 on any FMI failure.
+ */
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+
+#include "fmi2Functions.h"
+
+static void logger(fmi2ComponentEnvironment environment, fmi2String instance, fmi2Status status,
+                   fmi2String category, fmi2String message, ...) {
+    (void)environment;
+    va_list args;
+    va_start(args, message);
+    fprintf(stderr, "[%s|%d|%s] ", instance, (int)status, category);
+    vfprintf(stderr, message, args);
+    fputc('\n', stderr);
+    va_end(args);
+}
+
+#define LOAD(name) name##TYPE *name = (name##TYPE *)dlsym(library, #name); \
+    if (!name) { fprintf(stderr, "missing symbol %s\n", #name); return 1; }
+
+#define CHECK(call) if ((call) > fmi2Warning) { fprintf(stderr, "%s failed\n", #call); return 1; }
+
+int main(int argc, char **argv) {
+    if (argc < 6) {
+        fprintf(stderr, "usage: %s LIBRARY RESOURCE_URI GUID STEPS STEP_SIZE [VR ...]\n", argv[0]);
+        return 2;
+    }
+    void *library = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    if (!library) {
+        fprintf(stderr, "dlopen: %s\n", dlerror());
+        return 1;
+    }
+    LOAD(fmi2Instantiate) LOAD(fmi2SetupExperiment) LOAD(fmi2EnterInitializationMode)
+    LOAD(fmi2ExitInitializationMode) LOAD(fmi2DoStep) LOAD(fmi2GetReal) LOAD(fmi2Terminate)
+    LOAD(fmi2FreeInstance)
+    fmi2CallbackFunctions callbacks = {logger, NULL, NULL, NULL, NULL};
+    fmi2Component instance = fmi2Instantiate("host", fmi2CoSimulation, argv[3], argv[2], &callbacks,
+                                             fmi2False, fmi2False);
+    if (!instance) {
+        fprintf(stderr, "fmi2Instantiate returned NULL\n");
+        return 1;
+    }
+    long steps = atol(argv[4]);
+    double h = atof(argv[5]);
+    CHECK(fmi2SetupExperiment(instance, fmi2False, 0.0, 0.0, fmi2True, steps * h))
+    CHECK(fmi2EnterInitializationMode(instance))
+    CHECK(fmi2ExitInitializationMode(instance))
+    for (long k = 0; k < steps; k++) CHECK(fmi2DoStep(instance, k * h, h, fmi2True))
+    for (int a = 6; a < argc; a++) {
+        fmi2ValueReference vr = (fmi2ValueReference)strtoul(argv[a], NULL, 10);
+        fmi2Real value;
+        CHECK(fmi2GetReal(instance, &vr, 1, &value))
+        printf("%u=%.17g\n", vr, value);
+    }
+    CHECK(fmi2Terminate(instance))
+    fmi2FreeInstance(instance);
+    dlclose(library);
+    return 0;
+}
