@@ -1,0 +1,65 @@
+"""Couple AntiSlipPlant and AntiSlipController with FMPy alone, as a host without this project would.
+
+usage: python closed_loop.py PLANT.fmu CONTROLLER.fmu STEPS [TRAJECTORY.csv]
+
+Gauss-Seidel at h = 1 ms, plant first: at each t_k = k h read the plant's current and measured
+speed, set them as the controller's inputs, read the controller's u and set it as the plant's
+input, then step both. The command u_r is the controller input's start value (0.3 V). Prints one
+JSON line with the Python version and the final plant outputs; with a fourth argument, writes the
+plant's w, v and slip at every point. Needs only FMPy (any Python from 3.10).
+"""
+
+import json
+import sys
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+H = 1e-3
+
+
+def open_fmu(path, name):
+    description = read_model_description(path)
+    fmu = FMU2Slave(guid=description.guid, unzipDirectory=extract(path), instanceName=name,
+                    modelIdentifier=description.coSimulation.modelIdentifier)
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    return fmu, {v.name: v.valueReference for v in description.modelVariables}
+
+
+def main():
+    plant_path, controller_path, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
+    plant, pv = open_fmu(plant_path, "plant")
+    controller, cv = open_fmu(controller_path, "controller")
+    sensed, drive, recorded = [pv["i"], pv["w_meas"]], [cv["u"]], [pv["w"], pv["v"], pv["slip"]]
+    rows = []
+
+    def exchange():
+        controller.setReal([cv["i"], cv["w"]], plant.getReal(sensed))
+        plant.setReal([pv["u"]], controller.getReal(drive))
+
+    for fmu in (plant, controller):
+        fmu.enterInitializationMode()
+    exchange()
+    for fmu in (plant, controller):
+        fmu.exitInitializationMode()
+    for k in range(steps + 1):
+        t = k * H
+        exchange()
+        rows.append([t] + plant.getReal(recorded))
+        if k < steps:
+            plant.doStep(t, H)
+            controller.doStep(t, H)
+    final = dict(zip(("w", "v", "slip"), plant.getReal(recorded)))
+    for fmu in (plant, controller):
+        fmu.terminate()
+        fmu.freeInstance()
+    if len(sys.argv) > 4:
+        with open(sys.argv[4], "w") as out:
+            out.write("time,w,v,slip\n")
+            out.writelines(",".join(repr(x) for x in row) + "\n" for row in rows)
+    print(json.dumps({"python": "%d.%d" % sys.version_info[:2], **final}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,100 @@
+"""Hosts that run the built FMUs outside the test process: a C program, clean Python processes.
+
+Shared by the native-layer and interoperability tests. Under ``CI=true`` a host that cannot be
+set up is a failure (:func:`require`), never a skip.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from fmpy import extract, read_model_description
+
+HERE = Path(__file__).resolve().parent
+#: Environment of a process that inherits nothing from this one (no venv, no PYTHON*, no LD_*).
+BARE_ENV = {"PATH": "/usr/bin:/bin"}
+
+
+def require(condition: bool, why: str) -> None:
+    """Skip when ``condition`` is false, except under CI, where it fails."""
+    if not condition:
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"required host not available under CI: {why}")
+        pytest.skip(why)
+
+
+def fmi_headers() -> Path:
+    """The FMI 2.0 headers shipped with FMPy."""
+    import fmpy
+
+    return Path(fmpy.__file__).resolve().parent / "c-code"
+
+
+def compile_c_host(dest: Path) -> Path:
+    """Compile ``tests/native/fmu_host.c`` into ``dest``; return the executable."""
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    require(compiler is not None, "no C compiler")
+    exe = dest / "fmu_host"
+    subprocess.run([compiler, "-Wall", "-Wextra", "-Werror", f"-I{fmi_headers()}", str(HERE / "native" / "fmu_host.c"),
+                    "-o", str(exe), "-ldl"], check=True, capture_output=True, text=True)
+    return exe
+
+
+class ExtractedFMU:
+    """An FMU unpacked into a folder: its library, resource URI, GUID and value references."""
+
+    def __init__(self, fmu: Path, folder: Path):
+        self.folder = Path(extract(str(fmu), unzipdir=str(folder)))
+        self.description = read_model_description(str(fmu))
+        self.model = self.description.coSimulation.modelIdentifier
+        self.library = self.folder / "binaries" / "linux64" / f"{self.model}.so"
+        self.resource_uri = (self.folder / "resources").as_uri()
+        self.guid = self.description.guid
+        self.vr = {v.name: v.valueReference for v in self.description.modelVariables}
+
+
+def run_c_host(host: Path, fmu: ExtractedFMU, steps: int, step_size: float, names: list[str],
+               env: dict | None = None, wrapper: list[str] | None = None, timeout: float = 300):
+    """Run the C host on an extracted FMU; return (completed process, {name: value})."""
+    command = [*(wrapper or []), str(host), str(fmu.library), fmu.resource_uri, fmu.guid, str(steps),
+               repr(step_size), *(str(fmu.vr[n]) for n in names)]
+    done = subprocess.run(command, capture_output=True, text=True, env=env if env is not None else BARE_ENV,
+                          timeout=timeout)
+    values = {}
+    by_vr = {str(fmu.vr[n]): n for n in names}
+    for line in done.stdout.splitlines():
+        vr, _, value = line.partition("=")
+        if vr in by_vr:
+            values[by_vr[vr]] = float(value)
+    return done, values
+
+
+def pyenv_python(version: str) -> Path | None:
+    """The interpreter of a pyenv-installed Python ``version`` (``"3.10"``), if there is one."""
+    root = Path(os.environ.get("PYENV_ROOT", Path.home() / ".pyenv")) / "versions"
+    for candidate in sorted(root.glob(f"{version}.*"), reverse=True):
+        exe = candidate / "bin" / f"python{version}"
+        if exe.is_file():
+            return exe
+    return None
+
+
+def fmpy_only_venv(version: str, cache: Path) -> Path:
+    """A venv of Python ``version`` with only FMPy installed (not this project); its python.
+
+    Created once under ``cache`` (pip needs the package index).
+    """
+    base = pyenv_python(version) if version != "current" else Path(sys.executable)
+    require(base is not None, f"no Python {version} (pyenv) on this machine")
+    venv = cache / f"fmpy-only-{version}"
+    python = venv / "bin" / "python"
+    if not python.is_file():
+        subprocess.run([str(base), "-m", "venv", "--clear", str(venv)], check=True, capture_output=True)
+        done = subprocess.run([str(python), "-m", "pip", "install", "-q", "fmpy"], capture_output=True, text=True)
+        require(done.returncode == 0, f"pip install fmpy into a Python {version} venv failed: {done.stderr[-500:]}")
+    return python
