@@ -1,0 +1,62 @@
+/* fmi_call_cost.c: time FMI calls of one FMU from a C caller (no Python in the caller).
+ *
+ * usage: fmi_call_cost LIBRARY RESOURCE_URI GUID CALLS GET_VR SET_VR
+ * After initialisation, times CALLS calls each of fmi2GetReal(GET_VR), fmi2SetReal(SET_VR) and
+ * fmi2DoStep(1 ms), and prints "get_real_ns=...", "set_real_ns=...", "do_step_ns=..." per call.
+ */
+#include <dlfcn.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+
+#include "fmi2Functions.h"
+
+static void logger(fmi2ComponentEnvironment e, fmi2String i, fmi2Status s, fmi2String c, fmi2String m, ...) {
+    (void)e;
+    fprintf(stderr, "[%s|%d|%s] %s\n", i, (int)s, c, m);
+}
+
+static double now_ns(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return t.tv_sec * 1e9 + t.tv_nsec;
+}
+
+#define LOAD(name) name##TYPE *name = (name##TYPE *)dlsym(library, #name); \
+    if (!name) { fprintf(stderr, "missing %s\n", #name); return 1; }
+
+int main(int argc, char **argv) {
+    if (argc != 7) {
+        fprintf(stderr, "usage: %s LIBRARY RESOURCE_URI GUID CALLS GET_VR SET_VR\n", argv[0]);
+        return 2;
+    }
+    void *library = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    if (!library) {
+        fprintf(stderr, "dlopen: %s\n", dlerror());
+        return 1;
+    }
+    LOAD(fmi2Instantiate) LOAD(fmi2SetupExperiment) LOAD(fmi2EnterInitializationMode)
+    LOAD(fmi2ExitInitializationMode) LOAD(fmi2DoStep) LOAD(fmi2GetReal) LOAD(fmi2SetReal) LOAD(fmi2FreeInstance)
+    fmi2CallbackFunctions callbacks = {logger, NULL, NULL, NULL, NULL};
+    fmi2Component c = fmi2Instantiate("bench", fmi2CoSimulation, argv[3], argv[2], &callbacks, fmi2False, fmi2False);
+    if (!c) return 1;
+    long calls = atol(argv[4]);
+    fmi2ValueReference get_vr = (fmi2ValueReference)atol(argv[5]), set_vr = (fmi2ValueReference)atol(argv[6]);
+    fmi2Real value = 0.3;
+    if (fmi2SetupExperiment(c, fmi2False, 0, 0, fmi2False, 0) || fmi2EnterInitializationMode(c) ||
+        fmi2ExitInitializationMode(c))
+        return 1;
+    double start = now_ns();
+    for (long k = 0; k < calls; k++) fmi2GetReal(c, &get_vr, 1, &value);
+    double get_ns = (now_ns() - start) / calls;
+    value = 0.3;
+    start = now_ns();
+    for (long k = 0; k < calls; k++) fmi2SetReal(c, &set_vr, 1, &value);
+    double set_ns = (now_ns() - start) / calls;
+    start = now_ns();
+    for (long k = 0; k < calls; k++) fmi2DoStep(c, k * 1e-3, 1e-3, fmi2True);
+    double step_ns = (now_ns() - start) / calls;
+    printf("get_real_ns=%.1f\nset_real_ns=%.1f\ndo_step_ns=%.1f\n", get_ns, set_ns, step_ns);
+    fmi2FreeInstance(c);
+    return 0;
+}
