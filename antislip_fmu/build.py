@@ -29,6 +29,7 @@ from pathlib import Path
 from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
+import pythonfmu
 from pythonfmu import Fmi2Slave
 from pythonfmu import __version__ as PYTHONFMU_VERSION
 
@@ -45,6 +46,11 @@ FMU_SOURCE_DIR = PACKAGE_DIR.parent / "fmus"
 MODEL_NAMES = ("AntiSlipPlant", "AntiSlipController")
 #: The Python entry of every FMU's private package (its ``__init__.py``).
 ENTRY_SOURCE = PACKAGE_DIR / "native" / "fmu_entry.py"
+#: PythonFMU 0.7.0's own Windows binary, shipped in each FMU as ``binaries/win64/<model>.dll``. This
+#: project's layer is built for Linux only; on Windows the FMUs run through PythonFMU's binary, with
+#: its known defects (docs/native.md), entered through ``resources/slavemodule.txt`` and a one-line
+#: module that imports the model class from the private package.
+WINDOWS_BINARY = Path(pythonfmu.__file__).resolve().parent / "resources" / "binaries" / "win64" / "pythonfmu-export.dll"
 #: Capability flags written into the model description (all others as pythonfmu declares them).
 MODEL_OPTIONS = {"needsExecutionTool": True, "canHandleVariableCommunicationStepSize": True,
                  "canInterpolateInputs": False, "canBeInstantiatedOnlyOncePerProcess": False,
@@ -142,7 +148,24 @@ def build_fmu(script: str | os.PathLike, dest_dir: str | os.PathLike) -> Path:
             fmu.write(library, f"binaries/{compiler.PLATFORM}/{model}.so")
             for path, text in sorted(bundle.files.items()):
                 fmu.writestr(f"resources/{bundle.package}/{path}", text)
+            for path, data in windows_entry(bundle, model).items():
+                fmu.writestr(path, data)
     return target
+
+
+def windows_entry(bundle, model: str) -> dict[str, bytes | str]:
+    """The files through which PythonFMU's Windows binary finds the model (archive path -> content).
+
+    That binary puts ``resources/`` on ``sys.path``, imports the module named in
+    ``resources/slavemodule.txt`` and instantiates the class named like the model from it.
+    """
+    if not WINDOWS_BINARY.is_file():
+        return {}
+    return {f"binaries/win64/{model}.dll": WINDOWS_BINARY.read_bytes(),
+            "resources/slavemodule.txt": bundle.module,
+            f"resources/{bundle.module}.py": f'"""Entry of PythonFMU\'s Windows binary: the model from this FMU\'s '
+                                              f'private package."""\n'
+                                              f"from {bundle.package}.{bundle.module} import {model}  # noqa: F401\n"}
 
 
 def build_all(dest_dir: str | os.PathLike | None = None, source_dir: str | os.PathLike | None = None) -> list[Path]:

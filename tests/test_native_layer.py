@@ -243,3 +243,37 @@ def test_a_missing_python_runtime_fails_cleanly_in_a_c_host(c_host, built_fmus, 
     assert done.returncode == 1
     assert "fmi2Instantiate returned NULL" in done.stderr
     assert "runtime this FMU needs is missing" in done.stderr and "no-python-here" in done.stderr
+
+
+WINDOWS_ENTRY = r"""
+import sys
+from fmpy import simulate_fmu
+print("w", simulate_fmu(sys.argv[1], stop_time=0.2)["w"][-1], flush=True)
+"""
+
+
+def test_the_windows_entry_works_with_pythonfmus_binary(built_fmus, tmp_path):
+    """Each FMU also carries PythonFMU 0.7.0's win64 DLL and the entry files it reads. The same C++
+    code built for Linux, put in place of this project's layer, runs the plant to the same result:
+    so the Windows entry finds the model (the DLL itself cannot run here)."""
+    import zipfile
+
+    import pythonfmu
+
+    plant = built_fmus["AntiSlipPlant"]
+    with zipfile.ZipFile(plant) as original:
+        assert "binaries/win64/AntiSlipPlant.dll" in original.namelist()
+        legacy = tmp_path / "AntiSlipPlant.fmu"
+        linux_build = Path(pythonfmu.__file__).parent / "resources" / "binaries" / "linux64" / "libpythonfmu-export.so"
+        with zipfile.ZipFile(legacy, "w") as swapped:
+            for item in original.infolist():
+                data = original.read(item.filename)
+                if item.filename == "binaries/linux64/AntiSlipPlant.so":
+                    data = linux_build.read_bytes()
+                swapped.writestr(item, data)
+    script = tmp_path / "windows_entry.py"
+    script.write_text(WINDOWS_ENTRY)
+    # PythonFMU's binary may abort at interpreter exit (its use-after-free): only its output counts
+    done = subprocess.run([sys.executable, str(script), str(legacy)], capture_output=True, text=True, timeout=300)
+    ours = float(simulate_fmu(str(plant), stop_time=0.2)["w"][-1])
+    assert f"w {ours!r}" in done.stdout, done.stdout + done.stderr[-2000:]
