@@ -87,6 +87,19 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_export_ssp(args: argparse.Namespace) -> int:
+    from .ssp import export_ssp
+
+    try:
+        export = export_ssp(args.scenario, args.output, fmu_dir=args.fmu_dir)
+    except _known_failures() as exc:
+        return _report("export-ssp", exc)
+    for part in export.not_expressed:
+        print(f"antislip export-ssp: warning: {part}", file=sys.stderr)
+    print(export.path)
+    return EXIT_OK
+
+
 def make_parser() -> argparse.ArgumentParser:
     """The argument parser with all subcommands."""
     parser = argparse.ArgumentParser(prog="antislip", description=__doc__.splitlines()[0])
@@ -104,6 +117,12 @@ def make_parser() -> argparse.ArgumentParser:
     run.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     run.set_defaults(handler=_cmd_run)
+
+    ssp = commands.add_parser("export-ssp", help="write a scenario's coupled system as an SSP 1.0 archive")
+    ssp.add_argument("scenario", help="scenario TOML file (see scenarios/)")
+    ssp.add_argument("-o", "--output", type=Path, required=True, help="the .ssp file to write")
+    ssp.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
+    ssp.set_defaults(handler=_cmd_export_ssp)
 
     demo = commands.add_parser("demo", help="build the FMUs, run the paper's open-loop and adaptive scenarios, "
                                             "compare them")
