@@ -35,13 +35,12 @@ from pythonfmu import __version__ as PYTHONFMU_VERSION
 
 from . import __version__
 from .bundle import make_bundle
+from .documentation import documentation_files
 from .cosim.recording import atomic_write
 from .errors import BuildError
+from .locations import FMU_SOURCE_DIR, PACKAGE_DIR, default_fmu_dir
 from .native import compiler
 
-PACKAGE_DIR = Path(__file__).resolve().parent
-#: The adapter scripts, next to the package in a source checkout.
-FMU_SOURCE_DIR = PACKAGE_DIR.parent / "fmus"
 #: Model names of the project's FMUs, in build order.
 MODEL_NAMES = ("AntiSlipPlant", "AntiSlipController")
 #: The Python entry of every FMU's private package (its ``__init__.py``).
@@ -148,7 +147,8 @@ def build_fmu(script: str | os.PathLike, dest_dir: str | os.PathLike) -> Path:
             fmu.write(library, f"binaries/{compiler.PLATFORM}/{model}.so")
             for path, text in sorted(bundle.files.items()):
                 fmu.writestr(f"resources/{bundle.package}/{path}", text)
-            for path, data in windows_entry(bundle, model).items():
+            for path, data in {**windows_entry(bundle, model),
+                               **documentation_files(model, script.parent, description)}.items():
                 fmu.writestr(path, data)
     return target
 
@@ -178,7 +178,7 @@ def build_all(dest_dir: str | os.PathLike | None = None, source_dir: str | os.Pa
         BuildError: no adapter scripts found, or a build failed.
     """
     source_dir = Path(source_dir) if source_dir is not None else FMU_SOURCE_DIR
-    dest_dir = Path(dest_dir) if dest_dir is not None else source_dir
+    dest_dir = Path(dest_dir) if dest_dir is not None else default_fmu_dir()
     scripts = [source_dir / f"{name}.py" for name in MODEL_NAMES if (source_dir / f"{name}.py").is_file()]
     if not scripts:
         raise BuildError(f"no FMU scripts ({', '.join(n + '.py' for n in MODEL_NAMES)}) in {source_dir}")

@@ -6,11 +6,10 @@ import os
 from pathlib import Path
 from typing import TextIO
 
-from .build import PACKAGE_DIR
+from .locations import SCENARIO_DIR
 
 #: The default scenarios of the demo, in display order (file stems in ``scenarios/``).
 DEMO_SCENARIOS = ("paper_open_loop", "paper_adaptive")
-SCENARIO_DIR = PACKAGE_DIR.parent / "scenarios"
 
 #: Metrics shown in the table: (key, heading, format).
 TABLE = (

@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from . import __version__
-from .build import FMU_SOURCE_DIR, MODEL_NAMES, PACKAGE_DIR, build_all
+from .build import MODEL_NAMES, build_all
+from .locations import FMU_SOURCE_DIR, PACKAGE_DIR, default_fmu_dir
 from .cosim import Master, Result, SimulationError, System, ThresholdEvent, TimedEvent, write_csv
 from .cosim.recording import atomic_write
 from .metrics import compute_metrics
@@ -37,7 +38,7 @@ def ensure_fmus(fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
     Returns:
         instance name -> FMU path.
     """
-    fmu_dir = Path(fmu_dir) if fmu_dir is not None else FMU_SOURCE_DIR
+    fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir()
     paths = {instance: fmu_dir / f"{model}.fmu" for instance, model in MODELS.items()}
     sources = list(PACKAGE_DIR.rglob("*.py")) + [FMU_SOURCE_DIR / f"{m}.py" for m in MODEL_NAMES]
     newest = max(p.stat().st_mtime for p in sources if p.exists())

@@ -52,7 +52,8 @@ class AntiSlipController(Fmi2Slave):
     """Adaptive anti-slip controller: disturbance observer, speed estimator, feedback, RLS."""
 
     author = "antislip-fmu"
-    description = "Adaptive anti-slip controller of Ratiroch-Anant et al. (2006): observer, RLS, feedback"
+    description = ("Adaptive anti-slip controller of Ratiroch-Anant et al. (2006): observer, RLS, feedback. "
+                   "Discrete-time at T: the tolerance of fmi2SetupExperiment does not apply")
     version = __version__
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)  # = example input
 
@@ -97,6 +98,7 @@ class AntiSlipController(Fmi2Slave):
         return self._out
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        # sampled at T without numerical integration: a host's tolerance has nothing to act on
         self._initialised = False  # parameters set from here to the end of initialisation are staged
 
     def exit_initialization_mode(self):

@@ -36,7 +36,8 @@ class AntiSlipPlant(Fmi2Slave):
     """One-wheel EV: current amplifier, DC motor, wheel, Magic Formula tyre, vehicle body."""
 
     author = "antislip-fmu"
-    description = "One-wheel EV plant of Ratiroch-Anant et al. (2006): amplifier, DC motor, tyre, body"
+    description = ("One-wheel EV plant of Ratiroch-Anant et al. (2006): amplifier, DC motor, tyre, body. "
+                   "The tolerance of fmi2SetupExperiment sets the internal integration's rtol")
     version = __version__
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=2.0, step_size=1e-3)
 
@@ -54,6 +55,12 @@ class AntiSlipPlant(Fmi2Slave):
 
     def _set_u(self, value: float) -> None:
         self.u = float(value)
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        # a host's tolerance is the relative tolerance of the internal integration; a value set
+        # for the parameter rtol afterwards (a start value) takes precedence
+        if tolerance is not None:
+            self.plant.set_parameter("rtol", float(tolerance))
 
     def exit_initialization_mode(self):
         self.plant.reset()  # start values and parameters set during initialisation take effect

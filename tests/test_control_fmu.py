@@ -15,7 +15,7 @@ from fmu_helpers import FMPY, logged_fmu
 
 from antislip_fmu.control import AntiSlipController, ControllerParameters
 
-EXAMPLE_INPUT = Path(__file__).resolve().parents[1] / "fmus" / "controller_example_input.csv"
+EXAMPLE_INPUT = Path(__file__).resolve().parents[1] / "fmus" / "AntiSlipController_example_input.csv"
 STATE_OUTPUTS = ("J_hat", "B_hat", "M_hat", "theta1_noslip", "theta2_noslip", "theta3_noslip", "tau_c_hat",
                  "lambda_f", "lambda_f_noslip")
 FEEDTHROUGH_OUTPUTS = ("u", "tau_f_hat", "F_hat", "v_hat", "slip_hat", "slip_detect")
