@@ -26,6 +26,15 @@ def _cmd_build(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def scenario_file(argument: str) -> Path:
+    """The scenario file a command line names: a path, or the name of a shipped scenario."""
+    from .locations import SCENARIO_DIR
+
+    path = Path(argument)
+    shipped = SCENARIO_DIR / f"{argument}.toml"
+    return shipped if not path.exists() and path.suffix == "" and shipped.is_file() else path
+
+
 def _run_one(path, fmu_dir, quiet: bool = False):
     """Run one scenario with a progress bar; returns the result (raises on failure)."""
     from .progress import ProgressBar
@@ -65,7 +74,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     out_dir = args.output if args.output is not None else Path("out") / Path(args.scenario).stem
     try:
-        result = _run_one(args.scenario, args.fmu_dir, args.quiet)
+        result = _run_one(scenario_file(args.scenario), args.fmu_dir, args.quiet)
     except _known_failures() as exc:
         code = _report("run", exc)
         if isinstance(exc, SimulationError) and exc.result is not None and len(exc.result):
@@ -91,7 +100,7 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
     from .ssp import export_ssp
 
     try:
-        export = export_ssp(args.scenario, args.output, fmu_dir=args.fmu_dir)
+        export = export_ssp(scenario_file(args.scenario), args.output, fmu_dir=args.fmu_dir)
     except _known_failures() as exc:
         return _report("export-ssp", exc)
     for part in export.not_expressed:
@@ -112,14 +121,14 @@ def make_parser() -> argparse.ArgumentParser:
     build.set_defaults(handler=_cmd_build)
 
     run = commands.add_parser("run", help="run a scenario file: result.csv, metrics.json and figures")
-    run.add_argument("scenario", help="scenario TOML file (see scenarios/)")
+    run.add_argument("scenario", help="scenario TOML file, or the name of a shipped one (e.g. paper_adaptive)")
     run.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: out/<scenario>)")
     run.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     run.set_defaults(handler=_cmd_run)
 
     ssp = commands.add_parser("export-ssp", help="write a scenario's coupled system as an SSP 1.0 archive")
-    ssp.add_argument("scenario", help="scenario TOML file (see scenarios/)")
+    ssp.add_argument("scenario", help="scenario TOML file, or the name of a shipped one (e.g. paper_adaptive)")
     ssp.add_argument("-o", "--output", type=Path, required=True, help="the .ssp file to write")
     ssp.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
     ssp.set_defaults(handler=_cmd_export_ssp)
