@@ -81,7 +81,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
             written = write_run(exc.result, out_dir)
             print(f"antislip run: partial result (incomplete) in {written[0]}", file=sys.stderr)
         return code
-    for path in write_run(result, out_dir):
+    written = write_run(result, out_dir)
+    if args.record_boundaries:
+        from .boundaries import write_boundaries
+        from .runner import MODELS, ensure_fmus
+
+        scenario = result.scenario
+        fmu_paths = {**(ensure_fmus(args.fmu_dir) if set(MODELS) - set(scenario.fmus) else {}), **scenario.fmus}
+        try:
+            written += write_boundaries(result, scenario, out_dir, fmu_paths)
+        except ValueError as exc:
+            print(f"antislip run: --record-boundaries: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+    for path in written:
         print(path)
     return EXIT_OK
 
@@ -125,6 +137,8 @@ def make_parser() -> argparse.ArgumentParser:
     run.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: out/<scenario>)")
     run.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--record-boundaries", action="store_true",
+                     help="also write each FMU's inputs as an FMPy input file, and the fmpy commands that replay them")
     run.set_defaults(handler=_cmd_run)
 
     ssp = commands.add_parser("export-ssp", help="write a scenario's coupled system as an SSP 1.0 archive")
