@@ -277,3 +277,26 @@ def test_the_windows_entry_works_with_pythonfmus_binary(built_fmus, tmp_path):
     done = subprocess.run([sys.executable, str(script), str(legacy)], capture_output=True, text=True, timeout=300)
     ours = float(simulate_fmu(str(plant), stop_time=0.2)["w"][-1])
     assert f"w {ours!r}" in done.stdout, done.stdout + done.stderr[-2000:]
+
+
+@pytest.mark.parametrize("model,own,foreign", [
+    ("AntiSlipPlant", "antislip_fmu/physics/plant.py", "antislip_fmu/control/"),
+    ("AntiSlipController", "antislip_fmu/control/controller.py", "antislip_fmu/physics/"),
+])
+def test_each_fmu_runs_its_own_bundled_code_and_bundles_nothing_else(built_fmus, tmp_path, model, own, foreign):
+    import zipfile
+
+    with zipfile.ZipFile(built_fmus[model]) as fmu:
+        names = fmu.namelist()
+    assert any(name.endswith(own) for name in names)
+    assert not any(foreign in name or "/cosim/" in name or "/studies/" in name for name in names)
+    from fmpy import extract
+
+    folder = Path(extract(str(built_fmus[model]), unzipdir=str(tmp_path / "unzipped")))
+    with logged_fmu(built_fmus[model], unzipdir=str(folder)) as fmu:
+        fmu.initialize()
+        fmu.fmu.doStep(0.0, 1e-3)
+        module = next(m for n, m in sys.modules.items() if n.startswith(f"_antislip_{model}_") and
+                      n.endswith(own[:-3].replace("/", ".")))
+        assert Path(module.__file__).resolve().is_relative_to(folder.resolve())
+    assert not any(n.startswith(f"_antislip_{model}_") for n in sys.modules)  # gone with the last instance
