@@ -1,6 +1,7 @@
 """The ``antislip`` command line: thin subcommands over the library.
 
-Exit codes: 0 success, 1 a simulation or build failed, 2 bad input (scenario, parameter, path).
+Exit codes: 0 success, 1 a simulation or build failed, 2 bad input (scenario, parameter, output
+folder; found before any FMU is stepped), 130 interrupted by Ctrl-C (the partial result is written).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from pathlib import Path
 
 from . import __version__
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
@@ -27,55 +28,59 @@ def _cmd_build(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _run_one(path, fmu_dir, quiet: bool = False):
-    """Run one scenario with a progress bar; returns the result (raises on failure)."""
-    from .progress import ProgressBar
-    from .runner import run_scenario
-    from .scenario import load_scenario
-
-    scenario = load_scenario(path)
-    bar = None if quiet else ProgressBar(scenario.name)
-    return run_scenario(scenario, fmu_dir=fmu_dir, progress=bar)
-
-
 def _known_failures() -> tuple[type, ...]:
     """Exceptions that end a command with one line and an exit code instead of a traceback."""
     from .build import BuildError
-    from .cosim import ConfigurationError, SimulationError
-    from .scenario import ScenarioError
+    from .errors import AntislipError
 
-    return ScenarioError, ConfigurationError, BuildError, SimulationError
+    return AntislipError, BuildError
 
 
 def _report(verb: str, exc: BaseException) -> int:
-    """Print one line for a known failure and return its exit code (2 bad input, 1 failed run)."""
-    from .cosim import ConfigurationError, SimulationError
-    from .scenario import ScenarioError
+    """Print one line for a known failure and return its exit code (2 bad input, 1 failed run, 130)."""
+    from .errors import InputError, RunInterrupted, SimulationError
 
-    if isinstance(exc, (ScenarioError, ConfigurationError)):
+    if isinstance(exc, InputError):
         print(f"antislip {verb}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    if isinstance(exc, RunInterrupted):
+        print(f"antislip {verb}: {exc}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     prefix = "simulation failed: " if isinstance(exc, SimulationError) else ""
     print(f"antislip {verb}: {prefix}{exc}", file=sys.stderr)
     return EXIT_FAILED
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .cosim import SimulationError
-    from .runner import write_run
+    from .cosim.interrupts import deferred_interrupts
+    from .errors import RunError
+    from .outputs import claimed_output_folder
+    from .progress import ProgressBar
+    from .runner import run_scenario, write_run
+    from .scenario import load_scenario
 
     out_dir = args.output if args.output is not None else Path("out") / Path(args.scenario).stem
     try:
-        result = _run_one(args.scenario, args.fmu_dir, args.quiet)
+        scenario = load_scenario(args.scenario)
+        with claimed_output_folder(out_dir), deferred_interrupts() as interrupt:
+            try:
+                result = run_scenario(scenario, fmu_dir=args.fmu_dir,
+                                      progress=None if args.quiet else ProgressBar(scenario.name))
+            except RunError as exc:
+                code = _report("run", exc)
+                if exc.result is not None and len(exc.result):
+                    written = write_run(exc.result, out_dir)
+                    print(f"antislip run: partial result ({exc.result.metadata.end_reason}) in {written[0]}",
+                          file=sys.stderr)
+                return code
+            written = write_run(result, out_dir)
+            if interrupt.requested:  # Ctrl-C while writing: the result was finished first
+                print("antislip run: interrupted after the run; its results are complete", file=sys.stderr)
     except _known_failures() as exc:
-        code = _report("run", exc)
-        if isinstance(exc, SimulationError) and exc.result is not None and len(exc.result):
-            written = write_run(exc.result, out_dir)
-            print(f"antislip run: partial result (incomplete) in {written[0]}", file=sys.stderr)
-        return code
-    for path in write_run(result, out_dir):
+        return _report("run", exc)
+    for path in written:
         print(path)
-    return EXIT_OK
+    return EXIT_INTERRUPTED if interrupt.requested else EXIT_OK
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:

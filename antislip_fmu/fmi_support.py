@@ -116,21 +116,18 @@ class AdapterVariables:
         self.output_dependencies: dict[str, list[str]] = {}
         self.inputs: list[str] = []
 
-    def parameters(self, params_type, get: Callable[[str], Any], set_: Callable[[str, Any], None],
-                   fixed: Iterable[str] = ()) -> None:
-        """Register every field of a parameter dataclass as an FMI parameter.
+    def parameters(self, params_type, get: Callable[[str], Any], set_: Callable[[str, Any], None]) -> None:
+        """Register every field of a parameter dataclass as an FMI parameter, with the variability
+        (``fixed`` or ``tunable``) of its declaration.
 
         Args:
             params_type: a dataclass declared with :func:`antislip_fmu.parameters.parameter`.
             get: ``get(name)`` returns the current value.
             set_: ``set_(name, value)`` checks and applies a value (raising ``ValueError`` if invalid).
-            fixed: names that may not change after initialisation (variability ``fixed``); all
-                others are ``tunable`` (a master may change them between steps).
         """
-        fixed = set(fixed)
         for name, default, meta in describe(params_type):
             kind = _variable_type(default)
-            variability = Fmi2Variability.fixed if name in fixed else Fmi2Variability.tunable
+            variability = Fmi2Variability[meta["variability"]]
             self.slave.register_variable(kind(
                 name, causality=Fmi2Causality.parameter, variability=variability,
                 description=_describe(meta), getter=lambda n=name: get(n),

@@ -8,35 +8,36 @@ At each communication point ``t_k = k T`` (k = 0 .. N, ``N = round(stop_time / T
 3. record the plant outputs and the controller outputs of ``t_k``;
 4. unless k = N: ``controller.update(...)`` with the same inputs, then ``plant.step(out.u, T)``.
 
-The result is a numpy structured array with a ``time`` column and ``plant.<name>`` /
-``controller.<name>`` columns (the convention of the project's result files).
+The result is the same :class:`~antislip_fmu.cosim.Result` type as a co-simulated run: a
+structured array with a ``time`` column and ``plant.<name>`` / ``controller.<name>`` columns (every
+output the FMUs declare, and the command ``controller.u_r``) and its metadata (Gauss-Seidel, order
+plant then controller).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from typing import Callable
 
 import numpy as np
 
+from . import __version__
 from .control.controller import OUTPUT_NAMES, AntiSlipController
 from .control.parameters import ControllerParameters
-from .physics.plant import Plant, PlantParameters
+from .cosim.recording import Recorder, Result, ResultMetadata
+from .physics.plant import PLANT_OUTPUTS, Plant, PlantParameters
 
-#: Plant outputs recorded by :func:`run_closed_loop`.
-PLANT_OUTPUTS = ("e_i", "i", "w", "w_meas", "v", "v_w", "slip", "mu", "F", "tau_f")
+#: Plant outputs recorded by :func:`run_closed_loop` (the FMU's outputs).
+PLANT_NAMES = tuple(name for name, _unit, _text in PLANT_OUTPUTS)
 
-
-def result_dtype() -> np.dtype:
-    """dtype of the structured array returned by :func:`run_closed_loop`."""
-    names = ["time"] + [f"plant.{n}" for n in PLANT_OUTPUTS] + ["controller.u_r"]
-    names += [f"controller.{n}" for n in OUTPUT_NAMES]
-    return np.dtype([(n, np.float64) for n in names])
+#: Recorded columns after ``time``.
+COLUMNS = tuple(f"plant.{n}" for n in PLANT_NAMES) + ("controller.u_r",) + tuple(f"controller.{n}" for n in OUTPUT_NAMES)
 
 
 def run_closed_loop(plant_params: PlantParameters | None, controller_params: ControllerParameters | None,
                     u_r_of_t: Callable[[float], float] | float, stop_time: float, T: float | None = None,
-                    *, plant: Plant | None = None, controller: AntiSlipController | None = None) -> np.ndarray:
+                    *, plant: Plant | None = None, controller: AntiSlipController | None = None) -> Result:
     """Simulate the closed loop in-process and return every communication point.
 
     Args:
@@ -49,7 +50,7 @@ def run_closed_loop(plant_params: PlantParameters | None, controller_params: Con
             (time in the result then starts at 0 again; the objects are not reset).
 
     Returns:
-        structured array of ``N + 1`` rows, dtype :func:`result_dtype`.
+        the :class:`~antislip_fmu.cosim.Result` of ``N + 1`` rows (columns :data:`COLUMNS`).
 
     Raises:
         ValueError: ``T`` differs from the controller's sampling period, or the times are not positive.
@@ -59,38 +60,30 @@ def run_closed_loop(plant_params: PlantParameters | None, controller_params: Con
     T = ctrl.params.T if T is None else T
     if not (T > 0.0 and math.isfinite(T)):
         raise ValueError(f"communication step T = {T!r} must be a positive number")
-    if abs(T - ctrl.params.T) > 1e-12 * T:
+    if ctrl.params.samples_per_step(T) != 1:
         raise ValueError(f"communication step T = {T!r} s differs from the controller's sampling period "
                          f"T = {ctrl.params.T!r} s")
     if not (stop_time > 0.0 and math.isfinite(stop_time)):
         raise ValueError(f"stop_time = {stop_time!r} must be a positive number")
     n = int(round(stop_time / T))
     command = u_r_of_t if callable(u_r_of_t) else (lambda _t, c=float(u_r_of_t): c)
-    rows = np.zeros(n + 1, dtype=result_dtype())
-    plant_cols = [rows[f"plant.{name}"] for name in PLANT_OUTPUTS]
-    ctrl_cols = [rows[f"controller.{name}"] for name in OUTPUT_NAMES]
-    time_col, ur_col = rows["time"], rows["controller.u_r"]
+    started = time.perf_counter()
+    recorder = Recorder(COLUMNS, np.arange(n + 1) * T)
+    rows = recorder.buffer
     for k in range(n + 1):
         t = k * T
         u_r = float(command(t))
         out = ctrl.output(plant.i, plant.w_meas, u_r)
-        time_col[k] = t
-        ur_col[k] = u_r
-        for col, name in zip(plant_cols, PLANT_OUTPUTS):
-            col[k] = getattr(plant, name)
-        for col, name in zip(ctrl_cols, OUTPUT_NAMES):
-            col[k] = getattr(out, name)
+        row = rows[k]
+        row[1:] = [getattr(plant, name) for name in PLANT_NAMES] + [u_r] + [getattr(out, name) for name in OUTPUT_NAMES]
         if k < n:
             ctrl.update(plant.i, plant.w_meas, u_r)
             plant.step(out.u, T)
-    return rows
-
-
-def pulse(amplitude: float = 0.3, start: float = 0.0, duration: float = math.inf) -> Callable[[float], float]:
-    """The paper's command: ``amplitude`` [V] from ``start`` [s] for ``duration`` [s], else 0."""
-    def u_r(t: float) -> float:
-        return amplitude if start <= t < start + duration else 0.0
-    return u_r
+    recorder.rows = n + 1
+    metadata = ResultMetadata(algorithm="gauss-seidel", order=("plant", "controller"), step_size=T, start_time=0.0,
+                              stop_time=n * T, n_steps=n, complete=True, end_reason="stop time",
+                              master_version=__version__, wall_time=time.perf_counter() - started)
+    return recorder.result(metadata)
 
 
 def pulse_train(amplitude: float, period: float, on_time: float) -> Callable[[float], float]:

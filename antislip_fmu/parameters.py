@@ -1,9 +1,10 @@
 """Typed, self-describing model parameters shared by the plant and the controller.
 
 A parameter set is a plain dataclass whose fields are declared with :func:`parameter`. Each field
-carries its SI unit, a description and a constraint (``"positive"``, ``"nonnegative"``,
-``"finite"``, ``"fraction"`` for values in (0, 1], or a tuple of allowed strings). The same
-metadata serves three purposes:
+carries its SI unit, a description, a constraint (``"positive"``, ``"nonnegative"``,
+``"finite"``, ``"fraction"`` for values in (0, 1], or a tuple of allowed strings) and its
+variability (``fixed`` or ``tunable``: declared with :func:`tunable`). The same metadata serves
+three purposes:
 
 * :func:`validate` rejects values that make no physical sense with one clear message;
 * the FMU adapters register every field as an FMI parameter without repeating names;
@@ -18,15 +19,17 @@ import dataclasses
 import math
 from typing import Any, Iterator
 
+from .errors import ParameterError
+
 #: Constraint names understood by :func:`check_value`.
 CONSTRAINTS = ("positive", "nonnegative", "finite", "fraction", "any")
 
+#: Variabilities of a parameter (FMI 2.0 terms).
+VARIABILITIES = ("fixed", "tunable")
 
-class ParameterError(ValueError):
-    """A parameter value that makes no physical sense (the message names it and what is allowed)."""
 
-
-def parameter(default: Any, unit: str = "", description: str = "", constraint: Any = "finite"):
+def parameter(default: Any, unit: str = "", description: str = "", constraint: Any = "finite",
+              variability: str = "fixed"):
     """Declare a dataclass field as a model parameter.
 
     Args:
@@ -34,16 +37,31 @@ def parameter(default: Any, unit: str = "", description: str = "", constraint: A
         unit: SI unit symbol as written in the FMI modelDescription (``""`` for dimensionless).
         description: one-line human description.
         constraint: one of :data:`CONSTRAINTS`, or a tuple of allowed strings for a string parameter.
+        variability: ``"fixed"`` (set before the run only) or ``"tunable"`` (may change between
+            steps; the model takes it into use without a restart). Declare tunable ones with
+            :func:`tunable`.
 
     Returns:
         a :func:`dataclasses.field` with the metadata attached.
     """
     if not isinstance(constraint, tuple) and constraint not in CONSTRAINTS:
         raise ValueError(f"unknown constraint {constraint!r}; allowed: {CONSTRAINTS} or a tuple of strings")
+    if variability not in VARIABILITIES:
+        raise ValueError(f"unknown variability {variability!r}; allowed: {', '.join(VARIABILITIES)}")
     return dataclasses.field(
         default=default,
-        metadata={"unit": unit, "description": description, "constraint": constraint},
+        metadata={"unit": unit, "description": description, "constraint": constraint, "variability": variability},
     )
+
+
+def tunable(default: Any, unit: str = "", description: str = "", constraint: Any = "finite"):
+    """Declare a tunable model parameter (see :func:`parameter`): it may change during a run."""
+    return parameter(default, unit, description, constraint, variability="tunable")
+
+
+def tunable_names(params_type) -> tuple[str, ...]:
+    """Names of the tunable parameters of a parameter dataclass type."""
+    return tuple(name for name, _default, meta in describe(params_type) if meta["variability"] == "tunable")
 
 
 def describe(params_type) -> Iterator[tuple[str, Any, dict]]:

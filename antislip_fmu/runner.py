@@ -1,9 +1,10 @@
 """Run a scenario through the co-simulation master and write its results.
 
-:func:`run_scenario` is the Python API behind ``antislip run``: it turns a :class:`~.scenario.Scenario`
-into a :class:`~.cosim.System` of the two FMUs, runs it with the master at the scenario's step and
-returns the master's :class:`~.cosim.Result` (structured array + metadata). :func:`write_run`
-writes ``result.csv``, ``metrics.json`` and the figures.
+:func:`run_scenario` is the Python API behind ``antislip run``: scenario -> the FMUs (the project's
+built ones unless the scenario gives files) -> a checked master (:mod:`antislip_fmu.preparation`)
+-> the :class:`~antislip_fmu.cosim.Result`, which carries its scenario and metadata.
+:func:`write_run` writes ``result.csv``, ``metrics.json`` and the figures into a fresh folder that
+then replaces the output folder as a whole.
 """
 
 from __future__ import annotations
@@ -16,17 +17,16 @@ from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-from . import __version__
 from .build import FMU_SOURCE_DIR, MODEL_NAMES, PACKAGE_DIR, build_all
-from .cosim import Master, Result, SimulationError, System, ThresholdEvent, TimedEvent, write_csv
+from .cosim import Result, write_csv
 from .cosim.recording import atomic_write
 from .metrics import compute_metrics
-from .physics.plant import PlantParameters
-from .physics.tyre import peak
-from .scenario import Scenario, ScenarioError, check_against_fmus, load_scenario
+from .models import DEFAULT_INSTANCES
+from .outputs import replaced_folder
+from .preparation import make_master
+from .scenario import Scenario, load_scenario
 
-#: Instance name -> model name of the FMU it runs.
-MODELS = {"plant": "AntiSlipPlant", "controller": "AntiSlipController"}
+__all__ = ["ensure_fmus", "true_plant_parameters", "make_master", "run_scenario", "run_metadata", "write_run"]
 
 
 def ensure_fmus(fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
@@ -35,10 +35,10 @@ def ensure_fmus(fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
     Stale means older than any adapter script or package source file.
 
     Returns:
-        instance name -> FMU path.
+        default instance name (``plant``, ``controller``) -> FMU path.
     """
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else FMU_SOURCE_DIR
-    paths = {instance: fmu_dir / f"{model}.fmu" for instance, model in MODELS.items()}
+    paths = {instance: fmu_dir / f"{model}.fmu" for instance, model in DEFAULT_INSTANCES.items()}
     sources = list(PACKAGE_DIR.rglob("*.py")) + [FMU_SOURCE_DIR / f"{m}.py" for m in MODEL_NAMES]
     newest = max(p.stat().st_mtime for p in sources if p.exists())
     if any(not p.exists() or p.stat().st_mtime < newest for p in paths.values()):
@@ -47,51 +47,18 @@ def ensure_fmus(fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
 
 
 def true_plant_parameters(scenario: Scenario) -> dict[str, Any]:
-    """The plant parameters of a run: the defaults with the scenario's overrides, plus the
-    friction peak (``slip_peak``, ``mu_peak``) of its initial surface."""
-    params = PlantParameters(**scenario.plant)
+    """The AntiSlip plant parameters of a run: the defaults with the scenario's values, plus the
+    friction peak (``slip_peak``, ``mu_peak``) of its initial surface; empty without such a plant."""
+    from .physics.plant import PlantParameters
+    from .physics.tyre import peak
+
+    instance = scenario.instance("plant")
+    if instance is None or not set(instance.parameters) <= set(PlantParameters.__dataclass_fields__):
+        return {}
+    params = PlantParameters(**instance.parameters)
     values = asdict(params)
     values["slip_peak"], values["mu_peak"] = peak(params.magic_formula(), params.mf_form)
     return values
-
-
-def make_master(scenario: Scenario, fmu_paths: Mapping[str, str | os.PathLike],
-                progress: Callable[[int, int], None] | None = None) -> Master:
-    """The configured master for a scenario (FMUs at ``fmu_paths``, instance name -> path).
-
-    Raises:
-        ScenarioError: a connection, event or output names a variable the FMUs do not have.
-    """
-    from fmpy import read_model_description
-
-    paths = {name: str(scenario.fmus.get(name, fmu_paths[name])) for name in MODELS}
-    for name, path in paths.items():
-        if not Path(path).is_file():
-            raise ScenarioError(f"{scenario.source}: fmus.{name}: FMU file {path!r} does not exist")
-    check_against_fmus(scenario, {name: read_model_description(path) for name, path in paths.items()})
-    system = System()
-    for name in MODELS:
-        system.add_fmu(name, paths[name], dict(getattr(scenario, name)))
-    for source, target in scenario.connections:
-        system.connect(source, target)
-    events: list = []
-    for change in scenario.road:
-        if change.at_time is not None:
-            events.append(TimedEvent(change.at_time, "plant.surface", change.surface))
-        else:
-            events.append(ThresholdEvent("plant.x", ">=", change.at_distance, "plant.surface", change.surface))
-    for event in scenario.events:
-        if event.time is not None:
-            events.append(TimedEvent(event.time, event.target, event.value))
-        else:
-            events.append(ThresholdEvent.from_condition(event.condition, event.target, event.value))
-    times = [k * scenario.step_size for k in range(scenario.n_steps + 1)]
-    command = (times, scenario.command.sample(times).tolist())
-    connected_inputs = {target for _s, target in scenario.connections}
-    external = {"controller.u_r": command} if "controller.u_r" not in connected_inputs else {}
-    return Master(system, step_size=scenario.step_size, stop_time=scenario.stop_time,
-                  algorithm=scenario.algorithm, order=scenario.order, events=events,
-                  external_inputs=external, record=scenario.output, progress=progress)
 
 
 def run_scenario(source: str | os.PathLike | Mapping[str, Any] | Scenario, fmu_dir: str | os.PathLike | None = None,
@@ -102,67 +69,66 @@ def run_scenario(source: str | os.PathLike | Mapping[str, Any] | Scenario, fmu_d
     built there if missing or stale).
 
     Returns:
-        the master's result: ``result["plant.slip"]`` etc., ``result.metadata`` (algorithm, order,
-        step size, versions, wall time, completeness) and ``result.scenario``.
+        the result: ``result["plant.slip"]`` etc., ``result.metadata`` (algorithm, order, step size,
+        versions, wall time, how the run ended) and ``result.scenario``.
 
     Raises:
-        ScenarioError: the scenario is invalid.
+        ScenarioError: the scenario is invalid or does not fit the FMUs (nothing has run).
         SimulationError: an FMU failed; ``error.result`` holds the partial result (incomplete).
+        RunInterrupted: Ctrl-C; ``error.result`` holds the partial result.
     """
     scenario = source if isinstance(source, Scenario) else load_scenario(source)
-    fmu_paths = ensure_fmus(fmu_dir) if set(MODELS) - set(scenario.fmus) else {}
-    master = make_master(scenario, fmu_paths, progress)
-    try:
-        result = master.run()
-    except SimulationError as error:
-        if error.result is not None:
-            error.result.scenario = scenario
-        raise
-    result.scenario = scenario
-    return result
+    needs_build = any(instance.fmu is None for instance in scenario.instances)
+    master = make_master(scenario, ensure_fmus(fmu_dir) if needs_build else {}, progress)
+    return master.run(scenario)
 
 
 def run_metadata(result: Result) -> dict[str, Any]:
-    """Everything about how a result was made, JSON-serialisable (master metadata + versions)."""
-    import fmpy
+    """Everything about how a result was made, JSON-serialisable: the master's metadata, the
+    scenario and the versions of what ran it (each once)."""
     import numpy
     import pythonfmu
 
-    scenario: Scenario = result.scenario
     data = result.metadata.to_dict()
-    data.update(scenario=scenario.name, scenario_source=scenario.source, antislip_fmu=__version__,
-                python=platform.python_version(), numpy=numpy.__version__, fmpy=fmpy.__version__,
-                pythonfmu=pythonfmu.__version__ if hasattr(pythonfmu, "__version__") else "",
-                platform=sys.platform)
+    if result.scenario is not None:
+        data.update(scenario=result.scenario.name, scenario_source=result.scenario.source)
+    data.update(python=platform.python_version(), numpy=numpy.__version__,
+                pythonfmu=getattr(pythonfmu, "__version__", ""), platform=sys.platform)
     return data
 
 
 def write_run(result: Result, out_dir: str | os.PathLike, figures: bool = True) -> list[Path]:
-    """Write ``result.csv``, ``metrics.json`` and (optionally) the PNG figures into ``out_dir``.
+    """Write ``result.csv``, ``metrics.json`` and (optionally) the PNG figures as ``out_dir``.
 
-    Every file is written atomically. An incomplete result is written as ``result.incomplete.csv``
-    with ``metadata.json`` and no metrics or figures, so it never looks like a finished run.
+    The files are written into a fresh folder that then replaces ``out_dir`` as a whole, so the
+    folder never mixes two runs. A result that did not end cleanly (error or interrupt) is written
+    as ``result.incomplete.csv`` with ``metadata.json`` (``end_reason``, ``error``) and no metrics
+    or figures, so it never looks like a finished run.
 
     Returns:
-        the written paths.
+        the written paths (inside ``out_dir``).
+
+    Raises:
+        OutputFolderError: ``out_dir`` is a file, cannot be written, or another run is writing there.
     """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     metadata = run_metadata(result)
-    if not result.complete:
-        write_csv(result, out_dir / "result.incomplete.csv")
-        _write_json(out_dir / "metadata.json", metadata)
-        return [out_dir / "result.incomplete.csv", out_dir / "metadata.json"]
-    written = [out_dir / "result.csv", out_dir / "metrics.json"]
-    write_csv(result, written[0])
-    true = true_plant_parameters(result.scenario)
-    _write_json(written[1], {"scenario": result.scenario.name, "metrics": compute_metrics(result, true),
-                             "metadata": metadata})
-    if figures:
-        from .plots import save_figures, scenario_figures
+    with replaced_folder(out_dir) as folder:
+        if not result.complete:
+            names = ["result.incomplete.csv", "metadata.json"]
+            write_csv(result, folder / names[0])
+            _write_json(folder / names[1], metadata)
+        else:
+            names = ["result.csv", "metrics.json"]
+            write_csv(result, folder / names[0])
+            true = true_plant_parameters(result.scenario) if result.scenario is not None else {}
+            _write_json(folder / names[1], {"metrics": compute_metrics(result, true), "metadata": metadata})
+            if figures:
+                from .plots import save_figures, scenario_figures
 
-        written += save_figures(scenario_figures(result, true, result.scenario.name), out_dir)
-    return written
+                title = result.scenario.name if result.scenario is not None else ""
+                names += [p.name for p in save_figures(scenario_figures(result, true, title), folder)]
+    return [out_dir / name for name in names]
 
 
 def _write_json(path: Path, data: Mapping[str, Any]) -> None:

@@ -1,6 +1,6 @@
-"""Scenario files (TOML): schema, loading and validation with one clear error per problem.
+"""Scenario files (TOML): the shape of the file checked once, typed objects built once.
 
-A scenario describes one closed-loop run of the plant and controller FMUs::
+A scenario describes one co-simulation run::
 
     [scenario]
     name = "paper-adaptive"          # default: the file name
@@ -10,45 +10,47 @@ A scenario describes one closed-loop run of the plant and controller FMUs::
     algorithm = "gauss-seidel"       # or "jacobi"
     order = ["plant", "controller"]  # Gauss-Seidel order: all instances, once each
 
-    [command]                        # the command u_r [V] fed to controller.u_r
+    [command]                        # the command signal fed to an input (see antislip_fmu.commands)
     type = "pulse"                   # constant | step | pulse | ramp | table
-    amplitude = 0.3                  # step, pulse: value after the edge [V]
-    start = 0.0                      # step, pulse, ramp: time of the edge / ramp start [s]
-    width = 1.0                      # pulse: duration [s]
-    initial = 0.0                    # step, pulse, ramp: value before [V] (default 0)
-    # ramp: end [s], final [V]; constant: value [V];
-    # table: times [s], values [V], interpolation = "linear" | "hold"
+    target = "controller.u_r"        # default for the AntiSlip pair
+    amplitude = 0.3
+    width = 1.0
 
-    [plant]                          # parameter overrides of AntiSlipPlant
+    [plant]                          # parameter values of an instance: a table named like it
     M = 0.09
-    [controller]                     # parameter overrides of AntiSlipController
+    [controller]
     mode = "adaptive"
 
-    [[road]]                         # surface changes (road profile), in order
+    [[road]]                         # surface changes of the AntiSlip plant, in order
     at_time = 0.5                    # s (a communication point) ... or
     at_distance = 1.0                # m travelled (plant.x), checked at every communication point
     surface = "ice"
 
-    [[events]]                       # set any variable, like libcosim's scenario files
+    [[events]]                       # set an input or a tunable parameter
     time = 1.0                       # s ... or
-    when = "plant.v >= 1.5"          # a condition on a variable
+    when = "plant.v >= 1.5"          # a condition, spaces optional
     set = "plant.N"
     value = 0.8
 
-    [[connections]]                  # optional: replace the default closed loop
+    [[connections]]                  # default for the AntiSlip pair: its closed loop
     from = "plant.w"
     to = "controller.w"
 
-    [fmus]                           # optional FMU paths (default: the built ones in fmus/)
+    [fmus]                           # FMU files by instance name (relative to this file's folder)
     plant = "fmus/AntiSlipPlant.fmu"
 
     [output]
     variables = ["plant.*", "controller.u"]   # default: every output
 
-Relative FMU paths are taken from the scenario file's folder. :func:`load_scenario` accepts a path
-or a mapping; every problem raises :class:`ScenarioError` naming the file, the field and what is
-allowed. No FMU is loaded here (connection targets are checked against the model descriptions by
-:func:`check_against_fmus` when the FMUs are known).
+Instances: without ``[fmus]``, or with an ``[fmus]`` table naming only ``plant`` and/or
+``controller``, the run is the AntiSlip pair (the built FMUs of the project unless ``[fmus]`` gives a
+file). An ``[fmus]`` table naming any other instance lists every instance of the run, each an FMI 2.0
+Co-Simulation FMU of any origin; their connections and the command's target then come from the file.
+
+:func:`load_scenario` accepts a path or a mapping; every problem raises :class:`ScenarioError` as
+one line ``<file>: <field>: <what is wrong; what is allowed>`` with the closest allowed name. Field
+names and values are checked here; names of FMU variables are checked against the FMUs, once, when
+the run is prepared (:mod:`antislip_fmu.preparation`), with the same kind of message.
 """
 
 from __future__ import annotations
@@ -58,114 +60,114 @@ import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
-import numpy as np
+from .commands import COMMAND_TYPES, Command, command_fields
+from .cosim.config import ALGORITHMS
+from .cosim.events import ThresholdEvent, TimedEvent
+from .cosim.references import INSTANCE_NAME, Condition, parse_condition, parse_reference
+from .errors import ConfigurationError, ParameterError, ScenarioError, closest_name
+from .models import DEFAULT_COMMAND_TARGET, DEFAULT_CONNECTIONS, DEFAULT_INSTANCES, check_parameter, \
+    check_parameter_set, parameter_type
+from .timegrid import TimeGrid
 
-from .cosim.errors import ConfigurationError
-from .cosim.events import ThresholdEvent
-from .parameters import ParameterError, check_value, describe
-from .physics.plant import SURFACE_CHOICES, PlantParameters
+__all__ = ["Scenario", "Instance", "ScenarioEvent", "RoadChange", "ScenarioError", "load_scenario",
+           "check_model_parameters", "DEFAULT_CONNECTIONS"]
 
-ALGORITHMS = ("gauss-seidel", "jacobi")
-INSTANCES = ("plant", "controller")
-COMMAND_TYPES = ("constant", "step", "pulse", "ramp", "table")
-
-#: The closed loop of SPEC.md: measured current and (noisy) speed to the controller, u back.
-DEFAULT_CONNECTIONS = (("plant.i", "controller.i"), ("plant.w_meas", "controller.w"), ("controller.u", "plant.u"))
-
-_COMMAND_FIELDS = {
-    "constant": {"value"},
-    "step": {"amplitude", "start", "initial"},
-    "pulse": {"amplitude", "start", "width", "initial"},
-    "ramp": {"start", "end", "initial", "final"},
-    "table": {"times", "values", "interpolation"},
-}
-_TOP_LEVEL = {"scenario", "command", "plant", "controller", "road", "events", "connections", "fmus", "output"}
-_SCENARIO_FIELDS = {"name", "description", "stop_time", "step_size", "algorithm", "order"}
-
-
-class ScenarioError(ValueError):
-    """A scenario that cannot run: the message names the file, the field and what is allowed."""
+_SECTIONS = ("scenario", "command", "road", "events", "connections", "fmus", "output")
+_HEAD_FIELDS = ("name", "description", "stop_time", "step_size", "algorithm", "order")
+_MAX_DEPTH = 20  # deeper nesting than any scenario needs: refused as such, not by a RecursionError
 
 
 @dataclass(frozen=True)
-class Command:
-    """The command signal u_r(t) [V] (see the module docstring for the fields of each type)."""
+class Instance:
+    """One FMU instance of a scenario.
 
-    type: str
-    settings: dict
+    Attributes:
+        name: instance name (prefix of its result columns).
+        fmu: path of its ``.fmu`` file, or ``None`` for the project's built FMU of ``model``.
+        model: model name when known before reading the file (the AntiSlip pair), else ``None``.
+        parameters: parameter values by variable name (from the table named like the instance).
+    """
 
-    def sample(self, times: np.ndarray) -> np.ndarray:
-        """u_r [V] at the communication points ``times`` [s]."""
-        s = self.settings
-        t = np.asarray(times, dtype=float)
-        tiny = 1e-9  # an edge on a communication point takes effect there
-        if self.type == "constant":
-            return np.full_like(t, s["value"])
-        initial = s.get("initial", 0.0)
-        if self.type == "step":
-            return np.where(t >= s.get("start", 0.0) - tiny, s["amplitude"], initial)
-        if self.type == "pulse":
-            start = s.get("start", 0.0)
-            on = (t >= start - tiny) & (t < start + s["width"] - tiny)
-            return np.where(on, s["amplitude"], initial)
-        if self.type == "ramp":
-            fraction = np.clip((t - s["start"]) / (s["end"] - s["start"]), 0.0, 1.0)
-            return initial + fraction * (s["final"] - initial)
-        times_table, values = np.asarray(s["times"], float), np.asarray(s["values"], float)
-        if s.get("interpolation", "linear") == "linear":
-            return np.interp(t, times_table, values)
-        index = np.clip(np.searchsorted(times_table, t + tiny, side="right") - 1, 0, len(values) - 1)
-        return values[index]
+    name: str
+    fmu: str | None
+    model: str | None
+    parameters: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
 class RoadChange:
-    """A change of the plant's surface at a time [s] or a travelled distance [m]."""
+    """A change of the AntiSlip plant's surface at a time [s] or a travelled distance [m]."""
 
     surface: str
     at_time: float | None = None
     at_distance: float | None = None
 
+    def event(self) -> TimedEvent | ThresholdEvent:
+        """The master's event for this change (``plant.surface``; ``plant.x >= at_distance``)."""
+        if self.at_time is not None:
+            return TimedEvent(self.at_time, "plant.surface", self.surface)
+        return ThresholdEvent(Condition("plant.x", ">=", self.at_distance), "plant.surface", self.surface)
+
 
 @dataclass(frozen=True)
 class ScenarioEvent:
-    """Set ``target`` to ``value`` at ``time`` [s] or when ``condition`` first holds."""
+    """An ``[[events]]`` entry: the master's event and the field it came from (``events[k]``)."""
 
-    target: str
-    value: Any
-    time: float | None = None
-    condition: str | None = None
+    field: str
+    event: TimedEvent | ThresholdEvent
 
 
-@dataclass
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario (see the module docstring for the file format)."""
 
     name: str
     stop_time: float
     step_size: float
-    command: Command
+    instances: tuple[Instance, ...]
+    command: Command | None = None
+    command_target: str | None = None
     description: str = ""
     algorithm: str = "gauss-seidel"
-    order: tuple[str, ...] = INSTANCES
-    plant: dict = field(default_factory=dict)
-    controller: dict = field(default_factory=dict)
+    order: tuple[str, ...] = ()
     road: tuple[RoadChange, ...] = ()
     events: tuple[ScenarioEvent, ...] = ()
-    connections: tuple[tuple[str, str], ...] = DEFAULT_CONNECTIONS
-    fmus: dict = field(default_factory=dict)
+    connections: tuple[tuple[str, str], ...] = ()
     output: tuple[str, ...] | None = None
     source: str = "<mapping>"
 
     @property
+    def grid(self) -> TimeGrid:
+        """The communication points."""
+        return TimeGrid.checked(0.0, self.stop_time, self.step_size)
+
+    @property
     def n_steps(self) -> int:
         """Number of communication steps."""
-        return int(round(self.stop_time / self.step_size))
+        return self.grid.n_steps
 
+    def instance(self, name: str) -> Instance | None:
+        """The instance ``name``, or None."""
+        return next((i for i in self.instances if i.name == name), None)
 
-# -- loading --------------------------------------------------------------------------------------
+    @property
+    def plant(self) -> Mapping[str, Any]:
+        """Parameter values of the ``plant`` instance (empty if there is none)."""
+        instance = self.instance("plant")
+        return instance.parameters if instance is not None else {}
+
+    @property
+    def controller(self) -> Mapping[str, Any]:
+        """Parameter values of the ``controller`` instance (empty if there is none)."""
+        instance = self.instance("controller")
+        return instance.parameters if instance is not None else {}
+
+    def fail(self, where: str, message: str) -> ScenarioError:
+        """A :class:`ScenarioError` for field ``where`` of this scenario's file."""
+        return ScenarioError(f"{self.source}: {where}: {message}")
+
 
 def load_scenario(source: str | os.PathLike | Mapping[str, Any], name: str | None = None) -> Scenario:
     """Load and validate a scenario from a TOML file path or an already parsed mapping.
@@ -174,7 +176,7 @@ def load_scenario(source: str | os.PathLike | Mapping[str, Any], name: str | Non
         ScenarioError: the file cannot be read or parsed, or any field is wrong.
     """
     if isinstance(source, Mapping):
-        return _Validator("<mapping>", None).scenario(source, name or "scenario")
+        return _Reader("<mapping>", None).scenario(source, name or "scenario")
     path = Path(source)
     label = str(path)
     if not path.is_file():
@@ -185,7 +187,43 @@ def load_scenario(source: str | os.PathLike | Mapping[str, Any], name: str | Non
         raise ScenarioError(f"{label}: cannot read the file ({exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{label}: not valid TOML ({exc})") from None
-    return _Validator(label, path.parent).scenario(data, name or path.stem)
+    except RecursionError:
+        raise ScenarioError(f"{label}: nested too deeply to be a scenario (tables and arrays nest at most "
+                            f"{_MAX_DEPTH} levels)") from None
+    return _Reader(label, path.parent).scenario(data, name or path.stem)
+
+
+def check_model_parameters(scenario: Scenario, instance: Instance, model: str) -> None:
+    """Check an instance's parameter values (and event values aimed at them) against its model's
+    declarations, if ``model`` is one of the project's models; nothing for any other model.
+
+    Raises:
+        ScenarioError: naming the field (``plant.M``, ``events[2].value``, ``controller``,
+            ``scenario.step_size``) and what is allowed.
+    """
+    params_type = parameter_type(model)
+    if params_type is None:
+        return
+    values = {}
+    for name, value in instance.parameters.items():
+        try:
+            values[name] = check_parameter(params_type, instance.name, name, value)
+        except ParameterError as exc:
+            raise scenario.fail(f"{instance.name}.{name}", str(exc)) from None
+    for item in scenario.events:
+        target, variable = parse_reference(item.event.target)
+        if target == instance.name and variable in params_type.__dataclass_fields__:
+            try:
+                value = check_parameter(params_type, instance.name, variable, item.event.value)
+            except ParameterError as exc:
+                raise scenario.fail(f"{item.field}.value", str(exc)) from None
+            if isinstance(item.event, TimedEvent) and item.event.time == 0.0:
+                values[variable] = value  # acts as a start value
+    try:
+        check_parameter_set(params_type, values, scenario.step_size)
+    except ParameterError as exc:
+        where = "scenario.step_size" if "communication step" in str(exc) else instance.name
+        raise scenario.fail(where, str(exc)) from None
 
 
 def _type_name(value: Any) -> str:
@@ -193,257 +231,253 @@ def _type_name(value: Any) -> str:
             dict: "table"}.get(type(value), type(value).__name__)
 
 
-class _Validator:
-    """Checks one scenario document; every error names the file and the field."""
+def _depth(value: Any, limit: int) -> int:
+    """Nesting depth of tables and arrays, counted up to ``limit`` (no recursion)."""
+    level, current = 0, [value]
+    while current and level <= limit:
+        nested = [v for item in current for v in (item.values() if isinstance(item, Mapping) else
+                                                  item if isinstance(item, list) else ())
+                  if isinstance(v, (Mapping, list))]
+        level, current = level + 1, nested
+    return level
+
+
+class _Reader:
+    """Reads one scenario document; every error names the file and the field."""
 
     def __init__(self, label: str, folder: Path | None):
         self.label = label
         self.folder = folder
 
-    def fail(self, where: str, message: str):
-        raise ScenarioError(f"{self.label}: {where}: {message}")
+    def fail(self, where: str, message: str) -> ScenarioError:
+        return ScenarioError(f"{self.label}: {where}: {message}" if where else f"{self.label}: {message}")
 
-    def table(self, value: Any, where: str, allowed: set[str], required: set[str] = frozenset()) -> dict:
+    def table(self, value: Any, where: str, allowed: tuple[str, ...], required: tuple[str, ...] = ()) -> dict:
         if not isinstance(value, Mapping):
-            self.fail(where, f"must be a table, got {_type_name(value)}")
+            raise self.fail(where, f"must be a table, got {_type_name(value)}")
         for key in value:
             if not isinstance(key, str) or key not in allowed:
-                self.fail(f"{where}.{key}" if where else str(key),
-                          f"unknown field; allowed: {', '.join(sorted(allowed))}")
-        for key in sorted(required):
+                raise self.fail(f"{where}.{key}" if where else str(key),
+                                f"unknown field{closest_name(key, allowed)}; allowed: {', '.join(sorted(allowed))}")
+        for key in required:
             if key not in value:
-                self.fail(f"{where}.{key}" if where else key, "is required")
+                raise self.fail(f"{where}.{key}" if where else key, "is required")
         return dict(value)
 
-    def number(self, value: Any, where: str, positive: bool = False, nonnegative: bool = False) -> float:
+    def number(self, value: Any, where: str, check: str = "finite") -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.fail(where, f"must be a number, got {_type_name(value)} {value!r}")
+            raise self.fail(where, f"must be a number, got {_type_name(value)} {value!r}")
         if not math.isfinite(value):
-            self.fail(where, f"must be finite, got {value!r}")
-        if positive and not value > 0:
-            self.fail(where, f"must be > 0, got {value!r}")
-        if nonnegative and not value >= 0:
-            self.fail(where, f"must be >= 0, got {value!r}")
+            raise self.fail(where, f"must be finite, got {value!r}")
+        if check == "positive" and not value > 0:
+            raise self.fail(where, f"must be > 0, got {value!r}")
+        if check == "nonnegative" and not value >= 0:
+            raise self.fail(where, f"must be >= 0, got {value!r}")
         return float(value)
 
     def string(self, value: Any, where: str, choices: tuple[str, ...] | None = None) -> str:
         if not isinstance(value, str):
-            self.fail(where, f"must be a string, got {_type_name(value)} {value!r}")
+            raise self.fail(where, f"must be a string, got {_type_name(value)} {value!r}")
         if choices is not None and value not in choices:
-            self.fail(where, f"{value!r} is not allowed; allowed: {', '.join(choices)}")
+            raise self.fail(where, f"{value!r} is not allowed{closest_name(value, choices)}; "
+                                   f"allowed: {', '.join(choices)}")
         return value
 
-    def reference(self, value: Any, where: str) -> str:
+    def reference(self, value: Any, where: str, instances: tuple[str, ...]) -> str:
         text = self.string(value, where)
-        instance, _, variable = text.partition(".")
-        if instance not in INSTANCES or not variable:
-            self.fail(where, f"{text!r} must be '<instance>.<variable>' with instance one of {', '.join(INSTANCES)}")
+        try:
+            instance, _ = parse_reference(text)
+        except ConfigurationError as exc:
+            raise self.fail(where, str(exc)) from None
+        if instance not in instances:
+            raise self.fail(where, f"{text!r}: no instance {instance!r}{closest_name(instance, instances)}; "
+                                   f"instance one of {', '.join(instances)}")
         return text
 
     def scenario(self, data: Mapping[str, Any], default_name: str) -> Scenario:
-        doc = self.table(data, "", _TOP_LEVEL, {"scenario", "command"})
-        head = self.table(doc["scenario"], "scenario", _SCENARIO_FIELDS, {"stop_time", "step_size"})
-        stop_time = self.number(head["stop_time"], "scenario.stop_time", positive=True)
-        step_size = self.number(head["step_size"], "scenario.step_size", positive=True)
-        steps = stop_time / step_size
-        if abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 1:
-            self.fail("scenario.stop_time", f"{stop_time!r} s is not a whole number of steps of {step_size!r} s")
-        algorithm = self.string(head.get("algorithm", "gauss-seidel"), "scenario.algorithm", ALGORITHMS)
-        order = tuple(self.order(head.get("order", list(INSTANCES))))
+        if not isinstance(data, Mapping):
+            raise self.fail("", f"must be a table, got {_type_name(data)}")
+        if _depth(data, _MAX_DEPTH) > _MAX_DEPTH:
+            raise self.fail("", f"nested too deeply to be a scenario (tables and arrays nest at most "
+                                f"{_MAX_DEPTH} levels)")
+        instances = self.instances(data.get("fmus", {}))
+        names = tuple(i.name for i in instances)
+        doc = self.table(data, "", _SECTIONS + names, ("scenario",))
+        head = self.table(doc["scenario"], "scenario", _HEAD_FIELDS, ("stop_time", "step_size"))
+        stop_time = self.number(head["stop_time"], "scenario.stop_time", "positive")
+        step_size = self.number(head["step_size"], "scenario.step_size", "positive")
+        try:
+            grid = TimeGrid.checked(0.0, stop_time, step_size)
+        except ValueError as exc:
+            raise self.fail("scenario.stop_time", str(exc)) from None
+        order = head.get("order", list(names))
+        if not isinstance(order, list) or sorted(map(str, order)) != sorted(names) or len(set(order)) != len(order):
+            raise self.fail("scenario.order", f"must list each of {', '.join(names)} exactly once, got {order!r}")
+        instances = tuple(Instance(i.name, i.fmu, i.model, self.parameters(doc.get(i.name, {}), i.name))
+                          for i in instances)
+        pair = names == tuple(DEFAULT_INSTANCES)
+        command, target = self.command(doc.get("command"), names, pair)
         scenario = Scenario(
             name=self.string(head.get("name", default_name), "scenario.name"),
             description=self.string(head.get("description", ""), "scenario.description"),
-            stop_time=stop_time, step_size=step_size, algorithm=algorithm, order=order,
-            command=self.command(doc["command"]),
-            plant=self.parameters(doc.get("plant", {}), "plant", lambda: PlantParameters),
-            controller=self.parameters(doc.get("controller", {}), "controller", _controller_parameters_type),
-            road=tuple(self.road(doc.get("road", []), stop_time)),
-            events=tuple(self.events(doc.get("events", []), stop_time)),
-            connections=tuple(self.connections(doc["connections"])) if "connections" in doc else DEFAULT_CONNECTIONS,
-            fmus=self.fmus(doc.get("fmus", {})),
-            output=self.output(doc.get("output", {})),
+            stop_time=stop_time, step_size=step_size, instances=instances, command=command, command_target=target,
+            algorithm=self.string(head.get("algorithm", "gauss-seidel"), "scenario.algorithm", ALGORITHMS),
+            order=tuple(order),
+            road=self.road(doc.get("road", []), grid, names),
+            events=self.events(doc.get("events", []), grid, names),
+            connections=self.connections(doc["connections"], names) if "connections" in doc else
+            (DEFAULT_CONNECTIONS if pair else ()),
+            output=self.output(doc.get("output", {}), names),
             source=self.label,
         )
+        for item in scenario.events:
+            if item.event.target == target:
+                raise self.fail(f"{item.field}.set", f"{target!r} is fed by the command ([command]) at every step, "
+                                                     "which would overwrite the value; change the command instead, "
+                                                     "or set another input or a tunable parameter")
+        for instance in scenario.instances:
+            if instance.model is not None:
+                check_model_parameters(scenario, instance, instance.model)
         return scenario
 
-    def order(self, value: Any) -> list[str]:
-        if not isinstance(value, list) or not all(isinstance(v, str) for v in value) \
-                or sorted(value) != sorted(INSTANCES):
-            self.fail("scenario.order", f"must list each of {', '.join(INSTANCES)} exactly once, got {value!r}")
-        return value
-
-    def command(self, value: Any) -> Command:
-        head = self.table(value, "command", {"type"} | set().union(*_COMMAND_FIELDS.values()), {"type"})
-        kind = self.string(head["type"], "command.type", COMMAND_TYPES)
-        required = {"constant": {"value"}, "step": {"amplitude"}, "pulse": {"amplitude", "width"},
-                    "ramp": {"start", "end", "final"}, "table": {"times", "values"}}[kind]
-        settings = self.table({k: v for k, v in head.items() if k != "type"}, "command", _COMMAND_FIELDS[kind], required)
-        checked: dict[str, Any] = {}
-        for key, item in settings.items():
-            where = f"command.{key}"
-            if key == "interpolation":
-                checked[key] = self.string(item, where, ("linear", "hold"))
-            elif key in ("times", "values"):
-                if not isinstance(item, list) or not item:
-                    self.fail(where, f"must be a non-empty array of numbers, got {_type_name(item)}")
-                checked[key] = [self.number(x, f"{where}[{j}]") for j, x in enumerate(item)]
-            else:
-                checked[key] = self.number(item, where, positive=key == "width", nonnegative=key in ("start", "end"))
-        if kind == "ramp" and not checked["end"] > checked["start"]:
-            self.fail("command.end", f"must be after command.start ({checked['start']!r} s)")
-        if kind == "table":
-            if len(checked["times"]) != len(checked["values"]):
-                self.fail("command.values", f"needs as many entries as command.times ({len(checked['times'])})")
-            if any(b <= a for a, b in zip(checked["times"], checked["times"][1:])):
-                self.fail("command.times", "must be strictly increasing")
-        return Command(kind, checked)
-
-    def parameters(self, value: Any, instance: str, params_type: Callable[[], type]) -> dict:
-        """Check overrides against the parameter dataclass returned by ``params_type()``."""
+    def instances(self, value: Any) -> tuple[Instance, ...]:
         if not isinstance(value, Mapping):
-            self.fail(instance, f"must be a table of parameter values, got {_type_name(value)}")
-        if not value:
-            return {}
-        known = {name: (default, meta) for name, default, meta in describe(params_type())}
-        checked = {}
+            raise self.fail("fmus", f"must be a table of instance = 'file.fmu', got {_type_name(value)}")
+        paths: dict[str, str] = {}
         for name, item in value.items():
-            where = f"{instance}.{name}"
-            if name not in known:
-                self.fail(where, f"unknown parameter; parameters of {instance}: {', '.join(known)}")
-            default, meta = known[name]
-            expected = type(default)
-            if expected is float and isinstance(item, int) and not isinstance(item, bool):
-                item = float(item)
-            if type(item) is not expected:
-                self.fail(where, f"must be a {_type_name(default)}, got {_type_name(item)} {item!r}")
-            try:
-                checked[name] = check_value(name, item, meta["constraint"], f"{instance} parameter")
-            except ParameterError as exc:
-                self.fail(where, str(exc))
-        return checked
-
-    def time_in_run(self, value: Any, where: str, stop_time: float) -> float:
-        """A time [s] of an event: a number in [0, stop_time]."""
-        t = self.number(value, where, nonnegative=True)
-        if t > stop_time:
-            self.fail(where, f"{t!r} s is after scenario.stop_time ({stop_time!r} s)")
-        return t
-
-    def road(self, value: Any, stop_time: float) -> list[RoadChange]:
-        if not isinstance(value, list):
-            self.fail("road", f"must be an array of tables ([[road]]), got {_type_name(value)}")
-        changes = []
-        for k, item in enumerate(value):
-            where = f"road[{k}]"
-            entry = self.table(item, where, {"surface", "at_time", "at_distance"}, {"surface"})
-            surface = self.string(entry["surface"], f"{where}.surface", SURFACE_CHOICES)
-            if ("at_time" in entry) == ("at_distance" in entry):
-                self.fail(where, "needs exactly one of at_time [s] or at_distance [m]")
-            if "at_time" in entry:
-                changes.append(RoadChange(surface, at_time=self.time_in_run(entry["at_time"], f"{where}.at_time",
-                                                                            stop_time)))
-            else:
-                changes.append(RoadChange(surface, at_distance=self.number(entry["at_distance"], f"{where}.at_distance",
-                                                                          nonnegative=True)))
-        return changes
-
-    def events(self, value: Any, stop_time: float) -> list[ScenarioEvent]:
-        if not isinstance(value, list):
-            self.fail("events", f"must be an array of tables ([[events]]), got {_type_name(value)}")
-        events = []
-        for k, item in enumerate(value):
-            where = f"events[{k}]"
-            entry = self.table(item, where, {"time", "when", "set", "value"}, {"set", "value"})
-            target = self.reference(entry["set"], f"{where}.set")
-            item_value = entry["value"]
-            if isinstance(item_value, (list, dict)):
-                self.fail(f"{where}.value", f"must be a number, boolean or string, got {_type_name(item_value)}")
-            if ("time" in entry) == ("when" in entry):
-                self.fail(where, "needs exactly one of time [s] or when (a condition such as 'plant.x >= 5')")
-            instance, _, name = target.partition(".")
-            params_type = (lambda: PlantParameters) if instance == "plant" else _controller_parameters_type
-            if name in {n for n, _d, _m in describe(params_type())}:  # a parameter: check it like an override
-                item_value = self.parameters({name: item_value}, instance, params_type)[name]
-            if "time" in entry:
-                events.append(ScenarioEvent(target, item_value,
-                                            time=self.time_in_run(entry["time"], f"{where}.time", stop_time)))
-            else:
-                condition = self.string(entry["when"], f"{where}.when")
-                try:  # the master's own parser of conditions, so both accept the same language
-                    parsed = ThresholdEvent.from_condition(condition, target, item_value)
-                except ConfigurationError as exc:
-                    self.fail(f"{where}.when", str(exc))
-                self.reference(parsed.variable, f"{where}.when")
-                events.append(ScenarioEvent(target, item_value, condition=condition))
-        return events
-
-    def connections(self, value: Any) -> list[tuple[str, str]]:
-        if not isinstance(value, list) or not value:
-            self.fail("connections", f"must be a non-empty array of tables ([[connections]]), got {_type_name(value)}")
-        pairs = []
-        for k, item in enumerate(value):
-            entry = self.table(item, f"connections[{k}]", {"from", "to"}, {"from", "to"})
-            pairs.append((self.reference(entry["from"], f"connections[{k}].from"),
-                          self.reference(entry["to"], f"connections[{k}].to")))
-        return pairs
-
-    def fmus(self, value: Any) -> dict:
-        entry = self.table(value, "fmus", set(INSTANCES))
-        paths = {}
-        for instance, item in entry.items():
-            path = Path(self.string(item, f"fmus.{instance}"))
+            where = f"fmus.{name}"
+            if not isinstance(name, str) or not INSTANCE_NAME.match(name) or name in _SECTIONS:
+                raise self.fail(where, "an instance name is letters, digits and underscores, not starting with a "
+                                       f"digit, and none of {', '.join(_SECTIONS)}")
+            path = Path(self.string(item, where))
             if not path.is_absolute() and self.folder is not None:
                 path = self.folder / path
             if path.suffix != ".fmu":
-                self.fail(f"fmus.{instance}", f"{str(path)!r} must be an .fmu file")
-            paths[instance] = str(path)
-        return paths
+                raise self.fail(where, f"{str(path)!r} must be an .fmu file")
+            paths[name] = str(path)
+        if set(paths) <= set(DEFAULT_INSTANCES):  # the AntiSlip pair, some files replaced
+            return tuple(Instance(name, paths.get(name), model) for name, model in DEFAULT_INSTANCES.items())
+        return tuple(Instance(name, path, None) for name, path in paths.items())
 
-    def output(self, value: Any) -> tuple[str, ...] | None:
-        entry = self.table(value, "output", {"variables"})
+    def parameters(self, value: Any, instance: str) -> dict[str, Any]:
+        if not isinstance(value, Mapping):
+            raise self.fail(instance, f"must be a table of parameter values, got {_type_name(value)}")
+        for name, item in value.items():
+            if isinstance(item, (list, Mapping)):
+                raise self.fail(f"{instance}.{name}", f"must be a number, boolean or string, got {_type_name(item)}")
+        return dict(value)
+
+    def command(self, value: Any, names: tuple[str, ...], pair: bool) -> tuple[Command | None, str | None]:
+        if value is None:
+            return None, None
+        kinds = tuple(COMMAND_TYPES)
+        if not isinstance(value, Mapping):
+            raise self.fail("command", f"must be a table, got {_type_name(value)}")
+        kind = self.string(value.get("type"), "command.type", kinds) if "type" in value else None
+        if kind is None:
+            raise self.fail("command.type", f"is required; allowed: {', '.join(kinds)}")
+        declared = command_fields(COMMAND_TYPES[kind])
+        entry = self.table(value, "command", ("type", "target", *declared),
+                           tuple(n for n, (required, _c) in declared.items() if required))
+        if "target" in entry or not pair:
+            target = self.reference(entry.get("target"), "command.target", names) if "target" in entry else None
+            if target is None:
+                raise self.fail("command.target", "is required when the instances are not the AntiSlip pair")
+        else:
+            target = DEFAULT_COMMAND_TARGET
+        settings: dict[str, Any] = {}
+        for key, (_required, check) in declared.items():
+            if key not in entry:
+                continue
+            where = f"command.{key}"
+            if isinstance(check, tuple):
+                settings[key] = self.string(entry[key], where, check)
+            elif check == "numbers":
+                if not isinstance(entry[key], list) or not entry[key]:
+                    raise self.fail(where, f"must be a non-empty array of numbers, got {_type_name(entry[key])}")
+                settings[key] = tuple(self.number(x, f"{where}[{j}]") for j, x in enumerate(entry[key]))
+            else:
+                settings[key] = self.number(entry[key], where, check)
+        command = COMMAND_TYPES[kind](**settings)
+        problem = command.relation_error()
+        if problem is not None:
+            raise self.fail(f"command.{problem[0]}", problem[1])
+        return command, target
+
+    def time_in_run(self, value: Any, where: str, grid: TimeGrid) -> float:
+        """A time [s] of an event: a communication point of the run."""
+        t = self.number(value, where, "nonnegative")
+        try:
+            grid.index(t)
+        except ValueError as exc:
+            raise self.fail(where, str(exc)) from None
+        return t
+
+    def road(self, value: Any, grid: TimeGrid, names: tuple[str, ...]) -> tuple[RoadChange, ...]:
+        from .physics.plant import SURFACE_CHOICES
+
+        if not isinstance(value, list):
+            raise self.fail("road", f"must be an array of tables ([[road]]), got {_type_name(value)}")
+        if value and "plant" not in names:
+            raise self.fail("road", "changes the surface of the AntiSlip plant, but there is no instance 'plant'")
+        changes = []
+        for k, item in enumerate(value):
+            where = f"road[{k}]"
+            entry = self.table(item, where, ("surface", "at_time", "at_distance"), ("surface",))
+            surface = self.string(entry["surface"], f"{where}.surface", SURFACE_CHOICES)
+            if ("at_time" in entry) == ("at_distance" in entry):
+                raise self.fail(where, "needs exactly one of at_time [s] or at_distance [m]")
+            if "at_time" in entry:
+                changes.append(RoadChange(surface, at_time=self.time_in_run(entry["at_time"], f"{where}.at_time", grid)))
+            else:
+                distance = self.number(entry["at_distance"], f"{where}.at_distance", "nonnegative")
+                changes.append(RoadChange(surface, at_distance=distance))
+        return tuple(changes)
+
+    def events(self, value: Any, grid: TimeGrid, names: tuple[str, ...]) -> tuple[ScenarioEvent, ...]:
+        if not isinstance(value, list):
+            raise self.fail("events", f"must be an array of tables ([[events]]), got {_type_name(value)}")
+        events = []
+        for k, item in enumerate(value):
+            where = f"events[{k}]"
+            entry = self.table(item, where, ("time", "when", "set", "value"), ("set", "value"))
+            target = self.reference(entry["set"], f"{where}.set", names)
+            item_value = entry["value"]
+            if isinstance(item_value, (list, dict)):
+                raise self.fail(f"{where}.value", f"must be a number, boolean or string, got {_type_name(item_value)}")
+            if ("time" in entry) == ("when" in entry):
+                raise self.fail(where, "needs exactly one of time [s] or when (a condition such as 'plant.x >= 5')")
+            if "time" in entry:
+                event: TimedEvent | ThresholdEvent = TimedEvent(self.time_in_run(entry["time"], f"{where}.time", grid),
+                                                                target, item_value)
+            else:
+                text = self.string(entry["when"], f"{where}.when")
+                try:
+                    condition = parse_condition(text)
+                except ConfigurationError as exc:
+                    raise self.fail(f"{where}.when", str(exc)) from None
+                self.reference(condition.variable, f"{where}.when", names)
+                event = ThresholdEvent(condition, target, item_value)
+            events.append(ScenarioEvent(where, event))
+        return tuple(events)
+
+    def connections(self, value: Any, names: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
+        if not isinstance(value, list) or not value:
+            raise self.fail("connections", f"must be a non-empty array of tables ([[connections]]), "
+                                           f"got {_type_name(value)}")
+        pairs = []
+        for k, item in enumerate(value):
+            entry = self.table(item, f"connections[{k}]", ("from", "to"), ("from", "to"))
+            pairs.append((self.reference(entry["from"], f"connections[{k}].from", names),
+                          self.reference(entry["to"], f"connections[{k}].to", names)))
+        return tuple(pairs)
+
+    def output(self, value: Any, names: tuple[str, ...]) -> tuple[str, ...] | None:
+        entry = self.table(value, "output", ("variables",))
         if "variables" not in entry:
             return None
         variables = entry["variables"]
         if not isinstance(variables, list) or not variables:
-            self.fail("output.variables", f"must be a non-empty array of 'instance.variable' names, got {variables!r}")
-        return tuple(self.reference(v, f"output.variables[{k}]") for k, v in enumerate(variables))
-
-
-def _controller_parameters_type():
-    """The controller's parameter dataclass (imported late: the control package is optional here)."""
-    from .control.controller import ControllerParameters
-
-    return ControllerParameters
-
-
-def check_against_fmus(scenario: Scenario, model_descriptions: Mapping[str, Any]) -> None:
-    """Check connections, events and outputs against the FMUs' model descriptions.
-
-    Args:
-        model_descriptions: instance name -> ``fmpy.read_model_description`` result.
-
-    Raises:
-        ScenarioError: a named variable does not exist or has the wrong causality.
-    """
-    variables = {name: {v.name: v for v in md.modelVariables} for name, md in model_descriptions.items()}
-
-    def lookup(reference: str, where: str, causalities: tuple[str, ...] | None = None):
-        instance, _, name = reference.partition(".")
-        var = variables[instance].get(name)
-        if var is None or (causalities and var.causality not in causalities):
-            wanted = [n for n, v in variables[instance].items() if not causalities or v.causality in causalities]
-            kind = "an " + " or ".join(causalities) if causalities else "a variable"
-            raise ScenarioError(f"{scenario.source}: {where}: {reference!r} is not {kind} of {instance}; "
-                                f"{instance} has: {', '.join(wanted)}")
-        return var
-
-    for k, (source, target) in enumerate(scenario.connections):
-        lookup(source, f"connections[{k}].from", ("output",))
-        lookup(target, f"connections[{k}].to", ("input",))
-    for k, event in enumerate(scenario.events):
-        lookup(event.target, f"events[{k}].set", ("input", "parameter"))
-        if event.condition:
-            lookup(event.condition.split()[0], f"events[{k}].when")
-    for k, pattern in enumerate(scenario.output or ()):
-        if "*" not in pattern and "?" not in pattern:
-            lookup(pattern, f"output.variables[{k}]")
+            raise self.fail("output.variables", f"must be a non-empty array of 'instance.variable' names, "
+                                                f"got {variables!r}")
+        return tuple(self.reference(v, f"output.variables[{k}]", names) for k, v in enumerate(variables))

@@ -14,6 +14,7 @@ Usage: ``python bench/bench_closed_loop.py [--repeat 3]``
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import tempfile
 import time
@@ -43,8 +44,7 @@ def main(argv=None) -> int:
             return time.perf_counter() - start
 
         def cosim(algorithm: str) -> float:
-            scenario.algorithm = algorithm
-            master = make_master(scenario, fmu_paths)
+            master = make_master(dataclasses.replace(scenario, algorithm=algorithm), fmu_paths)
             return master.run().metadata.wall_time
 
         results = {"in-process": min(in_process() for _ in range(args.repeat)),

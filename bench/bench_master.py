@@ -1,7 +1,7 @@
 """Per-step cost of the co-simulation master against baselines measured in the same process.
 
 Chain: ``Source.y -> Gain.u``, ``Gain.y -> Integrator.u`` (the tiny pythonfmu FMUs of
-:mod:`antislip_fmu.cosim.testfmus`), recording ``src.y``, ``gain.y``, ``integ.x``, h = 1 ms.
+``tests/fmus/``, built by ``tests/testfmus.py``), recording ``src.y``, ``gain.y``, ``integ.x``, h = 1 ms.
 
 Baselines (same FMU binaries, same process):
   bare doStep       a loop doing nothing but the 3 ``fmi2DoStep`` calls per step
@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import ctypes
 import shutil
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -32,7 +33,9 @@ import numpy as np
 
 from antislip_fmu.cosim import Master, System
 from antislip_fmu.cosim.loading import FmuInstance, extract_fmus
-from antislip_fmu.cosim.testfmus import build_test_fmus
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from testfmus import build_test_fmus  # noqa: E402  (the test FMUs' sources live with the tests)
 
 H = 1e-3
 SHORT = 10

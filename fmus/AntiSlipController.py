@@ -63,10 +63,8 @@ class AntiSlipController(Fmi2Slave):
         self._out = None  # outputs of the current inputs and state; None when they must be recomputed
         self._initialised = False
         self.variables = AdapterVariables(self)
-        tunable = set(Controller.TUNABLE)
         self.variables.parameters(ControllerParameters, lambda name: getattr(self.ctrl.params, name),
-                                  self._set_parameter,
-                                  fixed=[n for n in ControllerParameters.__dataclass_fields__ if n not in tunable])
+                                  self._set_parameter)
         for name, unit, text, _start in INPUTS:
             self.variables.real_input(name, unit, text, lambda n=name: self.inputs[n],
                                       lambda value, n=name: self._set_input(n, value))
@@ -105,11 +103,7 @@ class AntiSlipController(Fmi2Slave):
         self._initialised = True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        T = self.ctrl.params.T
-        n = int(round(step_size / T))
-        if n < 1 or abs(n * T - step_size) > 1e-9 * step_size:
-            raise ValueError(f"AntiSlipController samples at T = {T!r} s: the communication step must be T or an "
-                             f"integer multiple of it, got {step_size!r} s")
+        n = self.ctrl.params.samples_per_step(step_size)
         i, w, u_r = self.inputs["i"], self.inputs["w"], self.inputs["u_r"]
         for _ in range(n):  # n samples per step: the inputs are held over the step
             self.ctrl.update(i, w, u_r)

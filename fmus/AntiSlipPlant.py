@@ -10,25 +10,7 @@ from pythonfmu import DefaultExperiment, Fmi2Slave
 
 from antislip_fmu import __version__
 from antislip_fmu.fmi_support import AdapterVariables, fmu_adapter
-from antislip_fmu.physics.plant import Plant, PlantParameters
-
-#: (name, unit, description) of every output; each is the plant attribute of the same name.
-OUTPUTS = (
-    ("i", "A", "armature current"),
-    ("w", "rad/s", "wheel angular velocity"),
-    ("w_meas", "rad/s", "measured wheel angular velocity (noise, optional encoder)"),
-    ("v", "m/s", "vehicle speed"),
-    ("v_w", "m/s", "wheel circumferential speed r w"),
-    ("slip", "1", "slip ratio (r w - v) / max(|r w|, |v|, v_eps)"),
-    ("mu", "1", "tyre-road friction coefficient"),
-    ("F", "N", "tyre drive force"),
-    ("tau_f", "N.m", "disturbance torque F r + Coulomb friction"),
-    ("e_i", "V", "current amplifier output voltage"),
-    ("theta", "rad", "wheel angle"),
-    ("x", "m", "travelled distance"),
-    ("mu_peak", "1", "peak friction coefficient of the current surface"),
-    ("slip_peak", "1", "slip ratio at the peak of the current surface's mu(slip) curve"),
-)
+from antislip_fmu.physics.plant import PLANT_OUTPUTS, Plant, PlantParameters
 
 
 @fmu_adapter
@@ -46,10 +28,10 @@ class AntiSlipPlant(Fmi2Slave):
         self.u = 0.3  # default input: the paper's 0.3 V command, so `fmpy simulate` spins the wheel up
         self.variables = AdapterVariables(self)
         self.variables.parameters(PlantParameters, lambda name: getattr(self.plant.params, name),
-                                  self.plant.set_parameter, fixed=("w0", "v0", "noise_seed"))
+                                  self.plant.set_parameter)
         self.variables.real_input("u", "V", "voltage command to the current amplifier",
                                   lambda: self.u, self._set_u)
-        for name, unit, text in OUTPUTS:
+        for name, unit, text in PLANT_OUTPUTS:
             self.variables.output(name, unit, text, partial(getattr, self.plant, name))
 
     def _set_u(self, value: float) -> None:

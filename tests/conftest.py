@@ -1,4 +1,4 @@
-"""Shared fixtures: the project's FMUs built once per test session into a temporary folder."""
+"""Shared fixtures: the project's FMUs and the master's test FMUs, each built once per test session."""
 
 from __future__ import annotations
 
@@ -24,6 +24,26 @@ def built_fmus(tmp_path_factory) -> dict[str, Path]:
 def plant_fmu(built_fmus) -> Path:
     """Path of the freshly built AntiSlipPlant.fmu."""
     return built_fmus["AntiSlipPlant"]
+
+
+@pytest.fixture(scope="session")
+def controller_fmu(built_fmus) -> Path:
+    """Path of the freshly built AntiSlipController.fmu."""
+    return built_fmus["AntiSlipController"]
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(built_fmus) -> Path:
+    """Folder of the freshly built project FMUs (the ``--fmu-dir`` of a run)."""
+    return built_fmus["AntiSlipPlant"].parent
+
+
+@pytest.fixture(scope="session")
+def cosim_fmus(tmp_path_factory) -> dict[str, Path]:
+    """Short name -> path of the master's test FMUs (tests/fmus/), built into a temporary folder."""
+    from testfmus import build_test_fmus
+
+    return build_test_fmus(tmp_path_factory.mktemp("cosim_fmus"))
 
 
 _EXIT_STATUS: list[int] = []

@@ -34,9 +34,11 @@ def antislip(*args, cwd=None, timeout=600):
     ("[scenario]\nstop_time = -1.0\nstep_size = 1e-3\n", "scenario.stop_time", "must be > 0"),
     (GOOD + "[plant]\nsurface = 'gravel'\n", "plant.surface", "is not allowed; allowed values"),
     (GOOD + "[[connections]]\nfrom = 'plant.w'\nto = 'controller.omega'\n", "connections[0].to",
-     "'controller.omega' is not an input of controller"),
+     "'controller.omega' is not an input of controller; inputs of controller: i, w, u_r"),
     (GOOD + "[[connections]]\nfrom = 'plant.wheel'\nto = 'controller.w'\n", "connections[0].from",
      "'plant.wheel' is not an output of plant"),
+    (GOOD + "[output]\nvariables = ['plant.sllip']\n", "output.variables[0]",
+     "'plant.sllip' is not an output of plant (did you mean 'slip'?)"),
 ])
 def test_bad_scenarios_exit_2_with_one_clear_message(tmp_path, built_fmus, change, field, text):
     if change.startswith("[scenario]"):

@@ -1,10 +1,11 @@
 """The closed loop through the FMU master: equal to the in-process loop, Jacobi's delay, the paper's claims.
 
-Issue 4, items 1 and 2. The FMUs are built once per session (``built_fmus`` fixture).
+The FMUs are built once per session (``built_fmus`` fixture).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import numpy as np
 import pytest
 
@@ -19,15 +20,7 @@ from antislip_fmu.demo import SCENARIO_DIR
 
 def scenario(name: str, **changes):
     """A shipped scenario, loaded, with top-level fields replaced."""
-    s = load_scenario(SCENARIO_DIR / f"{name}.toml")
-    for key, value in changes.items():
-        setattr(s, key, value)
-    return s
-
-
-@pytest.fixture(scope="module")
-def fmu_dir(built_fmus):
-    return built_fmus["AntiSlipPlant"].parent
+    return dataclasses.replace(load_scenario(SCENARIO_DIR / f"{name}.toml"), **changes)
 
 
 @pytest.fixture(scope="module")

@@ -21,11 +21,6 @@ STATE_OUTPUTS = ("J_hat", "B_hat", "M_hat", "theta1_noslip", "theta2_noslip", "t
 FEEDTHROUGH_OUTPUTS = ("u", "tau_f_hat", "F_hat", "v_hat", "slip_hat", "slip_detect")
 
 
-@pytest.fixture(scope="module")
-def controller_fmu(built_fmus) -> Path:
-    return built_fmus["AntiSlipController"]
-
-
 
 def test_model_description_contract(controller_fmu):
     md = read_model_description(str(controller_fmu))
@@ -126,7 +121,7 @@ def test_a_step_that_is_not_a_multiple_of_the_sampling_period_is_refused(control
         fmu.initialize()
         with pytest.raises(FMICallException):
             fmu.fmu.doStep(0.0, 1.5e-3)
-        assert any("communication step must be T or an integer multiple" in m for m in fmu.messages), fmu.messages
+        assert any("communication step must be T or a whole multiple" in m for m in fmu.messages), fmu.messages
 
 
 def test_a_step_of_n_periods_runs_n_samples_with_the_inputs_held(controller_fmu):

@@ -5,14 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from antislip_fmu.cosim import ConfigurationError, Master, System, ThresholdEvent, TimedEvent
-from antislip_fmu.cosim.testfmus import build_test_fmus
+from antislip_fmu.cosim import Condition, ConfigurationError, Master, System, ThresholdEvent, TimedEvent
 
-
-@pytest.fixture(scope="session")
-def cosim_fmus(tmp_path_factory):
-    """Paths of the test FMUs (shared by the test_cosim_* modules through the session base temp)."""
-    return build_test_fmus(tmp_path_factory.getbasetemp() / "cosim_fmus")
 
 
 @pytest.fixture
@@ -39,17 +33,21 @@ def test_unknown_variable_lists_what_exists(chain):
     with pytest.raises(ConfigurationError) as info:
         chain.connect("src.yy", "gain.u")
     message = str(info.value)
+    assert message == "'src.yy' is not an output of src (did you mean 'y'?); outputs of src: y, count, even, t_last"
+    with pytest.raises(ConfigurationError) as info:
+        chain.variable("src.yy")
+    message = str(info.value)
     assert "FMU instance 'src' (CosimSource.fmu) has no variable 'yy'" in message
     assert "did you mean 'y'?" in message
     assert "outputs: y, count, even, t_last" in message and "parameters: a0, a1" in message
 
 
 def test_connection_to_an_output_or_from_an_input(chain):
-    with pytest.raises(ConfigurationError, match=r"cannot connect to 'src.y': its causality is 'output', not 'input'; inputs of 'src' are: \(none\)"):
+    with pytest.raises(ConfigurationError, match=r"'src.y' is not an input of src \(its causality is 'output'\); inputs of src: \(none\)"):
         chain.connect("gain.y", "src.y")
-    with pytest.raises(ConfigurationError, match=r"cannot connect from 'integ.u': its causality is 'input', not 'output'; outputs of 'integ' are: x"):
+    with pytest.raises(ConfigurationError, match=r"'integ.u' is not an output of integ \(its causality is 'input'\); outputs of integ: x"):
         chain.connect("integ.u", "gain.u")
-    with pytest.raises(ConfigurationError, match=r"cannot connect to 'gain.k': its causality is 'parameter'"):
+    with pytest.raises(ConfigurationError, match=r"'gain.k' is not an input of gain \(its causality is 'parameter'\)"):
         chain.connect("src.y", "gain.k")
 
 
@@ -68,7 +66,7 @@ def test_type_mismatch_and_string_connections(cosim_fmus):
 
 def test_bad_references_and_names(cosim_fmus, tmp_path):
     system = System()
-    with pytest.raises(ConfigurationError, match="must have the form '<fmu instance>.<variable>'"):
+    with pytest.raises(ConfigurationError, match="must have the form '<instance>.<variable>'"):
         system.connect("plant_w", "controller.w")
     with pytest.raises(ConfigurationError, match="invalid FMU instance name 'my.plant'"):
         system.add_fmu("my.plant", cosim_fmus["Gain"])
@@ -106,34 +104,35 @@ def test_parameters_are_checked_by_name_and_type(cosim_fmus):
 
 
 def test_stop_time_must_be_a_whole_number_of_steps(chain):
-    with pytest.raises(ConfigurationError, match=r"stop_time 1.0005 s is not a whole number of steps of 0.001 s .*use for instance 1.0 or 1.001"):
+    with pytest.raises(ConfigurationError, match=r"stop_time: 1.0005 s is not a whole number of steps of 0.001 s .*use for instance 1.0 or 1.001"):
         Master(chain, 0.001, 1.0005)
     Master(chain, 0.001, 1.0 + 1e-13)  # within 1e-9 relative: accepted
-    with pytest.raises(ConfigurationError, match="stop_time .* must be after start_time"):
+    with pytest.raises(ConfigurationError, match=r"stop time \(0.0 s\) must be after the start time"):
         Master(chain, 0.001, 0.0)
-    with pytest.raises(ConfigurationError, match="step_size must be positive"):
+    with pytest.raises(ConfigurationError, match="step size must be > 0"):
         Master(chain, -0.001, 1.0)
-    with pytest.raises(ConfigurationError, match="step_size must be a finite number"):
+    with pytest.raises(ConfigurationError, match="step size must be a finite number"):
         Master(chain, float("nan"), 1.0)
 
 
 def test_algorithm_and_order(chain):
-    assert Master(chain, 0.1, 1.0, algorithm="Gauss_Seidel").algorithm == "gauss-seidel"
-    assert Master(chain, 0.1, 1.0, algorithm="GS").algorithm == "gauss-seidel"
+    assert Master(chain, 0.1, 1.0, algorithm="jacobi").config.algorithm == "jacobi"
     with pytest.raises(ConfigurationError, match="unknown algorithm 'newton'; allowed: gauss-seidel, jacobi"):
         Master(chain, 0.1, 1.0, algorithm="newton")
+    with pytest.raises(ConfigurationError, match="unknown algorithm 'gauss_seidel' \\(did you mean 'gauss-seidel'\\?\\)"):
+        Master(chain, 0.1, 1.0, algorithm="gauss_seidel")
     with pytest.raises(ConfigurationError, match="order names unknown FMU instance 'gian'"):
         Master(chain, 0.1, 1.0, order=["src", "gian", "integ"])
-    with pytest.raises(ConfigurationError, match="order must list every FMU instance once; missing: integ"):
+    with pytest.raises(ConfigurationError, match=r"order must list every FMU instance \(src, gain, integ\) exactly once; missing: integ"):
         Master(chain, 0.1, 1.0, order=["src", "gain"])
-    with pytest.raises(ConfigurationError, match="order lists gain more than once"):
+    with pytest.raises(ConfigurationError, match="exactly once; repeated: gain"):
         Master(chain, 0.1, 1.0, order=["src", "gain", "gain", "integ"])
 
 
 def test_event_at_a_time_that_is_not_a_communication_point(chain):
-    with pytest.raises(ConfigurationError, match=r"event 'at t=0.0505 s set gain.k = 3.0': t=0.0505 s is not a communication point .*nearest points: 0.05, 0.06"):
+    with pytest.raises(ConfigurationError, match=r"event 'at t=0.0505 s set gain.k = 3.0': t = 0.0505 s is not a communication point .*nearest points: 0.05, 0.06"):
         Master(chain, 0.01, 0.1, events=[(0.0505, "gain.k", 3.0)])
-    with pytest.raises(ConfigurationError, match=r"t=0.2 s is not a communication point .*k=0..10"):
+    with pytest.raises(ConfigurationError, match=r"t = 0.2 s is not a communication point .*k = 0..10"):
         Master(chain, 0.01, 0.1, events=[TimedEvent(0.2, "gain.k", 3.0)])
     Master(chain, 0.01, 0.1, events=[(0.05, "gain.k", 3.0), (0.1, "gain.k", 1.0), (0.0, "integ.x0", 1.0)])
 
@@ -150,14 +149,14 @@ def test_event_targets_and_values(chain):
         Master(chain, 0.01, 0.1, events=[(0.05, "integ.x0", 1.0)])
     with pytest.raises(ConfigurationError, match=r"'src.y' cannot be changed during the run \(causality 'output'"):
         Master(chain, 0.01, 0.1, events=[(0.05, "src.y", 1.0)])
-    with pytest.raises(ConfigurationError, match=r"has no variable 'kk'"):
+    with pytest.raises(ConfigurationError, match=r"'gain.kk' is not an input or parameter of gain \(did you mean 'k'\?\)"):
         Master(chain, 0.01, 0.1, events=[(0.05, "gain.kk", 1.0)])
     with pytest.raises(ConfigurationError, match=r"value for 'gain.k' is a Real: expected a number, got 'x'"):
         Master(chain, 0.01, 0.1, events=[(0.05, "gain.k", "x")])
-    with pytest.raises(ConfigurationError, match=r"threshold condition 'src.y ~ 2' must look like 'plant.x >= 5.0'"):
+    with pytest.raises(ConfigurationError, match=r"condition 'src.y ~ 2' must look like 'plant.x >= 5.0'"):
         Master(chain, 0.01, 0.1, events=[("src.y ~ 2", "gain.k", 1.0)])
-    with pytest.raises(ConfigurationError, match=r"FMU instance 'src' .* has no variable 'z'"):
-        Master(chain, 0.01, 0.1, events=[ThresholdEvent("src.z", ">", 1.0, "gain.k", 1.0)])
+    with pytest.raises(ConfigurationError, match=r"'src.z' is not an output of src; outputs of src: y, count, even, t_last"):
+        Master(chain, 0.01, 0.1, events=[ThresholdEvent(Condition("src.z", ">", 1.0), "gain.k", 1.0)])
     with pytest.raises(ConfigurationError, match=r"event .* must be \(time, 'fmu.var', value\)"):
         Master(chain, 0.01, 0.1, events=[(0.05, "gain.k")])
 
@@ -172,9 +171,9 @@ def test_parameter_or_external_input_overridden_by_a_connection(chain, cosim_fmu
     system.connect("src.y", "gain.u")
     with pytest.raises(ConfigurationError, match=r"external input 'gain.u' is connected to 'src.y'"):
         Master(system, 0.01, 0.1, external_inputs={"gain.u": lambda t: 1.0})
-    with pytest.raises(ConfigurationError, match=r"external input 'gain.k': its causality is 'parameter', not 'input'"):
+    with pytest.raises(ConfigurationError, match=r"'gain.k' is not an input of gain \(its causality is 'parameter'\); inputs of gain: u"):
         Master(system, 0.01, 0.1, external_inputs={"gain.k": lambda t: 1.0})
-    with pytest.raises(ConfigurationError, match=r"external input 'src.a0'"):
+    with pytest.raises(ConfigurationError, match=r"'src.a0' is not an input of src"):
         Master(system, 0.01, 0.1, external_inputs={"src.a0": ([0, 1], [0, 1])})
 
 
@@ -193,7 +192,7 @@ def test_external_input_tables_are_validated(cosim_fmus):
 
 
 def test_record_selection_is_checked(chain, cosim_fmus):
-    with pytest.raises(ConfigurationError, match=r"FMU instance 'gain' .* has no variable 'yy'"):
+    with pytest.raises(ConfigurationError, match=r"'gain.yy' is not an output of gain \(did you mean 'y'\?\); outputs of gain: y"):
         Master(chain, 0.1, 1.0, record=["gain.yy"])
     with pytest.raises(ConfigurationError, match=r"record pattern 'gain.z\*' matches no output of 'gain'; outputs are: y"):
         Master(chain, 0.1, 1.0, record=["gain.z*"])

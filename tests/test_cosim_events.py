@@ -5,14 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from antislip_fmu.cosim import Master, System, ThresholdEvent, TimedEvent
-from antislip_fmu.cosim.testfmus import build_test_fmus
+from antislip_fmu.cosim import Condition, Master, System, ThresholdEvent, TimedEvent
 
-
-@pytest.fixture(scope="session")
-def cosim_fmus(tmp_path_factory):
-    """Paths of the test FMUs (shared by the test_cosim_* modules through the session base temp)."""
-    return build_test_fmus(tmp_path_factory.getbasetemp() / "cosim_fmus")
 
 
 H = 0.01
@@ -73,7 +67,7 @@ def test_threshold_event_fires_once(cosim_fmus):
 def test_threshold_event_object_on_an_unrecorded_output(cosim_fmus):
     system = System()
     system.add_fmu("integ", cosim_fmus["Integrator"], {"u": 1.0})
-    event = ThresholdEvent("integ.x", ">", 0.045, "integ.u", -1.0)
+    event = ThresholdEvent(Condition("integ.x", ">", 0.045), "integ.u", -1.0)
     result = Master(system, H, 0.1, events=[event], record=[]).run()
     assert result.names == ("time",)
     assert result.metadata.events[0]["time"] == 0.05

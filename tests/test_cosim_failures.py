@@ -5,17 +5,12 @@ from __future__ import annotations
 import os
 import tempfile
 
+import fmpy
 import numpy as np
 import pytest
 
 from antislip_fmu.cosim import Master, SimulationError, System
-from antislip_fmu.cosim.testfmus import build_test_fmus
 
-
-@pytest.fixture(scope="session")
-def cosim_fmus(tmp_path_factory):
-    """Paths of the test FMUs (shared by the test_cosim_* modules through the session base temp)."""
-    return build_test_fmus(tmp_path_factory.getbasetemp() / "cosim_fmus")
 
 
 H = 0.01
@@ -61,12 +56,47 @@ def test_failing_fmu_raises_with_name_time_log_and_partial_result(cosim_fmus, pr
     assert os.listdir(private_tempdir) == []  # extracted FMUs removed
 
 
-def test_discard_from_do_step_stops_the_run(cosim_fmus, private_tempdir):
-    with pytest.raises(SimulationError, match=r"(?s)'breaker'.*fmi2DoStep returned fmi2Discard at t = 0\.03 s") as info:
-        Master(failing_system(cosim_fmus, t_fail=0.03, mode=1), H, 0.1, algorithm="jacobi").run()
-    assert len(info.value.result) == 4 and not info.value.result.complete
-    assert "CosimFailing: t_fail=0.03 reached" in str(info.value)
+STOP_H = 1e-3  # step of the runs with the Stop FMU (t_end = 5 ms)
+
+
+def stop_system(fmus, request_end=True, t_end=0.005):
+    """Source -> Integrator beside the Stop FMU, which refuses the step that would pass ``t_end``."""
+    system = System()
+    system.add_fmu("src", fmus["Source"])
+    system.add_fmu("stop", fmus["Stop"], {"t_end": t_end, "request_end": request_end})
+    system.add_fmu("integ", fmus["Integrator"])
+    system.connect("src.y", "integ.u")
+    return system
+
+
+def test_discard_without_a_termination_request_stops_the_run_as_a_failure(cosim_fmus, private_tempdir):
+    with pytest.raises(SimulationError, match=r"'stop'.*fmi2DoStep returned fmi2Discard at t = 0\.005 s") as info:
+        Master(stop_system(cosim_fmus, request_end=False), STOP_H, 0.01, algorithm="jacobi").run()
+    partial = info.value.result
+    assert len(partial) == 6 and not partial.complete and partial.metadata.end_reason == "error"
     assert os.listdir(private_tempdir) == []
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_a_termination_request_ends_the_run_cleanly_at_the_last_completed_step(cosim_fmus, private_tempdir,
+                                                                                  algorithm):
+    """fmi2Discard from fmi2DoStep with fmi2Terminated true: the run ends at t_end, like fmpy."""
+    result = Master(stop_system(cosim_fmus), STOP_H, 0.01, algorithm=algorithm).run()
+    assert result.complete and result.metadata.error is None
+    assert result.metadata.end_reason == "terminated by stop"
+    np.testing.assert_allclose(result["time"], np.arange(6) * STOP_H, rtol=0, atol=1e-15)  # t_0 .. t_end = 5 ms
+    np.testing.assert_array_equal(result["stop.y"], np.arange(6))  # every completed step is recorded
+    reference = fmpy.simulate_fmu(str(cosim_fmus["Stop"]), stop_time=0.01, step_size=STOP_H, output_interval=STOP_H)
+    assert reference["time"][-1] == pytest.approx(result["time"][-1], abs=1e-12)
+    assert reference["y"][-1] == result["stop.y"][-1]
+    assert os.listdir(private_tempdir) == []
+
+
+def test_a_pythonfmu_step_returning_false_is_a_termination_request(cosim_fmus):
+    """PythonFMU answers fmi2Terminated = true after ``do_step`` returned False: a clean end too."""
+    result = Master(failing_system(cosim_fmus, t_fail=0.03, mode=1), H, 0.1).run()
+    assert result.complete and result.metadata.end_reason == "terminated by breaker"
+    assert len(result) == 4 and result["time"][-1] == pytest.approx(0.03)
 
 
 def test_failures_can_be_repeated_without_leaking_or_crashing(cosim_fmus, private_tempdir):
@@ -137,8 +167,8 @@ def test_every_instance_is_closed_on_success_and_on_discard(cosim_fmus, closed_s
     assert sorted(closed_states) == [("breaker", "freed"), ("integ", "freed"), ("src", "freed")]
     closed_states.clear()
     with pytest.raises(SimulationError):
-        Master(failing_system(cosim_fmus, t_fail=0.03, mode=1), H, 0.1).run()
-    assert sorted(closed_states) == [("breaker", "freed"), ("integ", "freed"), ("src", "freed")]
+        Master(stop_system(cosim_fmus, request_end=False), STOP_H, 0.01).run()
+    assert sorted(closed_states) == [("integ", "freed"), ("src", "freed"), ("stop", "freed")]
 
 
 def test_after_fatal_only_that_fmu_file_is_left_allocated(cosim_fmus, closed_states):

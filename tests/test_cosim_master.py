@@ -11,13 +11,7 @@ import numpy as np
 import pytest
 
 from antislip_fmu.cosim import Master, System, simulate
-from antislip_fmu.cosim.testfmus import build_test_fmus
 
-
-@pytest.fixture(scope="session")
-def cosim_fmus(tmp_path_factory):
-    """Paths of the test FMUs (shared by the test_cosim_* modules through the session base temp)."""
-    return build_test_fmus(tmp_path_factory.getbasetemp() / "cosim_fmus")
 
 
 def closed_loop(fmus, a=2.0, x0=1.0):

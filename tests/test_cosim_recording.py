@@ -11,13 +11,7 @@ import pytest
 
 from antislip_fmu.cosim import Master, System, atomic_write, read_csv, write_csv
 from antislip_fmu.cosim.recording import Recorder, Result, ResultMetadata
-from antislip_fmu.cosim.testfmus import build_test_fmus
 
-
-@pytest.fixture(scope="session")
-def cosim_fmus(tmp_path_factory):
-    """Paths of the test FMUs (shared by the test_cosim_* modules through the session base temp)."""
-    return build_test_fmus(tmp_path_factory.getbasetemp() / "cosim_fmus")
 
 
 @pytest.fixture(scope="module")

@@ -148,7 +148,7 @@ def test_parameters_that_make_no_sense_are_rejected():
         plant = Plant()
         with pytest.raises(ParameterError, match=text):
             plant.set_parameter(name, value)
-    with pytest.raises(AttributeError, match="no parameter 'mass'"):
+    with pytest.raises(ParameterError, match="no parameter 'mass'"):
         Plant().set_parameter("mass", 1.0)
     with pytest.raises(ValueError, match="finite input"):
         Plant().step(float("nan"), T)

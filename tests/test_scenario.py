@@ -1,4 +1,4 @@
-"""Scenario files: schema validation with clear errors (issue 4 item 4), commands, property tests."""
+"""Scenario files: schema validation with clear errors, typed commands, property tests of the loader."""
 
 from __future__ import annotations
 
@@ -9,7 +9,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from antislip_fmu.scenario import DEFAULT_CONNECTIONS, Command, ScenarioError, load_scenario
+from antislip_fmu.commands import PulseCommand, RampCommand, StepCommand, TableCommand
+from antislip_fmu.scenario import DEFAULT_CONNECTIONS, ScenarioError, load_scenario
 
 BASE = {
     "scenario": {"stop_time": 0.01, "step_size": 1e-3},
@@ -35,7 +36,8 @@ def test_minimal_scenario_has_the_documented_defaults():
 
 
 @pytest.mark.parametrize("data, field, text", [
-    (with_changes(scenario={"stop_tme": 1.0}), "scenario.stop_tme", "unknown field; allowed: algorithm"),
+    (with_changes(scenario={"stop_tme": 1.0}), "scenario.stop_tme",
+     "unknown field (did you mean 'stop_time'?); allowed: algorithm"),
     (with_changes(scenario={"stop_time": "2"}), "scenario.stop_time", "must be a number, got string '2'"),
     (with_changes(scenario={"stop_time": -1.0}), "scenario.stop_time", "must be > 0"),
     (with_changes(scenario={"stop_time": 0.0105}), "scenario.stop_time", "not a whole number of steps"),
@@ -54,7 +56,15 @@ def test_minimal_scenario_has_the_documented_defaults():
     (with_changes(road=[{"surface": "gravel", "at_time": 0.005}]), "road[0].surface", "allowed"),
     (with_changes(events=[{"time": 0.005, "set": "wheel.N", "value": 1.0}]), "events[0].set", "instance one of"),
     (with_changes(events=[{"when": "plant.x => 1", "set": "plant.N", "value": 1.0}]), "events[0].when", "look like"),
-    (with_changes(events=[{"time": 0.005, "set": "plant.N", "value": -1.0}]), "plant.N", "must be > 0"),
+    (with_changes(events=[{"time": 0.005, "set": "plant.N", "value": -1.0}]), "events[0].value", "N = -1.0 must be > 0"),
+    (with_changes(scenario={"step_size": 0.5e-3, "stop_time": 0.01}), "scenario.step_size",
+     "the controller samples at T = 0.001 s: the communication step must be T or a whole multiple of it"),
+    (with_changes(controller={"J0": 1.0}), "controller", "J0 = 1.0 must lie in [J_min, J_max]"),
+    (with_changes(events=[{"time": 0.0, "set": "controller.J_min", "value": 1e-4}]), "controller",
+     "J0 = 4e-05 must lie in [J_min, J_max]"),
+    (with_changes(events=[{"when": "plant.x>=0.0001", "set": "plant.N", "value": 0.8}],
+                  scenario={"algorithm": "gauss_seidel"}), "scenario.algorithm", "(did you mean 'gauss-seidel'?)"),
+    (with_changes(plant={"surfce": "ice"}), "plant.surfce", "unknown parameter (did you mean 'surface'?)"),
     (with_changes(connections=[{"from": "plant.w"}]), "connections[0].to", "is required"),
     (with_changes(fmus={"plant": "plant.zip"}), "fmus.plant", "must be an .fmu file"),
     (with_changes(output={"variables": []}), "output.variables", "non-empty"),
@@ -85,15 +95,63 @@ def test_file_errors_name_the_file(tmp_path):
 
 def test_commands_sample_on_the_grid():
     t = np.arange(11) * 0.1
-    assert np.array_equal(Command("step", {"amplitude": 0.3, "start": 0.5}).sample(t), np.where(t >= 0.5 - 1e-12, 0.3, 0.0))
-    pulse = Command("pulse", {"amplitude": 1.0, "start": 0.2, "width": 0.3}).sample(t)
+    assert np.array_equal(StepCommand(amplitude=0.3, start=0.5).sample(t), np.where(t >= 0.5 - 1e-12, 0.3, 0.0))
+    pulse = PulseCommand(amplitude=1.0, start=0.2, width=0.3).sample(t)
     assert pulse.tolist() == [0, 0, 1, 1, 1, 0, 0, 0, 0, 0, 0]
-    ramp = Command("ramp", {"start": 0.0, "end": 1.0, "initial": 0.0, "final": 2.0}).sample(t)
+    ramp = RampCommand(start=0.0, end=1.0, initial=0.0, final=2.0).sample(t)
     np.testing.assert_allclose(ramp, 2 * t)
-    hold = Command("table", {"times": [0.0, 0.35], "values": [1.0, -1.0], "interpolation": "hold"}).sample(t)
+    hold = TableCommand(times=(0.0, 0.35), values=(1.0, -1.0), interpolation="hold").sample(t)
     assert hold.tolist() == [1, 1, 1, 1, -1, -1, -1, -1, -1, -1, -1]
-    linear = Command("table", {"times": [0.0, 1.0], "values": [0.0, 1.0]}).sample(t)
+    linear = TableCommand(times=(0.0, 1.0), values=(0.0, 1.0)).sample(t)
     np.testing.assert_allclose(linear, t)
+
+
+def test_a_command_is_a_typed_object_built_from_its_declaration():
+    scenario = load_scenario({**BASE, "command": {"type": "pulse", "amplitude": 0.3, "width": 0.5}})
+    assert scenario.command == PulseCommand(amplitude=0.3, width=0.5)
+    assert scenario.command_target == "controller.u_r"
+
+
+def test_conditions_parse_with_or_without_spaces_and_stay_parsed():
+    """``when = "plant.x>=0.0001"`` is the same condition as with spaces, parsed once at load."""
+    for text in ("plant.x>=0.0001", "plant.x >= 0.0001", "  plant.x>= 1e-4 "):
+        scenario = load_scenario(with_changes(events=[{"when": text, "set": "plant.N", "value": 0.8}]))
+        condition = scenario.events[0].event.condition
+        assert (condition.variable, condition.operator, condition.threshold) == ("plant.x", ">=", 1e-4)
+
+
+def test_fmus_naming_both_instances_keeps_the_pair(tmp_path):
+    """``[fmus]`` naming plant and controller: still the AntiSlip pair, with those files."""
+    scenario = load_scenario({**BASE, "fmus": {"plant": str(tmp_path / "p.fmu"), "controller": str(tmp_path / "c.fmu")}})
+    assert [(i.name, i.model) for i in scenario.instances] == [("plant", "AntiSlipPlant"),
+                                                               ("controller", "AntiSlipController")]
+    assert scenario.connections == DEFAULT_CONNECTIONS
+
+
+def test_other_fmus_take_their_instances_connections_and_command_target_from_the_file():
+    scenario = load_scenario({"scenario": {"stop_time": 0.01, "step_size": 1e-3},
+                              "fmus": {"src": "a.fmu", "gain": "b.fmu"}, "gain": {"k": 2.0},
+                              "connections": [{"from": "src.y", "to": "gain.u"}],
+                              "command": {"type": "constant", "value": 1.0, "target": "src.a0"}})
+    assert [i.name for i in scenario.instances] == ["src", "gain"] and scenario.order == ("src", "gain")
+    assert scenario.instance("gain").parameters == {"k": 2.0} and scenario.command_target == "src.a0"
+    with pytest.raises(ScenarioError, match="command.target: is required when the instances are not the AntiSlip"):
+        load_scenario({"scenario": {"stop_time": 0.01, "step_size": 1e-3}, "fmus": {"src": "a.fmu"},
+                       "command": {"type": "constant", "value": 1.0}})
+
+
+def test_a_file_nested_5000_levels_deep_is_refused_in_one_line(tmp_path):
+    path = tmp_path / "deep.toml"
+    path.write_text("[scenario]\nstop_time = 0.01\nstep_size = 1e-3\n[plant]\nM = " + "[" * 5000 + "]" * 5000 + "\n")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert str(info.value).startswith(f"{path}: ") and "nested too deeply" in str(info.value)
+    assert len(str(info.value).splitlines()) == 1
+    deep: dict = {}
+    for _ in range(5000):
+        deep = {"x": deep}
+    with pytest.raises(ScenarioError, match="nested too deeply"):
+        load_scenario({**BASE, "plant": deep})
 
 
 def test_shipped_scenarios_load():

@@ -51,7 +51,8 @@ from __future__ import annotations
 
 import math
 
-from ..parameters import ParameterError, check_value, describe
+from ..errors import ParameterError
+from ..parameters import check_value, describe, tunable_names
 from .filters import Biquad, Lag, g0_coefficients, g1_coefficients, lag_coefficients
 from .observer import DisturbanceObserver
 from .parameters import ControllerParameters
@@ -112,7 +113,7 @@ class AntiSlipController:
 
     # -- configuration ----------------------------------------------------------------------------
     #: Parameters that may change while running (they hold no state); all others need :meth:`reset`.
-    TUNABLE = ("K_fb", "u_fb_max", "mode")
+    TUNABLE = tunable_names(ControllerParameters)
 
     def set_parameter(self, name: str, value, apply: bool = True) -> None:
         """Set one parameter [its SI unit].

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..parameters import ParameterError, parameter, validate as validate_fields
+from ..errors import ParameterError
+from ..parameters import parameter, tunable, validate as validate_fields
+from ..timegrid import whole_multiple
 
 #: Controller modes: no feedback / feedback with the initial guesses / feedback with estimation.
 MODES = ("open_loop", "fixed", "adaptive")
@@ -28,9 +30,9 @@ class ControllerParameters:
     T2: float = parameter(1.0e-2, "s", "disturbance observer time constant, pole a = 1/T2 (eq. 7)", "positive")
     T3: float = parameter(5.0e-3, "s", "low-pass of the estimated drive force before the body model (Fig. 3)",
                           "positive")
-    K_fb: float = parameter(1.0, "V.s/m", "feedback gain on r w - v_hat (eq. 12; 1 in the paper)", "nonnegative")
-    u_fb_max: float = parameter(1.0, "V", "bound of the feedback correction |K_fb (r w - v_hat)|", "positive")
-    mode: str = parameter("adaptive", "", "open_loop: u = u_r; fixed: feedback with J0, M0; "
+    K_fb: float = tunable(1.0, "V.s/m", "feedback gain on r w - v_hat (eq. 12; 1 in the paper)", "nonnegative")
+    u_fb_max: float = tunable(1.0, "V", "bound of the feedback correction |K_fb (r w - v_hat)|", "positive")
+    mode: str = tunable("adaptive", "", "open_loop: u = u_r; fixed: feedback with J0, M0; "
                           "adaptive: feedback with the estimates", MODES)
     slip_model: str = parameter("friction_offset", "", "slip-phase estimator: friction_offset (converges) "
                                 "or paper (eq. 24 as printed)", SLIP_MODELS)
@@ -86,6 +88,18 @@ class ControllerParameters:
             raise ParameterError(f"controller parameter w_stop = {self.w_stop!r} must be < w_min = {self.w_min!r}")
         if int(self.noslip_samples) != self.noslip_samples:
             raise ParameterError(f"controller parameter noslip_samples = {self.noslip_samples!r} must be an integer")
+
+    def samples_per_step(self, step_size: float) -> int:
+        """How many sampling periods ``T`` make one communication step ``step_size`` [s].
+
+        Raises:
+            ParameterError: ``step_size`` is not a whole number (>= 1) of periods T.
+        """
+        n = whole_multiple(step_size, self.T)
+        if n is None:
+            raise ParameterError(f"the controller samples at T = {self.T!r} s: the communication step must be T "
+                                 f"or a whole multiple of it, got {step_size!r} s")
+        return n
 
 
 def _order(p: ControllerParameters, lo: str, mid: str, hi: str) -> None:

@@ -6,15 +6,21 @@ every communication point. Semantics: see :mod:`antislip_fmu.cosim.master` and
 ``docs/cosimulation.md``.
 
 Modules (one concern each):
+    references -- the one parser of ``"instance.variable"`` and of conditions (``"plant.x >= 5"``)
     system     -- :class:`System`: named FMU instances, parameters, connections (picklable)
-    master     -- :class:`Master`: validation, initialization, the stepping loop, cleanup
+    config     -- :class:`RunConfig`: the master's arguments checked against the FMUs, once
+    plan       -- the exchange plan: every FMI call of the stepping loop, precomputed
+    master     -- :class:`Master`: loading, initialization, the stepping loop, how a run ends, cleanup
+    interrupts -- Ctrl-C deferred to the next communication point
     recording  -- :class:`Result`, the record buffer, :func:`write_csv` (atomic)
     events     -- :class:`TimedEvent`, :class:`ThresholdEvent`
     inputs     -- :class:`ExternalInput`: u(t) callables and tables for unconnected inputs
     loading    -- :class:`FmuInstance`: one fmpy FMU2Slave with captured log and status checks
     variables  -- FMI variable kinds, typed value coercion, who may set what
-    errors     -- :class:`ConfigurationError`, :class:`SimulationError`
-    testfmus   -- tiny pythonfmu FMUs (Source, Gain, Integrator, Failing, Echo) for tests and benchmarks
+
+Its exceptions (:class:`~antislip_fmu.errors.ConfigurationError`,
+:class:`~antislip_fmu.errors.SimulationError`, :class:`~antislip_fmu.errors.RunInterrupted`) live
+with all others in :mod:`antislip_fmu.errors`.
 
 Example::
 
@@ -29,12 +35,13 @@ Example::
     write_csv(result, "out/closed_loop.csv")
 """
 
-from .errors import ConfigurationError, CosimError, SimulationError
+from ..errors import ConfigurationError, RunInterrupted, SimulationError
 from .events import ThresholdEvent, TimedEvent
 from .inputs import ExternalInput
 from .master import ALGORITHMS, GAUSS_SEIDEL, JACOBI, Master, simulate
 from .recording import Result, ResultMetadata, atomic_write, read_csv, write_csv
-from .system import Connection, FmuSpec, System, parse_reference
+from .references import Condition, parse_condition, parse_reference
+from .system import Connection, FmuSpec, System
 
 __all__ = [
     "ALGORITHMS",
@@ -42,17 +49,19 @@ __all__ = [
     "JACOBI",
     "ConfigurationError",
     "Connection",
-    "CosimError",
+    "RunInterrupted",
     "ExternalInput",
     "FmuSpec",
     "Master",
     "Result",
     "ResultMetadata",
+    "RunInterrupted",
     "SimulationError",
     "System",
     "ThresholdEvent",
     "TimedEvent",
     "atomic_write",
+    "parse_condition",
     "parse_reference",
     "read_csv",
     "simulate",

@@ -1,16 +1,16 @@
-"""Events: set a variable at a given communication point, or once when an output crosses a threshold.
+"""Events: set a variable at a given communication point, or once when a condition first holds.
 
 * :class:`TimedEvent` ``(time, "fmu.var", value)``: the variable is set exactly at the
-  communication point ``t_k`` equal to ``time`` (which must be one, within 1e-9 of the step size),
+  communication point ``t_k`` equal to ``time`` (which must be one, within the grid's tolerance),
   before the exchange of that point, so the exchange, the recorded row ``t_k`` and the step from
   ``t_k`` all see the new value. An event at the start time is applied right after the
   parameter values, before initialization mode, so it acts as a start value (and may also change
   a ``fixed`` parameter).
-* :class:`ThresholdEvent` ``("plant.x >= 5.0", "fmu.var", value)``: evaluated at every
-  communication point on the values read in that point's exchange; the first time the condition
-  holds, the variable is set (once) right after the row ``t_k`` is recorded and before
-  ``doStep(t_k, h)``. The row ``t_k`` therefore still shows the outputs from before the event; the
-  step from ``t_k`` uses the new value.
+* :class:`ThresholdEvent` ``(Condition, "fmu.var", value)``: evaluated at every communication
+  point on the values read in that point's exchange; the first time the condition holds, the
+  variable is set (once) right after the row ``t_k`` is recorded and before ``doStep(t_k, h)``. The
+  row ``t_k`` therefore still shows the outputs from before the event; the step from ``t_k`` uses the
+  new value.
 
 Targets must be inputs that are neither connected nor driven by an external input (a connection
 would overwrite the value at the next exchange) or tunable parameters. The master checks all of
@@ -20,23 +20,13 @@ this before it loads any FMU.
 from __future__ import annotations
 
 import numbers
-import operator
-import re
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
-from .errors import ConfigurationError
+from ..errors import ConfigurationError
+from .references import Condition, parse_condition
 
-__all__ = ["TimedEvent", "ThresholdEvent", "as_event", "OPERATORS"]
-
-OPERATORS: dict[str, Callable[[Any, Any], bool]] = {
-    ">=": operator.ge,
-    ">": operator.gt,
-    "<=": operator.le,
-    "<": operator.lt,
-}
-
-_CONDITION_RE = re.compile(r"^\s*(?P<var>[^\s<>=]+)\s*(?P<op>>=|<=|>|<)\s*(?P<value>\S+)\s*$")
+__all__ = ["TimedEvent", "ThresholdEvent", "as_event"]
 
 
 @dataclass(frozen=True)
@@ -50,10 +40,6 @@ class TimedEvent:
     target: str
     value: Any
 
-    def __post_init__(self) -> None:
-        if isinstance(self.time, bool) or not isinstance(self.time, numbers.Real):
-            raise ConfigurationError(f"timed event for {self.target!r}: time must be a number of seconds, got {self.time!r}")
-
     def describe(self) -> str:
         """A one-line description, e.g. ``"at t=0.5 s set plant.M = 0.1"``."""
         return f"at t={self.time:g} s set {self.target} = {self.value!r}"
@@ -61,16 +47,13 @@ class TimedEvent:
 
 @dataclass(frozen=True)
 class ThresholdEvent:
-    """Set ``target`` to ``value`` once, at the first communication point where the condition holds.
+    """Set ``target`` to ``value`` once, at the first communication point where ``condition`` holds.
 
-    The condition is ``<variable> <operator> <threshold>`` with ``operator`` one of ``>=``, ``>``,
-    ``<=``, ``<`` and ``variable`` a Real, Integer or Boolean variable (usually an output) given as
-    ``"<instance>.<variable>"``; it need not be among the recorded columns.
+    The condition's variable is a Real, Integer or Boolean variable (usually an output); it need
+    not be among the recorded columns.
     """
 
-    variable: str
-    operator: str
-    threshold: float
+    condition: Condition
     target: str
     value: Any
 
@@ -81,34 +64,16 @@ class ThresholdEvent:
         Raises:
             ConfigurationError: the condition is not ``<instance>.<variable> <op> <number>``.
         """
-        match = _CONDITION_RE.match(condition) if isinstance(condition, str) else None
-        if match is None:
-            raise ConfigurationError(
-                f"threshold condition {condition!r} must look like 'plant.x >= 5.0' "
-                f"(operators: {', '.join(OPERATORS)})"
-            )
-        try:
-            threshold = float(match["value"])
-        except ValueError:
-            raise ConfigurationError(
-                f"threshold condition {condition!r}: {match['value']!r} is not a number"
-            ) from None
-        return cls(match["var"], match["op"], threshold, target, value)
+        return cls(parse_condition(condition), target, value)
 
-    def __post_init__(self) -> None:
-        if isinstance(self.threshold, bool) or not isinstance(self.threshold, numbers.Real):
-            raise ConfigurationError(
-                f"threshold event on {self.variable!r}: threshold must be a number, got {self.threshold!r}"
-            )
-        if self.operator not in OPERATORS:
-            raise ConfigurationError(
-                f"threshold event on '{self.variable}': unknown operator {self.operator!r}; "
-                f"allowed: {', '.join(OPERATORS)}"
-            )
+    @property
+    def variable(self) -> str:
+        """The observed variable, ``"<instance>.<variable>"``."""
+        return self.condition.variable
 
     def describe(self) -> str:
         """A one-line description, e.g. ``"when plant.x >= 5 set controller.k = 0"``."""
-        return f"when {self.variable} {self.operator} {self.threshold:g} set {self.target} = {self.value!r}"
+        return f"when {self.condition} set {self.target} = {self.value!r}"
 
 
 def as_event(item: Any) -> TimedEvent | ThresholdEvent:

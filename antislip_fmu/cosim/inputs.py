@@ -5,8 +5,9 @@ An external input is either
 * a callable ``u(t) -> value`` (``t`` in seconds), called once at every communication point
   ``t_k`` (``k >= 1``) before that point's exchange, and once at ``t_0`` in initialization mode; or
 * a table ``(times, values)`` (two sequences, or an array of shape ``(m, 2)``) with strictly
-  increasing times in seconds. Real inputs are interpolated linearly; Integer and Boolean inputs
-  hold the last table value at or before ``t_k``. Before the first and after the last table time
+  increasing times in seconds. Continuous Real inputs are interpolated linearly; discrete Real
+  inputs (FMI variability ``discrete``) and Integer and Boolean inputs hold the last table value at
+  or before ``t_k`` (a table time within the grid's tolerance of ``t_k`` counts as reached). Before the first and after the last table time
   the end values are held. Tables are sampled at all communication points before the run.
 """
 
@@ -16,7 +17,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .errors import ConfigurationError
+from ..errors import ConfigurationError
 from .variables import BOOLEAN, INTEGER, REAL
 
 __all__ = ["ExternalInput", "as_external_input"]
@@ -82,16 +83,20 @@ class ExternalInput:
         if kind == BOOLEAN and not np.all((self.values == 0) | (self.values == 1)):
             raise ConfigurationError(f"external input '{self.target}' is a Boolean input: table values must be 0 or 1")
 
-    def sample(self, times: np.ndarray, kind: str) -> list[Any]:
+    def sample(self, times: np.ndarray, kind: str, hold: bool = False) -> list[Any]:
         """Table values at the communication points ``times`` (seconds), as Python scalars of ``kind``.
 
-        Only for tables (``function is None``), after :meth:`check_kind`.
+        Real values are interpolated linearly unless ``hold`` (a discrete Real input); all others
+        hold. Only for tables (``function is None``), after :meth:`check_kind`.
         """
         assert self.times is not None and self.values is not None
-        if kind == REAL:
+        if kind == REAL and not hold:
             return np.interp(times, self.times, self.values).tolist()
-        index = np.searchsorted(self.times, times, side="right") - 1
+        step = float(times[1] - times[0]) if len(times) > 1 else 1.0
+        index = np.searchsorted(self.times, np.asarray(times) + TIME_TOLERANCE * step, side="right") - 1
         held = self.values[np.clip(index, 0, self.times.size - 1)]
+        if kind == REAL:
+            return held.tolist()
         if kind == INTEGER:
             return [int(v) for v in held]
         return [bool(v) for v in held]

@@ -13,7 +13,7 @@
   status itself;
 * every other call goes through :meth:`FmuInstance.call`, which checks the status: ``warning``
   is logged and the run continues, ``discard``, ``error``, ``fatal`` (and ``pending``, as
-  asynchronous stepping is not used) raise :class:`~antislip_fmu.cosim.errors.SimulationError`
+  asynchronous stepping is not used) raise :class:`~antislip_fmu.errors.SimulationError`
   naming the instance, the function, the time and quoting the FMU's log;
 * it tracks the FMI state so that :meth:`FmuInstance.close` calls ``fmi2Terminate`` only where FMI
   allows it (after a successful initialization, not after ``error``/``fatal``), then frees the
@@ -48,10 +48,10 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 
-from .errors import ConfigurationError, SimulationError
+from ..errors import ConfigurationError, SimulationError
 from .variables import BOOLEAN, INTEGER, REAL, STRING, kind_of
 
-__all__ = ["FmuInstance", "extract_fmus", "STATUS_NAMES", "CTYPES"]
+__all__ = ["FmuInstance", "extract_fmus", "STATUS_NAMES", "CTYPES", "DISCARD"]
 
 FMU_LOGGER = logging.getLogger("antislip_fmu.cosim.fmu")
 
@@ -59,6 +59,9 @@ STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 """fmi2Status labels by value."""
 
 _OK, _WARNING, _DISCARD, _ERROR, _FATAL = 0, 1, 2, 3, 4
+_FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
+DISCARD = _DISCARD
+"""fmi2Discard, the status with which an FMU may ask to end the simulation."""
 
 CTYPES = {REAL: c_double, INTEGER: c_int, BOOLEAN: c_int, STRING: c_char_p}
 """ctypes element type of each exchange kind (fmi2Boolean is an int)."""
@@ -230,6 +233,19 @@ class FmuInstance:
             time=time,
             log=tuple(self.log),
         )
+
+    def termination_requested(self) -> bool:
+        """True if the FMU asks to end the simulation: ``fmi2GetBooleanStatus(fmi2Terminated)``.
+
+        Meant after ``fmi2DoStep`` returned ``fmi2Discard``; an FMU that does not answer the
+        inquiry (any status but OK) does not request termination.
+        """
+        value = c_int(0)
+        try:
+            status = self.fmu.dll.fmi2GetBooleanStatus(self.component, _FMI2_TERMINATED, byref(value))
+        except Exception:  # pragma: no cover - a missing entry point: no request
+            return False
+        return status == _OK and bool(value.value)
 
     def call(self, function: str, *args: Any, time: float | None = None) -> None:
         """Call the FMI function ``function`` on this instance (component prepended) and check it."""

@@ -7,7 +7,10 @@ A :class:`Result` holds
   variable (Integer and Boolean values converted to float), one row per communication point,
   ``t_0`` included;
 * ``metadata``: a :class:`ResultMetadata` (algorithm, order, step size, start/stop time, number of
-  steps, fmpy version, wall time, complete flag, error message, fired events, units).
+  steps, fmpy version, wall time, how the run ended, error message, fired events, units);
+* ``scenario``: what the run was made from (a scenario object, or ``None`` for a bare master run).
+
+Co-simulated and in-process runs return the same :class:`Result` type.
 
 ``result["plant.w"]`` and ``len(result)`` work directly on the result. :func:`write_csv` writes
 ``time,plant.w,...`` with full precision (``%.17g``, which round-trips every float64) to a
@@ -40,10 +43,14 @@ class ResultMetadata:
         order: instance names in the order used (Gauss-Seidel order; initialization order).
         step_size: communication step size h in seconds.
         start_time: t_0 in seconds.
-        stop_time: the requested stop time in seconds (``t_0 + n_steps*h`` within 1e-9 relative).
+        stop_time: the requested stop time in seconds (a whole number of steps after t_0).
         n_steps: number of communication steps of the full run.
-        n_rows: number of recorded rows (``n_steps + 1`` when complete).
-        complete: True if every communication point was computed and all FMUs terminated cleanly.
+        n_rows: number of recorded rows (``n_steps + 1`` when the run reached the stop time).
+        complete: True if the run ended cleanly: it reached the stop time, or an FMU asked to end
+            the simulation (``end_reason`` says which) and all FMUs terminated cleanly.
+        end_reason: ``"stop time"``, ``"terminated by <instance>"`` (an FMU's termination request:
+            fmi2Discard from fmi2DoStep with fmi2Terminated true; the last row is the last completed
+            communication point), ``"interrupted"`` (Ctrl-C, between two steps) or ``"error"``.
         error: the error message if the run failed, else ``None``.
         wall_time: elapsed wall-clock time of the run in seconds (loading and cleanup included).
         fmpy_version: version of fmpy that loaded the FMUs.
@@ -62,6 +69,7 @@ class ResultMetadata:
     n_steps: int
     n_rows: int = 0
     complete: bool = False
+    end_reason: str = "error"
     error: str | None = None
     wall_time: float = 0.0
     fmpy_version: str = ""
@@ -85,12 +93,14 @@ class Result:
     Indexing is forwarded to ``data``: ``result["time"]``, ``result["plant.w"]``, ``result[:10]``.
     """
 
-    def __init__(self, data: np.ndarray, metadata: ResultMetadata) -> None:
-        """Wrap a structured array whose first field is ``"time"`` (seconds)."""
+    def __init__(self, data: np.ndarray, metadata: ResultMetadata, scenario: Any = None) -> None:
+        """Wrap a structured array whose first field is ``"time"`` (seconds), its metadata and the
+        scenario it was run from (``None`` for a bare master run)."""
         if data.dtype.names is None or data.dtype.names[0] != "time":
             raise ValueError("result data must be a structured array whose first field is 'time'")
         self.data = data
         self.metadata = metadata
+        self.scenario = scenario
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -101,6 +111,11 @@ class Result:
     def time(self) -> np.ndarray:
         """The communication points in seconds."""
         return self.data["time"]
+
+    @property
+    def dtype(self) -> np.dtype:
+        """dtype of ``data``."""
+        return self.data.dtype
 
     @property
     def complete(self) -> bool:
@@ -135,12 +150,12 @@ class Recorder:
         self.rows = 0
         self.dtype = np.dtype([("time", np.float64)] + [(c, np.float64) for c in self.columns])
 
-    def result(self, metadata: ResultMetadata) -> Result:
+    def result(self, metadata: ResultMetadata, scenario: Any = None) -> Result:
         """The first :attr:`rows` rows as a :class:`Result` (``metadata.n_rows`` is set)."""
         rows = self.buffer[: self.rows]
         data = rows.view(self.dtype).reshape(self.rows)
         metadata.n_rows = self.rows
-        return Result(data, metadata)
+        return Result(data, metadata, scenario)
 
 
 @contextlib.contextmanager

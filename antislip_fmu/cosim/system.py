@@ -21,37 +21,16 @@ first dot, the rest is the FMI variable name (which may itself contain dots).
 from __future__ import annotations
 
 import os
-import re
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import fmpy
 
-from .errors import ConfigurationError
-from .variables import STRING, can_set_before_initialization, coerce_value, kind_of, suggest
+from ..errors import ConfigurationError, closest_name
+from .references import INSTANCE_NAME, parse_reference
+from .variables import STRING, can_set_before_initialization, coerce_value, kind_of
 
-__all__ = ["System", "FmuSpec", "Connection", "parse_reference"]
-
-_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-
-
-def parse_reference(reference: str) -> tuple[str, str]:
-    """Split ``"<instance>.<variable>"`` at its first dot into ``(instance, variable)``.
-
-    Raises:
-        ConfigurationError: ``reference`` is not a string of that form.
-    """
-    if not isinstance(reference, str) or "." not in reference:
-        raise ConfigurationError(
-            f"variable reference {reference!r} must have the form '<fmu instance>.<variable>', e.g. 'plant.w'"
-        )
-    instance, variable = reference.split(".", 1)
-    if not instance or not variable:
-        raise ConfigurationError(
-            f"variable reference {reference!r} must have the form '<fmu instance>.<variable>', e.g. 'plant.w'"
-        )
-    return instance, variable
-
+__all__ = ["System", "FmuSpec", "Connection"]
 
 @dataclass(frozen=True)
 class FmuSpec:
@@ -129,7 +108,7 @@ class System:
             ConfigurationError: duplicate or invalid name, unreadable file, not an FMI 2.0
                 Co-Simulation FMU, unknown parameter or value of the wrong type.
         """
-        if not isinstance(name, str) or not _NAME_RE.match(name):
+        if not isinstance(name, str) or not INSTANCE_NAME.match(name):
             raise ConfigurationError(
                 f"invalid FMU instance name {name!r}: use letters, digits and underscores, not starting with a digit"
             )
@@ -179,15 +158,20 @@ class System:
         for var_name, value in parameters.items():
             if not isinstance(var_name, str):
                 raise ConfigurationError(f"parameter names of FMU instance '{name}' must be strings, got {var_name!r}")
-            variable = self.variable(f"{name}.{var_name}")
-            where = f"parameter '{name}.{var_name}'"
-            if not can_set_before_initialization(variable):
-                settable = [v.name for v in self.model_description(name).modelVariables if can_set_before_initialization(v)]
-                raise ConfigurationError(
-                    f"{where} cannot be set: it has causality '{variable.causality}' and variability "
-                    f"'{variable.variability}'; settable variables of '{name}' are: {', '.join(settable) or '(none)'}"
-                )
-            checked[var_name] = coerce_value(variable, value, where)
+            argument = ("parameters", f"{name}.{var_name}")
+            try:
+                variable = self.variable(f"{name}.{var_name}")
+                where = f"parameter '{name}.{var_name}'"
+                if not can_set_before_initialization(variable):
+                    settable = [v.name for v in self.model_description(name).modelVariables
+                                if can_set_before_initialization(v)]
+                    raise ConfigurationError(
+                        f"{where} cannot be set: it has causality '{variable.causality}' and variability "
+                        f"'{variable.variability}'; settable variables of '{name}' are: {', '.join(settable) or '(none)'}"
+                    )
+                checked[var_name] = coerce_value(variable, value, where)
+            except ConfigurationError as exc:
+                raise ConfigurationError(str(exc), argument) from None
         self._fmus[name] = FmuSpec(name=spec.name, path=spec.path, parameters=checked)
 
     def connect(self, source: str, target: str) -> None:
@@ -197,21 +181,23 @@ class System:
             ConfigurationError: unknown instance or variable, the source is not an output, the
                 target is not an input or is already connected, the types differ, or a String
                 variable is connected (this master exchanges Real, Integer/Enumeration and Boolean).
+                ``error.argument`` is ``("connect", "from")`` or ``("connect", "to")`` for a problem
+                of one end.
         """
-        source_variable = self.variable(source)
-        target_variable = self.variable(target)
+        source_variable = self.variable_with(source, ("output",), ("connect", "from"))
+        target_variable = self.variable_with(target, ("input",), ("connect", "to"))
         src_fmu, src_name = parse_reference(source)
         dst_fmu, dst_name = parse_reference(target)
         if source_variable.causality != "output":
             raise ConfigurationError(
                 f"cannot connect from '{source}': its causality is '{source_variable.causality}', not 'output'; "
-                f"outputs of '{src_fmu}' are: {', '.join(self.outputs(src_fmu)) or '(none)'}"
+                f"outputs of '{src_fmu}' are: {', '.join(self.outputs(src_fmu)) or '(none)'}", ("connect", "from")
             )
         if target_variable.causality != "input":
             raise ConfigurationError(
                 f"cannot connect to '{target}': its causality is '{target_variable.causality}', not 'input'; "
                 f"inputs of '{dst_fmu}' are: "
-                f"{', '.join(self.inputs(dst_fmu)) or '(none)'}"
+                f"{', '.join(self.inputs(dst_fmu)) or '(none)'}", ("connect", "to")
             )
         src_kind, dst_kind = kind_of(source_variable), kind_of(target_variable)
         if src_kind != dst_kind:
@@ -225,7 +211,7 @@ class System:
             )
         existing = self.connection_to(target)
         if existing is not None:
-            raise ConfigurationError(f"input '{target}' is already connected to '{existing.source}'")
+            raise ConfigurationError(f"input '{target}' is already connected to '{existing.source}'", ("connect", "to"))
         self._connections.append(Connection(src_fmu, src_name, dst_fmu, dst_name))
 
     # -- queries ------------------------------------------------------------------------------
@@ -255,7 +241,7 @@ class System:
             return self._fmus[name]
         except (KeyError, TypeError):
             raise ConfigurationError(
-                f"unknown FMU instance {name!r}{suggest(str(name), self._fmus)}; "
+                f"unknown FMU instance {name!r}{closest_name(str(name), self._fmus)}; "
                 f"instances are: {', '.join(self._fmus) or '(none)'}"
             ) from None
 
@@ -286,10 +272,49 @@ class System:
         all_names = list(index)
         raise ConfigurationError(
             f"FMU instance '{instance}' ({os.path.basename(self._fmus[instance].path)}) has no variable "
-            f"'{var_name}'{suggest(var_name, all_names)}; inputs: {', '.join(self.inputs(instance)) or '(none)'}; "
+            f"'{var_name}'{closest_name(var_name, all_names)}; inputs: {', '.join(self.inputs(instance)) or '(none)'}; "
             f"outputs: {', '.join(self.outputs(instance)) or '(none)'}; "
             f"parameters: {', '.join(self.parameter_names(instance)) or '(none)'}"
         )
+
+    def variable_with(self, reference: str, causalities: tuple[str, ...], argument: Any = None) -> Any:
+        """The variable ``reference`` if its causality is one of ``causalities``.
+
+        Raises:
+            ConfigurationError: no such variable, or another causality; the message names the
+                closest variable of those causalities and lists them (``error.argument`` is
+                ``argument``).
+        """
+        try:
+            instance, var_name = parse_reference(reference)
+            self.fmu(instance)
+        except ConfigurationError as exc:
+            raise ConfigurationError(str(exc), argument) from None
+        variable = self.variable(reference) if self.has_variable(reference) else None
+        if variable is not None and variable.causality in causalities:
+            return variable
+        wanted = [v.name for v in self.model_description(instance).modelVariables if v.causality in causalities]
+        kind = " or ".join(causalities)
+        article = "an" if kind[0] in "aeiou" else "a"
+        found = f" (its causality is {variable.causality!r})" if variable is not None else ""
+        raise ConfigurationError(f"'{reference}' is not {article} {kind} of {instance}{found}"
+                                 f"{closest_name(var_name, wanted)}; {' and '.join(c + 's' for c in causalities)} "
+                                 f"of {instance}: {', '.join(wanted) or '(none)'}", argument)
+
+    def readable_variable(self, reference: str, argument: Any = None) -> Any:
+        """The variable ``reference`` of any causality (to record or observe); an unknown one raises
+        as :meth:`variable_with` for outputs: the closest output and the list of outputs."""
+        if self.has_variable(reference):
+            return self.variable(reference)
+        return self.variable_with(reference, ("output",), argument)
+
+    def has_variable(self, reference: str) -> bool:
+        """True if ``"<instance>.<variable>"`` names a variable of an instance of this system."""
+        try:
+            instance, var_name = parse_reference(reference)
+            return any(v.name == var_name for v in self.model_description(instance).modelVariables)
+        except ConfigurationError:
+            return False
 
     def outputs(self, name: str) -> tuple[str, ...]:
         """Names of the outputs of instance ``name`` in modelDescription order."""

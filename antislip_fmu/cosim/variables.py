@@ -8,14 +8,13 @@ values, so it needs no loaded binary.
 
 from __future__ import annotations
 
-import difflib
 import math
 import numbers
-from typing import Any, Iterable
+from typing import Any
 
 import numpy as np
 
-from .errors import ConfigurationError
+from ..errors import ConfigurationError
 
 __all__ = [
     "REAL",
@@ -26,7 +25,6 @@ __all__ = [
     "coerce_value",
     "can_set_before_initialization",
     "can_set_during_run",
-    "suggest",
 ]
 
 REAL = "Real"
@@ -119,9 +117,3 @@ def can_set_during_run(variable: Any) -> bool:
     if variable.causality == "input":
         return True
     return variable.causality == "parameter" and variable.variability == "tunable"
-
-
-def suggest(name: str, candidates: Iterable[str]) -> str:
-    """Return ``" (did you mean 'x'?)"`` for the closest candidate to ``name``, or ``""``."""
-    matches = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
-    return f" (did you mean '{matches[0]}'?)" if matches else ""

@@ -14,11 +14,11 @@ No FMI code lives here: ``fmus/AntiSlipPlant.py`` adapts this class to FMI.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
-from ..parameters import check_value, describe, parameter, validate
+from ..errors import ParameterError, closest_name
+from ..parameters import check_value, describe, parameter, tunable, validate
 from .dynamics import applied_wheel_torque, coulomb_friction, derivative_factory
 from .integrator import AdaptiveIntegrator
 from .sensor import SpeedSensor
@@ -30,38 +30,42 @@ SURFACE_CHOICES = (*SURFACES, "custom")
 
 @dataclass
 class PlantParameters:
-    """Plant parameters; start values are the paper's Table I and simulation condition."""
+    """Plant parameters; start values are the paper's Table I and simulation condition.
 
-    J: float = parameter(4.00e-5, "kg.m2", "wheel and rotor moment of inertia", "positive")
-    M: float = parameter(0.06, "kg", "vehicle mass", "positive")
-    r: float = parameter(0.03, "m", "wheel radius", "positive")
-    B: float = parameter(2.48e-5, "N.m.s/rad", "viscous friction of the wheel", "nonnegative")
-    D: float = parameter(7.84e-3, "N.m", "Coulomb friction torque of the wheel", "nonnegative")
-    L: float = parameter(6.0e-3, "H", "armature inductance", "positive")
-    R: float = parameter(4.5, "Ohm", "armature resistance", "positive")
-    Ke: float = parameter(0.07162, "V.s/rad", "back-EMF constant", "nonnegative")
-    Kt: float = parameter(0.07154, "N.m/A", "torque constant", "positive")
-    KiRi: float = parameter(1.0, "V/A", "current feedback gain K_i R_i of the amplifier", "nonnegative")
-    K1: float = parameter(60.0, "1", "amplifier gain G_i K_p", "positive")
-    Ta: float = parameter(0.01, "s", "amplifier time constant", "positive")
-    N: float = parameter(0.7, "N", "vertical force on the wheel", "positive")
-    C: float = parameter(0.0, "N.s/m", "viscous friction of the vehicle body", "nonnegative")
-    surface: str = parameter(DEFAULT_SURFACE, "", "road surface (Magic Formula set)", SURFACE_CHOICES)
-    mf_form: str = parameter("standard", "", "Magic Formula form: standard Pacejka or as printed", MAGIC_FORMULA_FORMS)
-    mf_B: float = parameter(26.66, "1", "Magic Formula B of the custom surface", "positive")
-    mf_C: float = parameter(1.4, "1", "Magic Formula C of the custom surface", "positive")
-    mf_D: float = parameter(0.24, "1", "Magic Formula D (peak mu) of the custom surface", "nonnegative")
-    mf_E: float = parameter(0.4, "1", "Magic Formula E of the custom surface", "finite")
-    v_eps: float = parameter(0.01, "m/s", "speed floor of the slip-ratio denominator", "positive")
+    All are tunable (the plant recomputes its constants when one changes) except the initial
+    conditions ``w0``, ``v0`` and the noise seed, which take effect at initialization only.
+    """
+
+    J: float = tunable(4.00e-5, "kg.m2", "wheel and rotor moment of inertia", "positive")
+    M: float = tunable(0.06, "kg", "vehicle mass", "positive")
+    r: float = tunable(0.03, "m", "wheel radius", "positive")
+    B: float = tunable(2.48e-5, "N.m.s/rad", "viscous friction of the wheel", "nonnegative")
+    D: float = tunable(7.84e-3, "N.m", "Coulomb friction torque of the wheel", "nonnegative")
+    L: float = tunable(6.0e-3, "H", "armature inductance", "positive")
+    R: float = tunable(4.5, "Ohm", "armature resistance", "positive")
+    Ke: float = tunable(0.07162, "V.s/rad", "back-EMF constant", "nonnegative")
+    Kt: float = tunable(0.07154, "N.m/A", "torque constant", "positive")
+    KiRi: float = tunable(1.0, "V/A", "current feedback gain K_i R_i of the amplifier", "nonnegative")
+    K1: float = tunable(60.0, "1", "amplifier gain G_i K_p", "positive")
+    Ta: float = tunable(0.01, "s", "amplifier time constant", "positive")
+    N: float = tunable(0.7, "N", "vertical force on the wheel", "positive")
+    C: float = tunable(0.0, "N.s/m", "viscous friction of the vehicle body", "nonnegative")
+    surface: str = tunable(DEFAULT_SURFACE, "", "road surface (Magic Formula set)", SURFACE_CHOICES)
+    mf_form: str = tunable("standard", "", "Magic Formula form: standard Pacejka or as printed", MAGIC_FORMULA_FORMS)
+    mf_B: float = tunable(26.66, "1", "Magic Formula B of the custom surface", "positive")
+    mf_C: float = tunable(1.4, "1", "Magic Formula C of the custom surface", "positive")
+    mf_D: float = tunable(0.24, "1", "Magic Formula D (peak mu) of the custom surface", "nonnegative")
+    mf_E: float = tunable(0.4, "1", "Magic Formula E of the custom surface", "finite")
+    v_eps: float = tunable(0.01, "m/s", "speed floor of the slip-ratio denominator", "positive")
     w0: float = parameter(0.0, "rad/s", "initial wheel angular velocity", "finite")
     v0: float = parameter(0.0, "m/s", "initial vehicle speed", "finite")
-    noise_enabled: bool = parameter(True, "", "add Gaussian noise to the measured wheel speed", "any")
-    noise_variance: float = parameter(1.0e-6, "V2", "variance of the speed-signal noise", "nonnegative")
-    S_v: float = parameter(3.183e-2, "V.s/rad", "speed-to-voltage constant of the speed detector", "positive")
+    noise_enabled: bool = tunable(True, "", "add Gaussian noise to the measured wheel speed", "any")
+    noise_variance: float = tunable(1.0e-6, "V2", "variance of the speed-signal noise", "nonnegative")
+    S_v: float = tunable(3.183e-2, "V.s/rad", "speed-to-voltage constant of the speed detector", "positive")
     noise_seed: int = parameter(1, "", "seed of the measurement noise", "finite")
-    encoder_ppr: int = parameter(0, "", "encoder pulses per revolution for w_meas (0: no quantisation)", "nonnegative")
-    rtol: float = parameter(1.0e-7, "1", "relative tolerance of the internal integration", "fraction")
-    max_substep: float = parameter(1.0e-3, "s", "largest internal integration step", "positive")
+    encoder_ppr: int = tunable(0, "", "encoder pulses per revolution for w_meas (0: no quantisation)", "nonnegative")
+    rtol: float = tunable(1.0e-7, "1", "relative tolerance of the internal integration", "fraction")
+    max_substep: float = tunable(1.0e-3, "s", "largest internal integration step", "positive")
 
     def magic_formula(self) -> MagicFormula:
         """Magic Formula coefficients of the selected surface."""
@@ -69,6 +73,25 @@ class PlantParameters:
             return MagicFormula(self.mf_B, self.mf_C, self.mf_D, self.mf_E)
         return SURFACES[self.surface]
 
+
+#: Outputs of the plant, each a :class:`Plant` attribute of the same name: (name, unit, description).
+#: The FMU adapter registers them, the in-process loop records them.
+PLANT_OUTPUTS = (
+    ("i", "A", "armature current"),
+    ("w", "rad/s", "wheel angular velocity"),
+    ("w_meas", "rad/s", "measured wheel angular velocity (noise, optional encoder)"),
+    ("v", "m/s", "vehicle speed"),
+    ("v_w", "m/s", "wheel circumferential speed r w"),
+    ("slip", "1", "slip ratio (r w - v) / max(|r w|, |v|, v_eps)"),
+    ("mu", "1", "tyre-road friction coefficient"),
+    ("F", "N", "tyre drive force"),
+    ("tau_f", "N.m", "disturbance torque F r + Coulomb friction"),
+    ("e_i", "V", "current amplifier output voltage"),
+    ("theta", "rad", "wheel angle"),
+    ("x", "m", "travelled distance"),
+    ("mu_peak", "1", "peak friction coefficient of the current surface"),
+    ("slip_peak", "1", "slip ratio at the peak of the current surface's mu(slip) curve"),
+)
 
 #: Absolute tolerances of the controlled states (e_i [V], i [A], w [rad/s], v [m/s]) per unit rtol.
 _STATE_SCALE = (10.0, 1.0, 10.0, 1.0)
@@ -94,12 +117,12 @@ class Plant:
         """Set one parameter (checked against its constraint) and update the derived constants.
 
         Raises:
-            ParameterError: the value makes no physical sense.
-            AttributeError: there is no such parameter.
+            ParameterError: there is no such parameter, or the value makes no physical sense.
         """
         meta = {n: m for n, _d, m in describe(PlantParameters)}
         if name not in meta:
-            raise AttributeError(f"the plant has no parameter {name!r}; parameters: {', '.join(meta)}")
+            raise ParameterError(f"the plant has no parameter {name!r}{closest_name(name, meta)}; "
+                                 f"parameters: {', '.join(meta)}")
         setattr(self.params, name, check_value(name, value, meta[name]["constraint"], "plant parameter"))
         self._refresh()
 
@@ -196,16 +219,8 @@ class Plant:
         applied = applied_wheel_torque(self.i, self.w, self.F, p.Kt, p.B, p.r)
         self.tau_f = self.F * p.r + coulomb_friction(direction, applied, p.D, self.stuck)
 
-    def state(self) -> tuple:
-        """The state vector (e_i [V], i [A], w [rad/s], v [m/s], theta [rad], x [m])."""
-        return self._y
-
 
 def _wheel_speed(y) -> float:
     """Event function of the slipping mode: the wheel angular velocity [rad/s]."""
     return y[2]
 
-
-def parameter_names() -> list[str]:
-    """Names of all plant parameters, in declaration order."""
-    return [f.name for f in dataclasses.fields(PlantParameters)]

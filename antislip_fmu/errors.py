@@ -1,0 +1,122 @@
+"""Every exception of antislip-fmu, one base class per kind of fault.
+
+Two kinds of fault are kept apart, because they call for different answers:
+
+* :class:`InputError` -- something the user gave is wrong (a scenario field, a parameter value, a
+  connection, an output folder). It is raised before any FMU is stepped, its message is one line
+  naming where the problem is and what is allowed, and the ``antislip`` command exits with 2.
+* :class:`RunError` -- a run that had started could not finish (an FMU returned discard, error or
+  fatal, a callback raised, the user interrupted it). It carries the partial result; the command
+  exits with 1 (130 after an interrupt).
+
+The same fault raises the same class everywhere: an unknown parameter is a :class:`ParameterError`
+for the plant and for the controller, in-process and in the FMU.
+"""
+
+from __future__ import annotations
+
+import difflib
+from typing import TYPE_CHECKING, Any, Iterable
+
+if TYPE_CHECKING:  # pragma: no cover - import for type hints only
+    from .cosim.recording import Result
+
+__all__ = [
+    "AntislipError",
+    "InputError",
+    "ParameterError",
+    "ConfigurationError",
+    "ScenarioError",
+    "OutputFolderError",
+    "RunError",
+    "SimulationError",
+    "RunInterrupted",
+    "closest_name",
+]
+
+
+class AntislipError(Exception):
+    """Base class of every exception raised on purpose by antislip-fmu."""
+
+
+class InputError(AntislipError, ValueError):
+    """Bad input, found before anything ran; the message names the place and what is allowed."""
+
+
+class ParameterError(InputError):
+    """A model parameter that does not exist or whose value makes no physical sense."""
+
+
+class ConfigurationError(InputError):
+    """A co-simulation set-up that cannot run: unknown FMU instance or variable, a connection to
+    something that is not an input, mismatched types, a time that is not a communication point, ...
+
+    Attributes:
+        argument: which argument of the master or the system was wrong, as ``(name, key)``: for
+            instance ``("events", 3)`` for the fourth event, ``("record", 0)``, ``("parameters",
+            "M")``, ``("external_inputs", "controller.u_r")``, ``("stop_time", None)``; ``None``
+            when not known. A caller that built those arguments from a file uses it to name the
+            file's field.
+    """
+
+    def __init__(self, message: str, argument: tuple[str, Any] | None = None) -> None:
+        super().__init__(message)
+        self.argument = argument
+
+
+class ScenarioError(InputError):
+    """A scenario that cannot run: the message names the file, the field and what is allowed."""
+
+
+class OutputFolderError(InputError):
+    """The output folder cannot be used: it is a file, cannot be created or written, or another run
+    is writing into it."""
+
+
+class RunError(AntislipError, RuntimeError):
+    """A run that had started could not finish.
+
+    Attributes:
+        result: the partial :class:`~antislip_fmu.cosim.recording.Result` holding every communication
+            point recorded before the run stopped (``result.metadata.complete`` is ``False``), or
+            ``None`` if it stopped before a result buffer existed.
+    """
+
+    def __init__(self, message: str, result: "Result | None" = None) -> None:
+        super().__init__(message)
+        self.result = result
+
+
+class SimulationError(RunError):
+    """An FMU returned discard/error/fatal, or a user callback raised, while the system was running.
+
+    Attributes:
+        fmu: name of the FMU instance that failed (``None`` if not caused by an FMU).
+        time: simulation time in seconds at which the failure happened (``None`` if unknown).
+        log: the FMU's own log messages captured through the FMI logger callback, oldest first.
+    """
+
+    def __init__(self, message: str, result: "Result | None" = None, fmu: str | None = None,
+                 time: float | None = None, log: tuple[str, ...] = ()) -> None:
+        super().__init__(message, result)
+        self.fmu = fmu
+        self.time = time
+        self.log = tuple(log)
+
+
+class RunInterrupted(RunError):
+    """The user interrupted the run (Ctrl-C); it stopped between two communication steps.
+
+    Attributes:
+        time: the last communication point recorded [s].
+    """
+
+    def __init__(self, message: str, result: "Result | None" = None, time: float | None = None) -> None:
+        super().__init__(message, result)
+        self.time = time
+
+
+def closest_name(name: str, candidates: Iterable[str]) -> str:
+    """Return ``" (did you mean 'x'?)"`` for the candidate closest to ``name`` (difflib), or ``""``."""
+    matches = difflib.get_close_matches(str(name), [str(c) for c in candidates], n=1, cutoff=0.6)
+    return f" (did you mean '{matches[0]}'?)" if matches else ""

@@ -1,0 +1,103 @@
+"""The output folder of a run: checked and claimed before the run, replaced as a whole after it.
+
+* :func:`claimed_output_folder` checks that the folder can be created and written and takes an
+  exclusive lock on it (``fcntl.flock`` on ``.<name>.lock`` beside it, released when the process
+  ends, however it ends), so a second run into the same folder is refused at once with a clear
+  message instead of mixing its files with the first run's.
+* :func:`replaced_folder` gives a fresh, empty folder beside the target; when the block succeeds it
+  takes the target's place (the previous folder, if any, is moved aside and removed), so the folder
+  always holds the files of exactly one run. If the block fails, the fresh folder is removed and
+  the previous results are left as they were.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Iterator
+
+from .errors import OutputFolderError
+
+__all__ = ["claimed_output_folder", "replaced_folder"]
+
+_HELD: dict[Path, int] = {}  # folders this process has claimed -> depth of nested claims
+
+
+@contextlib.contextmanager
+def claimed_output_folder(folder: str | os.PathLike) -> Iterator[Path]:
+    """Check ``folder`` can hold a run's results and lock it for this process.
+
+    Raises:
+        OutputFolderError: it is a file, it cannot be created or written, or another run holds it.
+    """
+    folder = Path(folder).absolute()
+    if folder in _HELD:  # nested claim by the same process (the CLI, then write_run)
+        _HELD[folder] += 1
+        try:
+            yield folder
+        finally:
+            _HELD[folder] -= 1
+        return
+    if folder.exists() and not folder.is_dir():
+        raise OutputFolderError(f"{folder}: the output folder is a file; give a folder (-o DIR)")
+    try:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise OutputFolderError(f"{folder}: a part of the output folder's path is a file, not a folder") from None
+    except OSError as exc:
+        raise OutputFolderError(f"{folder}: cannot create the output folder's parent ({exc.strerror})") from None
+    if not os.access(folder.parent, os.W_OK | os.X_OK) or (folder.exists() and not os.access(folder, os.W_OK)):
+        raise OutputFolderError(f"{folder}: the output folder cannot be written (permission denied)")
+    lock_path = folder.parent / f".{folder.name}.lock"
+    try:
+        handle = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o666)
+    except OSError as exc:
+        raise OutputFolderError(f"{folder}: cannot create the lock file {lock_path.name} ({exc.strerror})") from None
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(handle)
+        raise OutputFolderError(f"{folder}: another run is writing into this output folder; wait for it or "
+                                "choose another folder (-o DIR)") from None
+    _HELD[folder] = 1
+    try:
+        yield folder
+    finally:
+        del _HELD[folder]
+        fcntl.flock(handle, fcntl.LOCK_UN)
+        os.close(handle)
+
+
+@contextlib.contextmanager
+def replaced_folder(folder: str | os.PathLike) -> Iterator[Path]:
+    """Yield a fresh empty folder beside ``folder``; on success it replaces ``folder`` as a whole.
+
+    Raises:
+        OutputFolderError: ``folder`` is a file or its parent cannot be written.
+    """
+    folder = Path(folder).absolute()
+    with claimed_output_folder(folder):
+        fresh = Path(tempfile.mkdtemp(prefix=f".{folder.name}.new-", dir=folder.parent))
+        try:
+            yield fresh
+            fresh.chmod(0o777 & ~_umask())
+            old = None
+            if folder.exists():
+                old = Path(tempfile.mkdtemp(prefix=f".{folder.name}.old-", dir=folder.parent))
+                os.replace(folder, old / folder.name)
+            os.replace(fresh, folder)
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
+        except BaseException:
+            shutil.rmtree(fresh, ignore_errors=True)
+            raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

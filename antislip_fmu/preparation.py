@@ -1,0 +1,87 @@
+"""From a scenario to a configured master: the FMUs are read and every name is checked, once.
+
+:func:`make_master` reads each instance's model description (no binary is loaded), checks the
+parameter values of the project's own models against their declarations, builds the
+:class:`~antislip_fmu.cosim.System` and the :class:`~antislip_fmu.cosim.Master`. The system and the
+master check connections, parameters, events, the command's target and the recorded variables
+against the FMUs; each of their errors says which argument was wrong, and is reported here as a
+:class:`~antislip_fmu.errors.ScenarioError` naming the scenario file and its field -- so every
+problem of a scenario reaches the user the same way, before any FMU is stepped.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from .cosim import Master, System
+from .errors import ConfigurationError
+from .scenario import Scenario, check_model_parameters
+
+__all__ = ["make_master"]
+
+
+def make_master(scenario: Scenario, fmu_paths: Mapping[str, str | os.PathLike],
+                progress: Callable[[int, int], None] | None = None) -> Master:
+    """The configured master for ``scenario``.
+
+    Args:
+        fmu_paths: instance name -> FMU file for the instances whose file the scenario does not give
+            (the project's built FMUs).
+        progress: ``progress(k, n_steps)`` callback of the run.
+
+    Raises:
+        ScenarioError: a file is missing or not an FMI 2.0 CS FMU, or a parameter, connection,
+            event, command target or output does not fit the FMUs.
+    """
+    system = System()
+    for instance in scenario.instances:
+        path = instance.fmu if instance.fmu is not None else fmu_paths.get(instance.name)
+        where = f"fmus.{instance.name}"
+        if path is None or not Path(path).is_file():
+            raise scenario.fail(where, f"FMU file {str(path)!r} does not exist")
+        try:
+            system.add_fmu(instance.name, path)
+        except ConfigurationError as exc:
+            raise scenario.fail(where, str(exc)) from None
+        if instance.model is None:
+            check_model_parameters(scenario, instance, system.model_description(instance.name).modelName)
+        try:
+            system.set_parameters(instance.name, instance.parameters)
+        except ConfigurationError as exc:
+            raise scenario.fail(_field(scenario, exc, ()), str(exc)) from None
+    for k, (source, target) in enumerate(scenario.connections):
+        try:
+            system.connect(source, target)
+        except ConfigurationError as exc:
+            end = exc.argument[1] if exc.argument and exc.argument[0] == "connect" else None
+            raise scenario.fail(f"connections[{k}]" + (f".{end}" if end else ""), str(exc)) from None
+    fields = [f"road[{k}]" for k in range(len(scenario.road))] + [e.field for e in scenario.events]
+    events = [change.event() for change in scenario.road] + [e.event for e in scenario.events]
+    external: dict[str, Any] = {}
+    if scenario.command is not None:
+        times = scenario.grid.times()
+        external[scenario.command_target] = (times, scenario.command.sample(times))
+    try:
+        return Master(system, step_size=scenario.step_size, stop_time=scenario.stop_time,
+                      algorithm=scenario.algorithm, order=scenario.order, events=events,
+                      external_inputs=external, record=scenario.output, progress=progress)
+    except ConfigurationError as exc:
+        raise scenario.fail(_field(scenario, exc, fields), str(exc)) from None
+
+
+def _field(scenario: Scenario, error: ConfigurationError, event_fields: list[str]) -> str:
+    """The scenario field behind a master or system argument (``error.argument``)."""
+    name, key = error.argument or (None, None)
+    if name == "events":
+        return event_fields[key]
+    if name == "record":
+        return f"output.variables[{key}]" if key is not None else "output.variables"
+    if name == "external_inputs":
+        return "command.target"
+    if name == "parameters":
+        return key
+    if name in ("order", "algorithm", "stop_time"):
+        return f"scenario.{name}"
+    return "scenario"

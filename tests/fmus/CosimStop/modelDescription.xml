@@ -1,0 +1,24 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="CosimStop" guid="{6d1c8b1e-0c1f-4c47-9a57-1f2b3c4d5e60}"
+                     description="Counts steps; asks to end the simulation after t_end" numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="CosimStop" canHandleVariableCommunicationStepSize="true"/>
+  <UnitDefinitions>
+    <Unit name="s"><BaseUnit s="1"/></Unit>
+  </UnitDefinitions>
+  <ModelVariables>
+    <ScalarVariable name="y" valueReference="0" causality="output" variability="discrete" initial="exact"
+                    description="number of completed steps"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="t" valueReference="1" causality="output" variability="continuous" initial="exact"
+                    description="time of the FMU"><Real unit="s" start="0"/></ScalarVariable>
+    <ScalarVariable name="t_end" valueReference="2" causality="parameter" variability="fixed" initial="exact"
+                    description="the simulation ends at this time"><Real unit="s" start="0.005"/></ScalarVariable>
+    <ScalarVariable name="request_end" valueReference="3" causality="parameter" variability="fixed" initial="exact"
+                    description="ask to end the simulation (true) or only refuse the step (false)"><Boolean start="true"/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>
+      <Unknown index="1" dependencies=""/>
+      <Unknown index="2" dependencies=""/>
+    </Outputs>
+  </ModelStructure>
+</fmiModelDescription>
