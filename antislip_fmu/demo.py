@@ -21,8 +21,11 @@ TABLE = (
     ("distance", "distance [m]", "{:.3f}"),
     ("traction_efficiency", "traction eff.", "{:.3f}"),
     ("final_error_J_hat", "J_hat err [%]", "{:+.2f}"),
+    ("final_error_B_hat", "B_hat err [%]", "{:+.2f}"),
     ("final_error_M_hat", "M_hat err [%]", "{:+.2f}"),
 )
+#: Shown instead of an estimate's error where it was not estimated (it never left its initial guess).
+NOT_ESTIMATED = "not est."
 
 
 def metrics_table(rows: dict[str, dict[str, float]]) -> str:
@@ -34,7 +37,13 @@ def metrics_table(rows: dict[str, dict[str, float]]) -> str:
         cells = []
         for key, heading, fmt in TABLE:
             value = metrics.get(key)
-            cells.append((fmt.format(value) if value is not None else "-").rjust(len(heading)))
+            if value is not None:
+                text = fmt.format(value)
+            elif key.removeprefix("final_error_") in metrics.get("not_estimated", ()):
+                text = NOT_ESTIMATED
+            else:
+                text = "-"
+            cells.append(text.rjust(len(heading)))
         lines.append(name.ljust(width) + "  ".join(cells))
     return "\n".join(lines)
 

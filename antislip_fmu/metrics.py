@@ -2,6 +2,7 @@
 
 All metrics take the recorded result (a structured array or :class:`~antislip_fmu.cosim.Result`
 with ``time``, ``plant.*`` and ``controller.*`` columns) and the true plant parameters of the run.
+A metric whose columns were not recorded (a reduced ``[output]``, other FMUs) is left out.
 """
 
 from __future__ import annotations
@@ -14,10 +15,17 @@ import numpy as np
 #: Slip ratio above which the wheel counts as slipping for :func:`time_above_slip` [-].
 DEFAULT_SLIP_THRESHOLD = 0.1
 
+#: The controller's parameter estimates and the true plant parameter each estimates.
+ESTIMATES = (("J_hat", "J"), ("B_hat", "B"), ("M_hat", "M"))
+
 
 def _column(result, name: str) -> np.ndarray | None:
-    names = result.dtype.names if hasattr(result, "dtype") else result.names
-    return np.asarray(result[name], dtype=float) if name in names else None
+    return np.asarray(result[name], dtype=float) if name in result.dtype.names else None
+
+
+def was_estimated(values: np.ndarray) -> bool:
+    """True if an estimate's recorded values ever left the initial guess (estimation ran and moved it)."""
+    return len(values) > 0 and bool(np.any(values != values[0]))
 
 
 def time_above_slip(time: np.ndarray, slip: np.ndarray, threshold: float = DEFAULT_SLIP_THRESHOLD) -> float:
@@ -35,7 +43,7 @@ def traction_efficiency(F: np.ndarray, mu_peak: np.ndarray, N: float) -> float:
 
 
 def compute_metrics(result, plant_parameters: Mapping[str, Any],
-                    slip_threshold: float = DEFAULT_SLIP_THRESHOLD) -> dict[str, float]:
+                    slip_threshold: float = DEFAULT_SLIP_THRESHOLD) -> dict[str, Any]:
     """Metrics of one run.
 
     Args:
@@ -46,8 +54,11 @@ def compute_metrics(result, plant_parameters: Mapping[str, Any],
     Returns:
         ``peak_slip`` [-], ``peak_slip_after_0.1s`` [-], ``time_above_slip_threshold`` [s],
         ``slip_threshold`` [-], ``rms_speed_estimate_error`` [m/s] (``v_hat - v``), ``distance`` [m],
-        ``final_speed`` [m/s], ``traction_efficiency`` [-], and where the controller estimates them,
-        ``final_error_J_hat``, ``final_error_B_hat``, ``final_error_M_hat`` [%] (relative, signed).
+        ``final_speed`` [m/s], ``traction_efficiency`` [-]; for each recorded estimate that was
+        estimated (its value moved from the initial guess) ``final_error_J_hat``,
+        ``final_error_B_hat``, ``final_error_M_hat`` [%] (relative, signed), and ``not_estimated``:
+        the recorded estimates that never left their initial guess (no estimation ran or updated
+        them, as in ``fixed`` mode), for which an error would read as perfect estimation.
     """
     time = _column(result, "time")
     metrics: dict[str, float] = {}
@@ -67,11 +78,18 @@ def compute_metrics(result, plant_parameters: Mapping[str, Any],
     if v is not None:
         metrics["final_speed"] = float(v[-1])
     F, mu_peak = _column(result, "plant.F"), _column(result, "plant.mu_peak")
-    if F is not None and mu_peak is not None:
+    if F is not None and mu_peak is not None and "N" in plant_parameters:
         metrics["traction_efficiency"] = traction_efficiency(F, mu_peak, float(plant_parameters["N"]))
-    for estimate, true_name in (("J_hat", "J"), ("B_hat", "B"), ("M_hat", "M")):
+    not_estimated = []
+    for estimate, true_name in ESTIMATES:
         column = _column(result, f"controller.{estimate}")
-        true = float(plant_parameters[true_name])
-        if column is not None and true != 0.0:
+        true = float(plant_parameters.get(true_name, 0.0))
+        if column is None or true == 0.0:
+            continue
+        if was_estimated(column):
             metrics[f"final_error_{estimate}"] = float(100.0 * (column[-1] - true) / true)
+        else:
+            not_estimated.append(estimate)
+    if not_estimated:
+        metrics["not_estimated"] = not_estimated
     return metrics

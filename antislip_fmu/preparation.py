@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from .cosim import Master, System
+from .cosim.config import default_record
 from .errors import ConfigurationError
 from .scenario import Scenario, check_model_parameters
 
@@ -60,13 +61,16 @@ def make_master(scenario: Scenario, fmu_paths: Mapping[str, str | os.PathLike],
     fields = [f"road[{k}]" for k in range(len(scenario.road))] + [e.field for e in scenario.events]
     events = [change.event() for change in scenario.road] + [e.event for e in scenario.events]
     external: dict[str, Any] = {}
+    record = scenario.output
     if scenario.command is not None:
         times = scenario.grid.times()
         external[scenario.command_target] = (times, scenario.command.sample(times))
+        if record is None:  # every output, and the command the run was driven by
+            record = default_record(system) + (scenario.command_target,)
     try:
         return Master(system, step_size=scenario.step_size, stop_time=scenario.stop_time,
                       algorithm=scenario.algorithm, order=scenario.order, events=events,
-                      external_inputs=external, record=scenario.output, progress=progress)
+                      external_inputs=external, record=record, progress=progress)
     except ConfigurationError as exc:
         raise scenario.fail(_field(scenario, exc, fields), str(exc)) from None
 

@@ -203,11 +203,22 @@ def test_record_selection_is_checked(chain, cosim_fmus):
 
 
 def test_configuration_errors_load_nothing(chain, monkeypatch):
-    from antislip_fmu.cosim import loading
+    """A configuration error is raised before any FMU is extracted or its library loaded.
 
-    def forbidden(*args, **kwargs):
-        raise AssertionError("an FMU was extracted during configuration")
+    The spies replace what every caller reaches (``fmpy.extract`` through the module attribute,
+    ``FmuInstance.__init__`` on the class), and the second half shows that they do see a run's
+    loading, so the first assertion can fail.
+    """
+    import fmpy
 
-    monkeypatch.setattr(loading, "extract_fmus", forbidden)
+    from antislip_fmu.cosim.loading import FmuInstance
+
+    calls = []
+    monkeypatch.setattr(fmpy, "extract", lambda *args, **kwargs: calls.append("extract"))
+    monkeypatch.setattr(FmuInstance, "__init__", lambda self, *args, **kwargs: calls.append("load"))
     with pytest.raises(ConfigurationError):
         Master(chain, 0.01, 0.1, events=[(0.05, "gain.u", 1.0)])
+    assert calls == []
+    with pytest.raises(Exception):
+        Master(chain, 0.01, 0.1).run()  # a run does extract: the spy records it
+    assert calls[:1] == ["extract"]

@@ -31,7 +31,8 @@ def test_timed_event_sets_a_parameter_at_its_communication_point(cosim_fmus, alg
     y, u = result["gain.y"], result["src.y"]
     if algorithm == "gauss-seidel":
         np.testing.assert_array_equal(y, k * u)
-    assert result.metadata.events == [{"time": 0.05, "kind": "timed", "event": "at t=0.05 s set gain.k = 3.0"}]
+    assert result.metadata.events == [{"time": 0.05, "kind": "timed", "event": "at t=0.05 s set gain.k = 3.0",
+                                         "target": "gain.k", "value": 3.0}]
 
 
 def test_timed_event_at_the_start_sets_a_fixed_parameter_in_initialization(cosim_fmus):
@@ -60,7 +61,8 @@ def test_threshold_event_fires_once(cosim_fmus):
     np.testing.assert_array_equal(k, expected_k)
     np.testing.assert_array_equal(result["gain.y"], expected_k * result["src.y"])
     fired = [e for e in result.metadata.events if e["kind"] == "threshold"]
-    assert fired == [{"time": 0.3, "kind": "threshold", "event": "when src.y >= 0.295 set gain.k = 10.0"}]
+    assert fired == [{"time": 0.3, "kind": "threshold", "event": "when src.y >= 0.295 set gain.k = 10.0",
+                      "target": "gain.k", "value": 10.0}]
     assert k[-1] == 1.0  # the condition still holds after 0.6 s, but the event does not fire again
 
 
@@ -83,3 +85,15 @@ def test_events_of_every_type(cosim_fmus):
     np.testing.assert_array_equal(result["echo.i_out"], [2, 2, 5, 5, 5, 15, 15])
     np.testing.assert_array_equal(result["echo.b_out"], [0, 0, 0, 1, 1, 0, 0])
     np.testing.assert_array_equal(result["echo.r_out"], [0.5, 0.5, 0.5, 0.5, 1.5, 1.75, 1.75])
+
+
+def test_a_discrete_real_input_holds_its_table_values(cosim_fmus):
+    """A table on a discrete Real input holds the last value (on a continuous one it is interpolated)."""
+    system = System()
+    system.add_fmu("hold", cosim_fmus["Hold"])
+    system.add_fmu("gain", cosim_fmus["Gain"])
+    table = ([0.0, 0.045, 0.1], [1.0, 3.0, 5.0])
+    result = Master(system, H, 0.1, external_inputs={"hold.u": table, "gain.u": table}).run()
+    t = result["time"]
+    np.testing.assert_array_equal(result["hold.y"], np.where(t < 0.045, 1.0, np.where(t < 0.1 - 1e-12, 3.0, 5.0)))
+    np.testing.assert_allclose(result["gain.y"], np.interp(t, *table), rtol=0, atol=1e-12)

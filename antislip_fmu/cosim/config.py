@@ -22,7 +22,7 @@ from .references import parse_reference
 from .system import System
 from .variables import STRING, can_set_before_initialization, can_set_during_run, coerce_value, kind_of
 
-__all__ = ["RunConfig", "ALGORITHMS", "GAUSS_SEIDEL", "JACOBI", "ScheduledEvent"]
+__all__ = ["RunConfig", "default_record", "ALGORITHMS", "GAUSS_SEIDEL", "JACOBI", "ScheduledEvent"]
 
 GAUSS_SEIDEL = "gauss-seidel"
 JACOBI = "jacobi"
@@ -37,6 +37,12 @@ class ScheduledEvent:
     event: TimedEvent | ThresholdEvent
     step: int | None
     value: Any
+
+
+def default_record(system: System) -> tuple[str, ...]:
+    """What a run records by default: every output of every instance that is not a String."""
+    return tuple(f"{name}.{v.name}" for name in system.names for v in system.model_description(name).modelVariables
+                 if v.causality == "output" and kind_of(v) != STRING)
 
 
 class RunConfig:
@@ -175,9 +181,7 @@ class RunConfig:
     def _checked_record(self, record: Sequence[str] | None) -> tuple[str, ...]:
         system = self.system
         if record is None:
-            return tuple(f"{name}.{v.name}" for name in system.names
-                         for v in system.model_description(name).modelVariables
-                         if v.causality == "output" and kind_of(v) != STRING)
+            return default_record(system)
         if isinstance(record, str):
             raise ConfigurationError(f"record must be a list of 'fmu.var' names, got the string {record!r}",
                                      ("record", None))

@@ -18,6 +18,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ..errors import ConfigurationError
+from ..timegrid import TIME_TOLERANCE
 from .variables import BOOLEAN, INTEGER, REAL
 
 __all__ = ["ExternalInput", "as_external_input"]

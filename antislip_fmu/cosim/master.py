@@ -249,7 +249,8 @@ class Master:
     def _apply_event(self, plan: ExchangePlan, event: Any, value: Any, t: float, kind: str) -> None:
         instance_name, _ = parse_reference(event.target)
         plan.instances[instance_name].set_values([(self.system.variable(event.target), value)], t)
-        plan.fired.append({"time": t, "kind": kind, "event": event.describe()})
+        plan.fired.append({"time": t, "kind": kind, "event": event.describe(), "target": event.target,
+                           "value": value})
 
     @staticmethod
     def _apply_external_inputs(plan: ExchangePlan, k: int, t: float) -> None:

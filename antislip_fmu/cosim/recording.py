@@ -55,7 +55,8 @@ class ResultMetadata:
         wall_time: elapsed wall-clock time of the run in seconds (loading and cleanup included).
         fmpy_version: version of fmpy that loaded the FMUs.
         master_version: version of antislip_fmu.
-        events: fired events, each ``{"time": t_k, "kind": "timed"|"threshold", "event": text}``.
+        events: fired events, each ``{"time": t_k, "kind": "timed"|"threshold", "event": text,
+            "target": "<instance>.<variable>", "value": the value set}``.
         warnings: number of fmi2Warning statuses returned by the FMUs.
         units: unit of each recorded column (from the modelDescription) where declared.
         connections: the connections as ``"a.y -> b.u"`` strings.
