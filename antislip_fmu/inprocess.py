@@ -27,6 +27,7 @@ from .control.controller import OUTPUT_NAMES, AntiSlipController
 from .control.parameters import ControllerParameters
 from .cosim.recording import Recorder, Result, ResultMetadata
 from .physics.plant import PLANT_OUTPUTS, Plant, PlantParameters
+from .timegrid import TIME_TOLERANCE
 
 #: Plant outputs recorded by :func:`run_closed_loop` (the FMU's outputs).
 PLANT_NAMES = tuple(name for name, _unit, _text in PLANT_OUTPUTS)
@@ -92,5 +93,6 @@ def pulse_train(amplitude: float, period: float, on_time: float) -> Callable[[fl
         raise ValueError(f"pulse train needs 0 < on_time <= period, got on_time={on_time!r}, period={period!r}")
 
     def u_r(t: float) -> float:
-        return amplitude if (t - period * math.floor(t / period + 1e-12)) < on_time - 1e-12 else 0.0
+        phase = t - period * math.floor(t / period + TIME_TOLERANCE)
+        return amplitude if phase < on_time - TIME_TOLERANCE * period else 0.0
     return u_r

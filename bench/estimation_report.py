@@ -20,9 +20,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from antislip_fmu.control import AntiSlipController, ControllerParameters  # noqa: E402
 from antislip_fmu.inprocess import pulse_train, run_closed_loop  # noqa: E402
+from antislip_fmu.paper import TABLE_I  # noqa: E402
 from antislip_fmu.physics.plant import Plant, PlantParameters  # noqa: E402
 
-J, B, D, R = 4.00e-5, 2.48e-5, 7.84e-3, 0.03
+J, B, D, R, M_PAPER = TABLE_I.J, TABLE_I.B, TABLE_I.D, TABLE_I.r, TABLE_I.M
 PAPER_PULSES = pulse_train(0.3, 2.0, 1.0)
 SPIN_TEST = pulse_train(0.6, 2.0, 1.0)
 
@@ -55,7 +56,7 @@ def spin_case(J0_factor: float, model: str, M: float, seed: int, mode: str = "op
 
 def sequence_case(J0_factor: float, M: float, seed: int, mode: str = "open_loop") -> dict:
     """Dry-asphalt pulses (no-slip model) then the snow spin test, one controller, wrong J0 and M0."""
-    ctrl = AntiSlipController(ControllerParameters(mode=mode, J0=J0_factor * J, M0=0.06))
+    ctrl = AntiSlipController(ControllerParameters(mode=mode, J0=J0_factor * J, M0=M_PAPER))
     run_closed_loop(None, None, PAPER_PULSES, 10.0, controller=ctrl,
                     plant=Plant(PlantParameters(M=M, surface="dry_asphalt", noise_seed=seed)))
     res = run_closed_loop(None, None, SPIN_TEST, 10.0, controller=ctrl,
@@ -68,21 +69,21 @@ def sequence_case(J0_factor: float, M: float, seed: int, mode: str = "open_loop"
 def cases():
     """(name, function of seed) for every reported case."""
     out = []
-    for M in (0.06, 0.09):
-        out.append((f"no-slip, dry asphalt, paper pulses, adaptive, M={M}", lambda s, M=M: noslip_case(M, s)))
+    for M in (M_PAPER, 1.5 * M_PAPER):
+        out.append((f"no-slip, dry asphalt, paper pulses, adaptive, M={M:g}", lambda s, M=M: noslip_case(M, s)))
     for model in ("friction_offset", "paper"):
         for f in (0.5, 1.5):
-            for M in (0.06, 0.09):
-                out.append((f"slip model {model}, snow spin test, open loop, J0={f}J, M={M}",
+            for M in (M_PAPER, 1.5 * M_PAPER):
+                out.append((f"slip model {model}, snow spin test, open loop, J0={f}J, M={M:g}",
                             lambda s, f=f, model=model, M=M: spin_case(f, model, M, s)))
     for f in (0.5, 1.5):
         out.append((f"friction_offset, snow spin test, ADAPTIVE (feedback on), J0={f}J",
-                    lambda s, f=f: spin_case(f, "friction_offset", 0.06, s, mode="adaptive")))
+                    lambda s, f=f: spin_case(f, "friction_offset", M_PAPER, s, mode="adaptive")))
         out.append((f"friction_offset, snow, paper pulses 0.3 V, ADAPTIVE, J0={f}J",
-                    lambda s, f=f: spin_case(f, "friction_offset", 0.06, s, mode="adaptive", command=PAPER_PULSES)))
+                    lambda s, f=f: spin_case(f, "friction_offset", M_PAPER, s, mode="adaptive", command=PAPER_PULSES)))
     for f in (0.5, 1.5):
-        for M in (0.06, 0.09):
-            out.append((f"sequence dry -> snow, open loop, J0={f}J, M0=0.06, M={M}",
+        for M in (M_PAPER, 1.5 * M_PAPER):
+            out.append((f"sequence dry -> snow, open loop, J0={f}J, M0={M_PAPER:g}, M={M:g}",
                         lambda s, f=f, M=M: sequence_case(f, M, s)))
     return out
 

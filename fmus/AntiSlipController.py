@@ -13,37 +13,22 @@ equal the sampling period ``T``; an integer multiple n T runs n samples with the
 import math
 
 from pythonfmu import DefaultExperiment, Fmi2Slave
-from pythonfmu.variables import Boolean, Integer
+from pythonfmu.variables import Boolean, Integer, Real
 
 from antislip_fmu import __version__
 from antislip_fmu.control import AntiSlipController as Controller
 from antislip_fmu.control import ControllerParameters
+from antislip_fmu.control.controller import OUTPUTS
 from antislip_fmu.fmi_support import AdapterVariables, fmu_adapter
+
+#: FMI type of each Python type of the controller's outputs.
+FMI_TYPES = {float: Real, bool: Boolean, int: Integer}
 
 #: The inputs: (name, unit, description, start value).
 INPUTS = (
     ("i", "A", "measured armature current (current detector)", 0.0),
     ("w", "rad/s", "measured wheel angular velocity (encoder)", 0.0),
     ("u_r", "V", "voltage command", 0.3),
-)
-#: Direct-feedthrough outputs: (name, unit, description, inputs it depends on at the same instant).
-FEEDTHROUGH = ("i", "w", "u_r")
-OUTPUTS = (
-    ("u", "V", "voltage command to the current amplifier, u_r - K_fb (r w - v_hat)", FEEDTHROUGH),
-    ("tau_f_hat", "N.m", "observed disturbance torque (eq. 7)", ("i", "w")),
-    ("F_hat", "N", "estimated tyre drive force after the T3 low-pass", ("i", "w")),
-    ("v_hat", "m/s", "estimated vehicle speed (eq. 9)", ("i", "w")),
-    ("slip_hat", "1", "estimated slip ratio (r w - v_hat) / max(|r w|, |v_hat|, v_eps)", ("i", "w")),
-    ("slip_detect", "1", "slip ratio used for detection (wheel speed lagged like v_hat)", ("i", "w")),
-    ("J_hat", "kg.m2", "inertia estimate used by the observer", ()),
-    ("B_hat", "N.m.s/rad", "viscous friction estimate", ()),
-    ("M_hat", "kg", "vehicle mass estimate, (theta1_noslip - J_hat) / r^2", ()),
-    ("theta1_noslip", "kg.m2", "no-slip estimate of J + M r^2", ()),
-    ("theta2_noslip", "N.m.s/rad", "no-slip estimate of B + C r^2", ()),
-    ("theta3_noslip", "N.m", "no-slip estimate of D", ()),
-    ("tau_c_hat", "N.m", "friction torque parameter of the friction_offset slip model", ()),
-    ("lambda_f", "1", "forgetting factor of the slip-model RLS", ()),
-    ("lambda_f_noslip", "1", "forgetting factor of the no-slip RLS", ()),
 )
 
 
@@ -68,12 +53,12 @@ class AntiSlipController(Fmi2Slave):
         for name, unit, text, _start in INPUTS:
             self.variables.real_input(name, unit, text, lambda n=name: self.inputs[n],
                                       lambda value, n=name: self._set_input(n, value))
-        for name, unit, text, depends in OUTPUTS:
-            self.variables.output(name, unit, text, lambda n=name: getattr(self._outputs(), n), depends_on=depends)
-        self.variables.output("slip_detected", "", "deep slip detected at the last step (slip model active)",
-                              lambda: bool(self._outputs().slip_detected), kind=Boolean)
-        self.variables.output("phase", "", "model fed at the last step: 0 none, 1 no-slip, 2 slip",
-                              lambda: int(self._outputs().phase), kind=Integer)
+        for name, python_type, unit, text, depends in OUTPUTS:
+            if python_type is float:
+                get = lambda n=name: getattr(self._outputs(), n)  # noqa: E731 - one getter per output
+            else:
+                get = lambda n=name, t=python_type: t(getattr(self._outputs(), n))  # noqa: E731
+            self.variables.output(name, unit, text, get, depends_on=depends, kind=FMI_TYPES[python_type])
 
     def _set_parameter(self, name, value) -> None:
         # during initialisation values are staged (checked one by one) and applied together at its end;

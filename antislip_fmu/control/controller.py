@@ -53,6 +53,7 @@ import math
 
 from ..errors import ParameterError
 from ..parameters import check_value, describe, tunable_names
+from ..timegrid import TIME_TOLERANCE
 from .filters import Biquad, Lag, g0_coefficients, g1_coefficients, lag_coefficients
 from .observer import DisturbanceObserver
 from .parameters import ControllerParameters
@@ -62,39 +63,42 @@ from .rls import RLS2, RLS3
 PHASE_NONE, PHASE_NOSLIP, PHASE_SLIP = 0, 1, 2
 
 
+#: Outputs of the controller at one sample: (name, Python type, unit, description, inputs it depends on at
+#: the same instant). :class:`ControllerOutputs` has one attribute per entry; the FMU adapter registers
+#: them (float as Real, bool as Boolean, int as Integer) and the in-process loop records them.
+_FEEDTHROUGH = ("i", "w", "u_r")
+OUTPUTS = (
+    ("u", float, "V", "voltage command to the current amplifier, u_r - K_fb (r w - v_hat)", _FEEDTHROUGH),
+    ("tau_f_hat", float, "N.m", "observed disturbance torque (eq. 7)", ("i", "w")),
+    ("F_hat", float, "N", "estimated tyre drive force after the T3 low-pass", ("i", "w")),
+    ("v_hat", float, "m/s", "estimated vehicle speed (eq. 9)", ("i", "w")),
+    ("slip_hat", float, "1", "estimated slip ratio (r w - v_hat) / max(|r w|, |v_hat|, v_eps)", ("i", "w")),
+    ("slip_detect", float, "1", "slip ratio used for detection (wheel speed lagged like v_hat)", ("i", "w")),
+    ("J_hat", float, "kg.m2", "inertia estimate used by the observer", ()),
+    ("B_hat", float, "N.m.s/rad", "viscous friction estimate", ()),
+    ("M_hat", float, "kg", "vehicle mass estimate, (theta1_noslip - J_hat) / r^2", ()),
+    ("theta1_noslip", float, "kg.m2", "no-slip estimate of J + M r^2", ()),
+    ("theta2_noslip", float, "N.m.s/rad", "no-slip estimate of B + C r^2", ()),
+    ("theta3_noslip", float, "N.m", "no-slip estimate of D", ()),
+    ("tau_c_hat", float, "N.m", "friction torque parameter of the friction_offset slip model (0 for paper)", ()),
+    ("lambda_f", float, "1", "forgetting factor of the slip-model RLS", ()),
+    ("lambda_f_noslip", float, "1", "forgetting factor of the no-slip RLS", ()),
+    ("slip_detected", bool, "", "deep slip detected at the last step (slip model active)", ()),
+    ("phase", int, "", "model fed at the last step: 0 none, 1 no-slip, 2 slip", ()),
+)
+
+
 class ControllerOutputs:
-    """Outputs of the controller at one sample (SI units).
+    """Outputs of the controller at one sample: one attribute per entry of :data:`OUTPUTS` (SI units)."""
 
-    Attributes:
-        u: voltage command to the amplifier [V].
-        tau_f_hat: observed disturbance torque [N m].
-        F_hat: estimated drive force after the T3 low-pass [N].
-        v_hat: estimated vehicle speed [m/s].
-        slip_hat: estimated slip ratio (r w - v_hat) / max(|r w|, |v_hat|, v_eps) [-].
-        slip_detect: slip ratio used for detection, with the wheel speed lagged like v_hat [-].
-        J_hat: inertia estimate used by the observer [kg m^2].
-        B_hat: viscous friction estimate [N m s/rad].
-        M_hat: vehicle mass estimate used by the speed estimator [kg].
-        theta1_noslip: no-slip estimate of J + M r^2 [kg m^2].
-        theta2_noslip: no-slip estimate of B + C r^2 [N m s/rad].
-        theta3_noslip: no-slip estimate of D [N m].
-        tau_c_hat: friction-torque parameter of the slip model variant [N m] (0 for ``paper``).
-        lambda_f: forgetting factor of the slip RLS [-].
-        lambda_f_noslip: forgetting factor of the no-slip RLS [-].
-        slip_detected: deep slip detected at the last update [bool].
-        phase: model fed at the last update: 0 none, 1 no-slip, 2 slip.
-    """
-
-    __slots__ = ("u", "tau_f_hat", "F_hat", "v_hat", "slip_hat", "slip_detect", "J_hat", "B_hat", "M_hat",
-                 "theta1_noslip", "theta2_noslip", "theta3_noslip", "tau_c_hat", "lambda_f", "lambda_f_noslip",
-                 "slip_detected", "phase")
+    __slots__ = tuple(name for name, *_rest in OUTPUTS)
 
     def as_dict(self) -> dict:
         """All outputs as a name -> value dict."""
         return {name: getattr(self, name) for name in self.__slots__}
 
 
-#: Names of the real-valued outputs, in the order of :class:`ControllerOutputs`.
+#: Names of the outputs, in the order of :data:`OUTPUTS`.
 OUTPUT_NAMES = ControllerOutputs.__slots__
 
 
@@ -169,8 +173,8 @@ class AntiSlipController:
         self._feedback = 0.0 if p.mode == "open_loop" else p.K_fb
         self._estimate = p.mode != "fixed"
         self._paper = p.slip_model == "paper"
-        self._n_pre = int(math.ceil(4.0 * p.T1 / T - 1e-9))
-        self._n_post = max(1, int(math.ceil((p.T2 + p.T3) / T - 1e-9)))
+        self._n_pre = int(math.ceil(4.0 * p.T1 / T - TIME_TOLERANCE))
+        self._n_post = max(1, int(math.ceil((p.T2 + p.T3) / T - TIME_TOLERANCE)))
         self._need = self._n_pre + self._n_post + 1
         r2 = p.r * p.r
         self._r2 = r2

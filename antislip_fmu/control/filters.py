@@ -71,14 +71,13 @@ class Biquad:
         x0: input [input unit] for which the filter starts in steady state (default 0).
     """
 
-    __slots__ = ("b0", "b1", "b2", "a1", "a2", "s1", "s2", "_x0")
+    __slots__ = ("b0", "b1", "b2", "a1", "a2", "s1", "s2")
 
     def __init__(self, b, a, x0: float = 0.0):
         if a[0] != 1.0:
             raise ValueError(f"Biquad needs a normalised denominator a0 = 1, got a0 = {a[0]!r}")
         self.b0, self.b1, self.b2 = (float(c) for c in b)
         self.a1, self.a2 = float(a[1]), float(a[2])
-        self._x0 = x0
         self.reset(x0)
 
     def reset(self, x0: float = 0.0) -> None:

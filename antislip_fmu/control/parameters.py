@@ -1,8 +1,9 @@
 """Parameters of the adaptive anti-slip controller (field names are the FMU parameter names).
 
-Start values: the paper's Table I for the known constants, its sampling period and feedback gain, and
-the choices documented in docs/estimation.md for what the paper leaves open (T1, T2, T3, P0,
-lambda_f0, slip thresholds, bounds).
+Start values: the paper's Table I (:data:`antislip_fmu.paper.TABLE_I`) for the known constants,
+initial guesses and sampling period, its feedback gain, and the choices documented in
+docs/estimation.md for what the paper leaves open (T1, T2, T3, P0, lambda_f0, slip thresholds,
+bounds).
 """
 
 from __future__ import annotations
@@ -10,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..errors import ParameterError
+from ..paper import TABLE_I
+from ..physics.tyre import SLIP_SPEED_FLOOR
 from ..parameters import parameter, tunable, validate as validate_fields
 from ..timegrid import whole_multiple
 
@@ -25,7 +28,7 @@ class ControllerParameters:
     """Controller parameters in SI units (see docs/estimation.md and docs/controller.md)."""
 
     # sampling and dynamics
-    T: float = parameter(1.0e-3, "s", "sampling period of the controller", "positive")
+    T: float = parameter(TABLE_I.T, "s", "sampling period of the controller", "positive")
     T1: float = parameter(1.0e-2, "s", "time constant of the estimation filters G0, G1 (eq. 20)", "positive")
     T2: float = parameter(1.0e-2, "s", "disturbance observer time constant, pole a = 1/T2 (eq. 7)", "positive")
     T3: float = parameter(5.0e-3, "s", "low-pass of the estimated drive force before the body model (Fig. 3)",
@@ -37,15 +40,15 @@ class ControllerParameters:
     slip_model: str = parameter("friction_offset", "", "slip-phase estimator: friction_offset (converges) "
                                 "or paper (eq. 24 as printed)", SLIP_MODELS)
     # initial guesses
-    J0: float = parameter(4.00e-5, "kg.m2", "initial guess of the wheel and rotor inertia J", "positive")
-    B0: float = parameter(2.48e-5, "N.m.s/rad", "viscous friction B (used by the observer, initial guess)",
+    J0: float = parameter(TABLE_I.J, "kg.m2", "initial guess of the wheel and rotor inertia J", "positive")
+    B0: float = parameter(TABLE_I.B, "N.m.s/rad", "viscous friction B (used by the observer, initial guess)",
                           "nonnegative")
-    M0: float = parameter(0.06, "kg", "initial guess of the vehicle mass M", "positive")
+    M0: float = parameter(TABLE_I.M, "kg", "initial guess of the vehicle mass M", "positive")
     # known constants
-    Kt: float = parameter(0.07154, "N.m/A", "torque constant of the motor", "positive")
-    D: float = parameter(7.84e-3, "N.m", "Coulomb friction torque of the wheel", "nonnegative")
-    r: float = parameter(0.03, "m", "wheel radius", "positive")
-    C: float = parameter(0.0, "N.s/m", "viscous friction of the vehicle body", "nonnegative")
+    Kt: float = parameter(TABLE_I.Kt, "N.m/A", "torque constant of the motor", "positive")
+    D: float = parameter(TABLE_I.D, "N.m", "Coulomb friction torque of the wheel", "nonnegative")
+    r: float = parameter(TABLE_I.r, "m", "wheel radius", "positive")
+    C: float = parameter(TABLE_I.C, "N.s/m", "viscous friction of the vehicle body", "nonnegative")
     # recursive least squares
     P0: float = parameter(1.0e4, "1/(N.m)2", "initial RLS covariance, relative: P(0) = P0 diag(theta0^2)",
                           "positive")
@@ -60,7 +63,7 @@ class ControllerParameters:
     w_min: float = parameter(2.0, "rad/s", "wheel speed below which no model is updated", "positive")
     w_stop: float = parameter(0.3, "rad/s", "wheel speed below which the wheel counts as standing still",
                               "positive")
-    v_eps: float = parameter(0.05, "m/s", "floor of the slip-ratio denominator", "positive")
+    v_eps: float = parameter(SLIP_SPEED_FLOOR, "m/s", "floor of the slip-ratio denominator", "positive")
     # bounds of the estimates (projection)
     J_min: float = parameter(1.0e-5, "kg.m2", "lower bound of J_hat", "positive")
     J_max: float = parameter(4.0e-4, "kg.m2", "upper bound of J_hat", "positive")

@@ -18,9 +18,7 @@ Additions, each documented in docs/estimation.md, all off unless asked for:
 * a cap on each diagonal element of P (the whole matrix is scaled down when one exceeds its cap),
   which prevents covariance wind-up when the data stop exciting a direction;
 * a random-walk term ``q_j`` added to ``P_jj`` per sample (a Kalman-filter time update), used for a
-  parameter that is known to drift, such as the friction torque of the slip-model variant. While
-  the estimator is frozen (no update, e.g. wrong phase) :meth:`hold` adds the same growth for the
-  samples skipped.
+  parameter that is known to drift, such as the friction torque of the slip-model variant.
 
 The 2- and 3-parameter versions are unrolled by hand (pure Python floats, no numpy) because they run
 at every 1 ms sample. P is symmetric; only its upper triangle is stored.
@@ -81,14 +79,7 @@ class RLS2:
         """Current estimate [parameter units]."""
         return (self.t1, self.t2)
 
-    @property
-    def P(self) -> tuple[tuple[float, float], tuple[float, float]]:
-        """Current covariance matrix (full, symmetric)."""
-        return ((self.p11, self.p12), (self.p12, self.p22))
 
-    def predict(self, f1: float, f2: float) -> float:
-        """Model output ``phi' theta`` for regressor ``(f1, f2)`` [output unit]."""
-        return f1 * self.t1 + f2 * self.t2
 
     def update(self, f1: float, f2: float, y: float) -> float:
         """One RLS step with regressor ``(f1, f2)`` and measurement ``y``; returns the a-priori error [output unit]."""
@@ -122,13 +113,6 @@ class RLS2:
         self.k += 1
         return eps
 
-    def hold(self, samples: int) -> None:
-        """Account for ``samples`` skipped updates: add the random walk ``q`` (capped); theta is kept."""
-        if samples <= 0:
-            return
-        q, cap = self.q, self.P_cap
-        self.p11 = min(self.p11 + q[0] * samples, max(self.p11, cap[0]))
-        self.p22 = min(self.p22 + q[1] * samples, max(self.p22, cap[1]))
 
 
 class RLS3:
@@ -162,14 +146,7 @@ class RLS3:
         """Current estimate [parameter units]."""
         return (self.t1, self.t2, self.t3)
 
-    @property
-    def P(self):
-        """Current covariance matrix (full, symmetric)."""
-        return ((self.p11, self.p12, self.p13), (self.p12, self.p22, self.p23), (self.p13, self.p23, self.p33))
 
-    def predict(self, f1: float, f2: float, f3: float) -> float:
-        """Model output ``phi' theta`` [output unit]."""
-        return f1 * self.t1 + f2 * self.t2 + f3 * self.t3
 
     def update(self, f1: float, f2: float, f3: float, y: float) -> float:
         """One RLS step with regressor ``(f1, f2, f3)`` and measurement ``y``; returns the a-priori error."""
@@ -219,11 +196,3 @@ class RLS3:
         self.k += 1
         return eps
 
-    def hold(self, samples: int) -> None:
-        """Account for ``samples`` skipped updates: add the random walk ``q`` (capped); theta is kept."""
-        if samples <= 0:
-            return
-        q, cap = self.q, self.P_cap
-        self.p11 = min(self.p11 + q[0] * samples, max(self.p11, cap[0]))
-        self.p22 = min(self.p22 + q[1] * samples, max(self.p22, cap[1]))
-        self.p33 = min(self.p33 + q[2] * samples, max(self.p33, cap[2]))

@@ -97,7 +97,6 @@ class AdaptiveIntegrator:
         self.min_substep = min_substep
         self.h = max_substep  # step size carried over between calls [s]
         self.steps = 0  # accepted steps since construction
-        self.rejected = 0  # rejected steps since construction
 
     def error_norm(self, y: State, y_new: State, err: tuple) -> float:
         """RMS over the four states of the error scaled by ``atol + rtol max(|y|, |y_new|)``."""
@@ -141,7 +140,6 @@ class AdaptiveIntegrator:
             y_new, err, k7 = dopri5_step(f, y, k1, h)
             norm = self.error_norm(y, y_new, err)
             if not norm <= 1.0:  # also catches NaN
-                self.rejected += 1
                 max_factor = 1.0  # no growth right after a rejection (Hairer, Norsett & Wanner II.4)
                 self.h = h * (_MIN_FACTOR if norm != norm else max(_MIN_FACTOR, _SAFETY * norm ** -0.2))
                 if self.h < self.min_substep:

@@ -18,11 +18,12 @@ import math
 from dataclasses import dataclass
 
 from ..errors import ParameterError, closest_name
+from ..paper import TABLE_I
 from ..parameters import check_value, describe, parameter, tunable, validate
 from .dynamics import applied_wheel_torque, coulomb_friction, derivative_factory
 from .integrator import AdaptiveIntegrator
 from .sensor import SpeedSensor
-from .tyre import DEFAULT_SURFACE, MAGIC_FORMULA_FORMS, SURFACES, MagicFormula, friction_law, peak, slip_ratio
+from .tyre import DEFAULT_SURFACE, MAGIC_FORMULA_FORMS, SLIP_SPEED_FLOOR, SURFACES, MagicFormula, friction_law, peak, slip_ratio
 
 #: Allowed values of :attr:`PlantParameters.surface`: the named surfaces, or ``"custom"`` for mf_B..mf_E.
 SURFACE_CHOICES = (*SURFACES, "custom")
@@ -36,32 +37,32 @@ class PlantParameters:
     conditions ``w0``, ``v0`` and the noise seed, which take effect at initialization only.
     """
 
-    J: float = tunable(4.00e-5, "kg.m2", "wheel and rotor moment of inertia", "positive")
-    M: float = tunable(0.06, "kg", "vehicle mass", "positive")
-    r: float = tunable(0.03, "m", "wheel radius", "positive")
-    B: float = tunable(2.48e-5, "N.m.s/rad", "viscous friction of the wheel", "nonnegative")
-    D: float = tunable(7.84e-3, "N.m", "Coulomb friction torque of the wheel", "nonnegative")
-    L: float = tunable(6.0e-3, "H", "armature inductance", "positive")
-    R: float = tunable(4.5, "Ohm", "armature resistance", "positive")
-    Ke: float = tunable(0.07162, "V.s/rad", "back-EMF constant", "nonnegative")
-    Kt: float = tunable(0.07154, "N.m/A", "torque constant", "positive")
-    KiRi: float = tunable(1.0, "V/A", "current feedback gain K_i R_i of the amplifier", "nonnegative")
-    K1: float = tunable(60.0, "1", "amplifier gain G_i K_p", "positive")
-    Ta: float = tunable(0.01, "s", "amplifier time constant", "positive")
-    N: float = tunable(0.7, "N", "vertical force on the wheel", "positive")
-    C: float = tunable(0.0, "N.s/m", "viscous friction of the vehicle body", "nonnegative")
+    J: float = tunable(TABLE_I.J, "kg.m2", "wheel and rotor moment of inertia", "positive")
+    M: float = tunable(TABLE_I.M, "kg", "vehicle mass", "positive")
+    r: float = tunable(TABLE_I.r, "m", "wheel radius", "positive")
+    B: float = tunable(TABLE_I.B, "N.m.s/rad", "viscous friction of the wheel", "nonnegative")
+    D: float = tunable(TABLE_I.D, "N.m", "Coulomb friction torque of the wheel", "nonnegative")
+    L: float = tunable(TABLE_I.L, "H", "armature inductance", "positive")
+    R: float = tunable(TABLE_I.R, "Ohm", "armature resistance", "positive")
+    Ke: float = tunable(TABLE_I.Ke, "V.s/rad", "back-EMF constant", "nonnegative")
+    Kt: float = tunable(TABLE_I.Kt, "N.m/A", "torque constant", "positive")
+    KiRi: float = tunable(TABLE_I.KiRi, "V/A", "current feedback gain K_i R_i of the amplifier", "nonnegative")
+    K1: float = tunable(TABLE_I.K1, "1", "amplifier gain G_i K_p", "positive")
+    Ta: float = tunable(TABLE_I.Ta, "s", "amplifier time constant", "positive")
+    N: float = tunable(TABLE_I.N, "N", "vertical force on the wheel", "positive")
+    C: float = tunable(TABLE_I.C, "N.s/m", "viscous friction of the vehicle body", "nonnegative")
     surface: str = tunable(DEFAULT_SURFACE, "", "road surface (Magic Formula set)", SURFACE_CHOICES)
     mf_form: str = tunable("standard", "", "Magic Formula form: standard Pacejka or as printed", MAGIC_FORMULA_FORMS)
     mf_B: float = tunable(26.66, "1", "Magic Formula B of the custom surface", "positive")
     mf_C: float = tunable(1.4, "1", "Magic Formula C of the custom surface", "positive")
     mf_D: float = tunable(0.24, "1", "Magic Formula D (peak mu) of the custom surface", "nonnegative")
     mf_E: float = tunable(0.4, "1", "Magic Formula E of the custom surface", "finite")
-    v_eps: float = tunable(0.01, "m/s", "speed floor of the slip-ratio denominator", "positive")
+    v_eps: float = tunable(SLIP_SPEED_FLOOR, "m/s", "speed floor of the slip-ratio denominator", "positive")
     w0: float = parameter(0.0, "rad/s", "initial wheel angular velocity", "finite")
     v0: float = parameter(0.0, "m/s", "initial vehicle speed", "finite")
     noise_enabled: bool = tunable(True, "", "add Gaussian noise to the measured wheel speed", "any")
-    noise_variance: float = tunable(1.0e-6, "V2", "variance of the speed-signal noise", "nonnegative")
-    S_v: float = tunable(3.183e-2, "V.s/rad", "speed-to-voltage constant of the speed detector", "positive")
+    noise_variance: float = tunable(TABLE_I.noise_variance, "V2", "variance of the speed-signal noise", "nonnegative")
+    S_v: float = tunable(TABLE_I.S_v, "V.s/rad", "speed-to-voltage constant of the speed detector", "positive")
     noise_seed: int = parameter(1, "", "seed of the measurement noise", "finite")
     encoder_ppr: int = tunable(0, "", "encoder pulses per revolution for w_meas (0: no quantisation)", "nonnegative")
     rtol: float = tunable(1.0e-7, "1", "relative tolerance of the internal integration", "fraction")

@@ -76,6 +76,10 @@ def surface(name: str) -> MagicFormula:
         raise ValueError(f"unknown road surface {name!r}; known surfaces: {', '.join(SURFACES)}") from None
 
 
+#: Floor of the slip ratio's denominator [m/s]: the default ``v_eps`` of the plant and the controller.
+SLIP_SPEED_FLOOR = 0.01
+
+
 def slip_ratio(wheel_speed: float, vehicle_speed: float, v_eps: float) -> float:
     """Slip ratio [-] from the wheel circumferential speed ``r w`` [m/s] and vehicle speed ``v`` [m/s].
 
