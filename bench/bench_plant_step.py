@@ -8,7 +8,7 @@ best time per step (microseconds) of:
 * ``fmu exchange``-- ``fmi2SetReal(u)`` + ``fmi2DoStep`` + ``fmi2GetReal`` of all outputs per step,
   with preallocated ctypes arrays (what a co-simulation master does every step).
 
-Target (issue 2): the FMU step at most 50 us on the 2-core development machine.
+Target: the FMU step at most 50 us on the 2-core development machine.
 
 Usage: ``python bench/bench_plant_step.py [--fmu fmus/AntiSlipPlant.fmu] [--repeat 5]``
 """

@@ -1,6 +1,7 @@
-"""Independent reference integrations of the plant equations (SPEC.md section 1) with scipy.
+"""Independent reference integrations of the plant equations with scipy.
 
-Written from the SPEC, not from the package's code, so that the tests check the equations as well
+The equations (the paper's eqs. (1)-(3), (10) and (26): amplifier, armature, wheel with Coulomb
+friction, vehicle body, Magic Formula) are written here from the paper, not from the package's code, so that the tests check the equations as well
 as the integrator. Used by the plant accuracy tests.
 """
 

@@ -1,4 +1,4 @@
-"""The antislip command line, run as a real subprocess (issue 4 items 4 and 5)."""
+"""The antislip command line, run as a real subprocess: bad scenarios, a run's files, the demo."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Each block of the plant against analytic results (issue 2, item 4)."""
+"""Each block of the plant against analytic results."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""The AntiSlipPlant FMU: validity, standalone run, accuracy, errors, instances, reset, memory (issue 2)."""
+"""The AntiSlipPlant FMU: validity, standalone run, accuracy, errors, instances, reset, memory ."""
 
 from __future__ import annotations
 
@@ -58,7 +58,7 @@ def test_fmpy_simulate_with_no_options_spins_the_wheel_up(plant_fmu, tmp_path):
 
 @pytest.mark.parametrize("step", [1e-3])
 def test_fmu_matches_reference_integration(plant_fmu, step):
-    """Issue 2 item 3: w, v, slip of the FMU vs. solve_ivp(DOP853, rtol 1e-11) within 1e-4.
+    """w, v, slip of the FMU vs. solve_ivp(DOP853, rtol 1e-11) within 1e-4.
 
     Error measure: max |FMU - reference| over the run divided by max |reference|.
     """

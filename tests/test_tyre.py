@@ -1,4 +1,4 @@
-"""Magic Formula and slip ratio against analytic values (SPEC.md section 1)."""
+"""Magic Formula (the paper's eq. (26), standard and printed form) and slip ratio against analytic values."""
 
 import math
 

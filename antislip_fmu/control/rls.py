@@ -41,84 +41,17 @@ def _check(lambda0: float, mu: float) -> None:
         raise ValueError(f"RLS forgetting rate mu = {mu!r} must lie in [0, 1]")
 
 
-class RLS2:
-    """Two-parameter RLS with variable forgetting, projection and covariance cap.
+class RLS3:
+    """Three-parameter RLS with variable forgetting, projection and covariance cap.
 
     Args:
-        theta0: initial estimate ``(theta1, theta2)`` [parameter units].
-        P0: initial covariance diagonal ``(P11, P22)`` [parameter unit^2 / output unit^2].
+        theta0: initial estimate ``(theta1, theta2, theta3)`` [parameter units].
+        P0: initial covariance diagonal ``(P11, P22, P33)`` [parameter unit^2 / output unit^2].
         lambda0: initial forgetting factor in (0, 1] [-].
         mu: forgetting rate of eq. (25) [-].
         lo, hi: projection box for theta (``None``: no bound) [parameter units].
         P_cap: cap of the diagonal of P (``None``: no cap).
-        q: random-walk variance added to the diagonal per update ``(q1, q2)``.
-    """
-
-    n = 2
-
-    def __init__(self, theta0, P0, lambda0: float = 1.0, mu: float = 0.0,
-                 lo=None, hi=None, P_cap=None, q=(0.0, 0.0)):
-        _check(lambda0, mu)
-        self._init = (tuple(float(x) for x in theta0), tuple(float(x) for x in P0), float(lambda0))
-        self.mu = float(mu)
-        inf = math.inf
-        self.lo = tuple(lo) if lo is not None else (-inf, -inf)
-        self.hi = tuple(hi) if hi is not None else (inf, inf)
-        self.P_cap = tuple(P_cap) if P_cap is not None else (inf, inf)
-        self.q = tuple(float(x) for x in q)
-        self.reset()
-
-    def reset(self) -> None:
-        """Back to the initial estimate, covariance and forgetting factor."""
-        (self.t1, self.t2), (self.p11, self.p22), self.lam = self._init
-        self.p12 = 0.0
-        self.k = 0  # number of updates
-
-    @property
-    def theta(self) -> tuple[float, float]:
-        """Current estimate [parameter units]."""
-        return (self.t1, self.t2)
-
-
-
-    def update(self, f1: float, f2: float, y: float) -> float:
-        """One RLS step with regressor ``(f1, f2)`` and measurement ``y``; returns the a-priori error [output unit]."""
-        mu = self.mu
-        lam = (1.0 - mu) * self.lam + mu
-        self.lam = lam
-        p11, p12, p22 = self.p11, self.p12, self.p22
-        g1 = p11 * f1 + p12 * f2
-        g2 = p12 * f1 + p22 * f2
-        den = lam + f1 * g1 + f2 * g2
-        eps = y - (f1 * self.t1 + f2 * self.t2)
-        k1 = g1 / den
-        k2 = g2 / den
-        t1 = self.t1 + k1 * eps
-        t2 = self.t2 + k2 * eps
-        lo, hi = self.lo, self.hi
-        self.t1 = lo[0] if t1 < lo[0] else hi[0] if t1 > hi[0] else t1
-        self.t2 = lo[1] if t2 < lo[1] else hi[1] if t2 > hi[1] else t2
-        inv = 1.0 / lam
-        q = self.q
-        p11 = (p11 - k1 * g1) * inv + q[0]
-        p12 = (p12 - k1 * g2) * inv
-        p22 = (p22 - k2 * g2) * inv + q[1]
-        cap = self.P_cap
-        scale = min(1.0, cap[0] / p11 if p11 > cap[0] else 1.0, cap[1] / p22 if p22 > cap[1] else 1.0)
-        if scale < 1.0:
-            p11 *= scale
-            p12 *= scale
-            p22 *= scale
-        self.p11, self.p12, self.p22 = p11, p12, p22
-        self.k += 1
-        return eps
-
-
-
-class RLS3:
-    """Three-parameter RLS with variable forgetting, projection and covariance cap.
-
-    Args are as for :class:`RLS2`, with three entries each.
+        q: random-walk variance added to the diagonal per update ``(q1, q2, q3)``.
     """
 
     n = 3
@@ -196,3 +129,30 @@ class RLS3:
         self.k += 1
         return eps
 
+
+class RLS2(RLS3):
+    """Two-parameter RLS with variable forgetting, projection and covariance cap.
+
+    It is :class:`RLS3` with an inert third parameter (regressor 0, covariance 0, no bound, no cap):
+    every added term is an exact zero, so the results are those of a two-parameter RLS, bit for bit.
+    The arguments are those of :class:`RLS3` with two entries each.
+    """
+
+    n = 2
+
+    def __init__(self, theta0, P0, lambda0: float = 1.0, mu: float = 0.0,
+                 lo=None, hi=None, P_cap=None, q=(0.0, 0.0)):
+        inf = math.inf
+        super().__init__((*theta0, 0.0), (*P0, 0.0), lambda0, mu,
+                         (*(lo if lo is not None else (-inf, -inf)), -inf),
+                         (*(hi if hi is not None else (inf, inf)), inf),
+                         (*(P_cap if P_cap is not None else (inf, inf)), inf), (*q, 0.0))
+
+    @property
+    def theta(self) -> tuple[float, float]:
+        """Current estimate [parameter units]."""
+        return (self.t1, self.t2)
+
+    def update(self, f1: float, f2: float, y: float) -> float:
+        """One RLS step with regressor ``(f1, f2)`` and measurement ``y``; returns the a-priori error [output unit]."""
+        return RLS3.update(self, f1, f2, 0.0, y)

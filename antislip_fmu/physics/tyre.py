@@ -20,8 +20,9 @@ Magic Formula
 
         mu = D sin(C atan(B (1 - E) lambda + (E / B) atan(B lambda)))
 
-    Both are odd in lambda, so braking gives a negative force. SPEC.md explains why the printed
-    ``E/B`` is taken to be a transcription slip; it stays selectable as ``form="paper"``.
+    Both are odd in lambda, so braking gives a negative force. The printed ``E/B`` is taken to be a
+    transcription slip of the original ``B ((1 - E) lambda + (E / B) atan(B lambda))``, which is the
+    standard form; it stays selectable as ``form="paper"`` (peak at lambda ~ 0.129 instead of 0.0995).
 """
 
 from __future__ import annotations
