@@ -170,7 +170,8 @@ def export_ssp(scenario, target: str | os.PathLike, fmu_dir: str | os.PathLike |
     """
     from fmpy import read_model_description
 
-    from .runner import MODELS, ensure_fmus
+    from .models import DEFAULT_INSTANCES as MODELS
+    from .runner import ensure_fmus
     from .scenario import Scenario, load_scenario
 
     scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)

@@ -20,8 +20,9 @@ Magic Formula
 
         mu = D sin(C atan(B (1 - E) lambda + (E / B) atan(B lambda)))
 
-    Both are odd in lambda, so braking gives a negative force. SPEC.md explains why the printed
-    ``E/B`` is taken to be a transcription slip; it stays selectable as ``form="paper"``.
+    Both are odd in lambda, so braking gives a negative force. The printed ``E/B`` is taken to be a
+    transcription slip of the original ``B ((1 - E) lambda + (E / B) atan(B lambda))``, which is the
+    standard form; it stays selectable as ``form="paper"`` (peak at lambda ~ 0.129 instead of 0.0995).
 """
 
 from __future__ import annotations
@@ -74,6 +75,10 @@ def surface(name: str) -> MagicFormula:
         return SURFACES[name]
     except KeyError:
         raise ValueError(f"unknown road surface {name!r}; known surfaces: {', '.join(SURFACES)}") from None
+
+
+#: Floor of the slip ratio's denominator [m/s]: the default ``v_eps`` of the plant and the controller.
+SLIP_SPEED_FLOOR = 0.01
 
 
 def slip_ratio(wheel_speed: float, vehicle_speed: float, v_eps: float) -> float:
