@@ -23,7 +23,6 @@ from __future__ import annotations
 import os
 import shlex
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -32,61 +31,70 @@ from .cosim.recording import atomic_write
 FOLDER = "boundaries"
 
 
-def boundary_inputs(result, scenario) -> dict[str, dict[str, np.ndarray]]:
+def boundary_inputs(result, config) -> dict[str, dict[str, np.ndarray]]:
     """instance -> {input name: the values it received at each recorded point}.
+
+    Args:
+        result: the run's result.
+        config: the master's :class:`~antislip_fmu.cosim.config.RunConfig` of the run.
 
     Raises:
         ValueError: a connection's source output was not recorded (see the scenario's ``[output]``).
     """
     times = np.asarray(result["time"], dtype=float)
     inputs: dict[str, dict[str, np.ndarray]] = {}
-    for source, target in scenario.connections:
+    for c in config.system.connections:
+        source = f"{c.source_fmu}.{c.source_variable}"
         if source not in result.names:
-            raise ValueError(f"cannot write the boundary of {target}: its source {source} was not recorded")
+            raise ValueError(f"cannot write the boundary of {c.target_fmu}.{c.target_variable}: its source "
+                             f"{source} was not recorded")
+        inputs.setdefault(c.target_fmu, {})[c.target_variable] = np.asarray(result[source], dtype=float)
+    for target, external in config.external_inputs.items():
         instance, variable = target.split(".", 1)
-        inputs.setdefault(instance, {})[variable] = np.asarray(result[source], dtype=float)
-    connected = {target for _source, target in scenario.connections}
-    if "controller.u_r" not in connected:
-        inputs.setdefault("controller", {})["u_r"] = np.asarray(scenario.command.sample(times), dtype=float)
+        kind = config.system.variable(target).type
+        inputs.setdefault(instance, {})[variable] = np.asarray(external.sample(times, kind), dtype=float)
     return inputs
 
 
-def _replay_notes(scenario, instance: str, feedthrough: bool) -> list[str]:
-    notes = []
-    for change in scenario.road:
-        if instance == "plant":
-            when = f"t = {change.at_time} s" if change.at_time is not None else f"x = {change.at_distance} m"
-            notes.append(f"the road changes to {change.surface} at {when}: an event, not replayed")
-    for event in scenario.events:
-        if event.target.startswith(instance + "."):
-            notes.append(f"the event {event.target} = {event.value!r} is not replayed")
+def _replay_notes(config, instance: str, feedthrough: bool) -> list[str]:
+    notes = [f"the event {s.event.target} = {s.value!r} ({s.event}) is not replayed"
+             for s in config.events if s.event.target.startswith(instance + ".") and s.step != 0]
     if feedthrough:
         notes.append("fmpy records outputs after each step with the previous inputs still set: outputs that "
-                     "depend directly on the inputs (u, the observer's) differ from the co-simulated ones; "
-                     "outputs of the state (J_hat, M_hat, theta*, lambda_f*) are identical")
+                     "depend directly on the inputs differ from the co-simulated ones; outputs of the state "
+                     "are identical")
     return notes
 
 
-def write_boundaries(result, scenario, out_dir: str | os.PathLike, fmu_paths: dict[str, Any],
-                     feedthrough: frozenset[str] = frozenset({"controller"})) -> list[Path]:
+def _has_feedthrough(model_description) -> bool:
+    """Does any output depend directly on an input (the model structure's output dependencies)?"""
+    return any(unknown.dependencies for unknown in model_description.outputs)
+
+
+def write_boundaries(result, scenario, out_dir: str | os.PathLike, fmu_dir: str | os.PathLike | None = None) -> list[Path]:
     """Write ``boundaries/<instance>_inputs.csv`` for each FMU and ``boundaries/replay.sh``.
 
     Args:
         result: the run's result (its ``time`` column and recorded outputs).
         scenario: the scenario that produced it.
         out_dir: the run's output folder.
-        fmu_paths: instance -> the FMU file it ran.
-        feedthrough: instances with outputs that depend directly on their inputs.
+        fmu_dir: where the project's built FMUs are (as for the run).
 
     Returns:
         the files written.
     """
+    from .preparation import make_master
+    from .runner import ensure_fmus
+
+    needs_built = any(instance.fmu is None for instance in scenario.instances)
+    config = make_master(scenario, ensure_fmus(fmu_dir) if needs_built else {}).config
     folder = Path(out_dir) / FOLDER
     folder.mkdir(parents=True, exist_ok=True)
     times = np.asarray(result["time"], dtype=float)
     written, script = [], ["#!/bin/sh", "# Replay each FMU alone with the inputs it received in the co-simulation.",
                            "cd \"$(dirname \"$0\")\""]
-    for instance, columns in boundary_inputs(result, scenario).items():
+    for instance, columns in boundary_inputs(result, config).items():
+        spec = config.system.fmu(instance)
         path = folder / f"{instance}_inputs.csv"
         header = ",".join(f'"{name}"' for name in ("time", *columns))
         rows = np.column_stack([times, *columns.values()])
@@ -94,11 +102,13 @@ def write_boundaries(result, scenario, out_dir: str | os.PathLike, fmu_paths: di
             handle.write(header + "\n")
             handle.writelines(",".join(repr(float(x)) for x in row) + "\n" for row in rows)
         written.append(path)
-        parameters = [str(part) for name, value in getattr(scenario, instance, {}).items() for part in (name, value)]
-        command = ["fmpy", "simulate", str(Path(fmu_paths[instance]).resolve()), "--input-file", path.name,
-                   "--step-size", repr(scenario.step_size), "--output-interval", repr(scenario.step_size), "--stop-time", repr(float(times[-1])),
-                   "--output-file", f"{instance}_replayed.csv", *(["--start-values", *parameters] if parameters else [])]
-        script += [f"# {note}" for note in _replay_notes(scenario, instance, instance in feedthrough)]
+        parameters = [str(part) for name, value in spec.parameters.items() for part in (name, value)]
+        command = ["fmpy", "simulate", str(Path(spec.path).resolve()), "--input-file", path.name,
+                   "--step-size", repr(scenario.step_size), "--output-interval", repr(scenario.step_size),
+                   "--stop-time", repr(float(times[-1])), "--output-file", f"{instance}_replayed.csv",
+                   *(["--start-values", *parameters] if parameters else [])]
+        feedthrough = _has_feedthrough(config.system.model_description(instance))
+        script += [f"# {note}" for note in _replay_notes(config, instance, feedthrough)]
         script.append(shlex.join(command))
     replay = folder / "replay.sh"
     with atomic_write(replay, "w") as handle:

@@ -97,12 +97,9 @@ def _write_boundaries(result, scenario, out_dir: Path, fmu_dir: Path | None) -> 
     """``--record-boundaries``: each FMU's inputs as FMPy input files and the commands that replay them."""
     from .boundaries import write_boundaries
     from .errors import InputError
-    from .models import DEFAULT_INSTANCES as MODELS
-    from .runner import ensure_fmus
 
-    fmu_paths = {**(ensure_fmus(fmu_dir) if set(MODELS) - set(scenario.fmus) else {}), **scenario.fmus}
     try:
-        return write_boundaries(result, scenario, out_dir, fmu_paths)
+        return write_boundaries(result, scenario, out_dir, fmu_dir)
     except ValueError as exc:
         raise InputError(f"--record-boundaries: {exc}") from exc
 

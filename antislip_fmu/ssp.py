@@ -160,60 +160,58 @@ def system_structure(name: str, description: str, components: Mapping[str, Mappi
 def export_ssp(scenario, target: str | os.PathLike, fmu_dir: str | os.PathLike | None = None) -> SspExport:
     """Write the scenario's coupled system as an SSP 1.0 archive at ``target``.
 
+    The system comes from the master's checked configuration of the scenario (the same path as a
+    run: every name is checked against the FMUs first), so any FMUs a scenario names export alike.
+
     Args:
         scenario: a loaded scenario, or a path or mapping :func:`~antislip_fmu.scenario.load_scenario` takes.
         target: the ``.ssp`` file to write (atomically: a failed export leaves nothing behind).
-        fmu_dir: where the built FMUs are (built there if missing or stale; default as for runs).
+        fmu_dir: where the project's built FMUs are (built there if missing or stale; default as for runs).
 
     Returns:
         the archive's path and the parts of the experiment SSP 1.0 cannot express.
     """
-    from fmpy import read_model_description
-
-    from .models import DEFAULT_INSTANCES as MODELS
+    from .preparation import make_master
     from .runner import ensure_fmus
     from .scenario import Scenario, load_scenario
 
     scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    fmu_paths = ensure_fmus(fmu_dir) if set(MODELS) - set(scenario.fmus) else {}
-    paths = {name: Path(scenario.fmus.get(name, fmu_paths.get(name))) for name in MODELS}
-    t0 = 0.0
-    values: dict[str, dict[str, Any]] = {name: dict(getattr(scenario, name)) for name in MODELS}
+    needs_built = any(instance.fmu is None for instance in scenario.instances)
+    config = make_master(scenario, ensure_fmus(fmu_dir) if needs_built else {}).config
+    system, grid = config.system, config.grid
+    t0 = grid.times()[0]
+    values: dict[str, dict[str, Any]] = {spec.name: dict(spec.parameters) for spec in system.fmus}
     not_expressed: list[str] = []
-    if "controller.u_r" not in {target for _source, target in scenario.connections}:
-        times = [k * scenario.step_size for k in range(scenario.n_steps + 1)]
-        samples = scenario.command.sample(times)
-        values["controller"]["u_r"] = float(samples[0])
-        if (samples != samples[0]).any():
-            not_expressed.append(f"the command controller.u_r ({scenario.command.type}) changes after t = {t0} s "
-                                 f"(SSP 1.0 has no time-varying input): exported as the constant {samples[0]!r} V")
-    for change in scenario.road:
-        if change.at_time is not None and abs(change.at_time - t0) <= 1e-9:
-            values["plant"]["surface"] = change.surface
+    for target_name, external in config.external_inputs.items():
+        instance, variable = target_name.split(".", 1)
+        kind = system.variable(target_name).type
+        samples = external.sample(grid.times(), kind)
+        values[instance][variable] = samples[0]
+        if any(sample != samples[0] for sample in samples):
+            not_expressed.append(f"the input {target_name} changes after t = {t0} s (SSP 1.0 has no time-varying "
+                                 f"input): exported as the constant {samples[0]!r}")
+    for scheduled in config.events:
+        event = scheduled.event
+        if scheduled.step == 0:  # acts as a start value
+            instance, variable = event.target.split(".", 1)
+            values[instance][variable] = scheduled.value
         else:
-            when = f"t = {change.at_time} s" if change.at_time is not None else f"x = {change.at_distance} m"
-            not_expressed.append(f"the road changes to {change.surface} at {when} (SSP 1.0 has no events): not exported")
-    for event in scenario.events:
-        instance, variable = event.target.split(".", 1)
-        if event.time is not None and abs(event.time - t0) <= 1e-9:
-            values[instance][variable] = event.value
-        else:
-            when = f"t = {event.time} s" if event.time is not None else f"when {event.condition}"
-            not_expressed.append(f"the event {event.target} = {event.value!r} at {when} (SSP 1.0 has no events): "
+            not_expressed.append(f"the event {event.target} = {scheduled.value!r} ({event}; SSP 1.0 has no events): "
                                  f"not exported")
-    components = {name: {"source": f"resources/{paths[name].name}", "model": read_model_description(str(paths[name])),
-                         "values": values[name]} for name in MODELS}
-    connections = [(*source.split(".", 1), *target.split(".", 1)) for source, target in scenario.connections]
+    components = {spec.name: {"source": f"resources/{Path(spec.path).name}", "model": system.model_description(spec.name),
+                              "values": values[spec.name]} for spec in system.fmus}
+    connections = [(c.source_fmu, c.source_variable, c.target_fmu, c.target_variable) for c in system.connections]
     notes = {"scenario": f"{scenario.name} ({scenario.source})", "step_size": repr(scenario.step_size),
-             "algorithm": f"the scenario asks for {scenario.algorithm} (order {', '.join(scenario.order)}); SSP 1.0 "
+             "algorithm": f"the scenario asks for {config.algorithm} (order {', '.join(config.order)}); SSP 1.0 "
                           f"does not fix the master algorithm, so a host runs its own",
              "not_expressed": "; ".join(not_expressed) or "nothing: the SSP holds the whole experiment"}
     document = system_structure(scenario.name, scenario.description, components, connections, t0,
                                 scenario.stop_time, scenario.step_size, notes)
+    sources = {Path(spec.path).name: Path(spec.path) for spec in system.fmus}
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     with atomic_write(target, "wb") as handle, zipfile.ZipFile(handle, "w", zipfile.ZIP_DEFLATED) as archive:
         archive.writestr("SystemStructure.ssd", document)
-        for path in paths.values():
-            archive.write(path, f"resources/{path.name}")
+        for name, path in sources.items():
+            archive.write(path, f"resources/{name}")
     return SspExport(path=target, not_expressed=not_expressed)
