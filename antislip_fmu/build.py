@@ -69,13 +69,15 @@ def _load_adapter(script: Path):
 
 
 def complete_model_description(xml_text: bytes, units: dict[str, str],
-                               output_dependencies: dict[str, list[str]]) -> bytes:
+                               output_dependencies: dict[str, list[str]] | None) -> bytes:
     """Add units, unit definitions, output dependencies and initial unknowns to a model description.
 
     Args:
         xml_text: ``modelDescription.xml`` as written by PythonFMU.
         units: variable name -> unit symbol.
-        output_dependencies: output name -> names of the inputs it depends on directly.
+        output_dependencies: output name -> names of the inputs it depends on directly; ``None``
+            when not declared (a plain pythonfmu slave): the ``dependencies`` attribute is left
+            out, which in FMI means "may depend on every input".
 
     Returns:
         the completed XML document (UTF-8).
@@ -104,8 +106,9 @@ def complete_model_description(xml_text: bytes, units: dict[str, str],
     if outputs:
         outputs_node = ET.SubElement(structure, "Outputs")
         for name in outputs:
-            deps = " ".join(str(index[d]) for d in output_dependencies.get(name, []))
-            ET.SubElement(outputs_node, "Unknown", index=str(index[name]), dependencies=deps)
+            unknown = ET.SubElement(outputs_node, "Unknown", index=str(index[name]))
+            if output_dependencies is not None:
+                unknown.set("dependencies", " ".join(str(index[d]) for d in output_dependencies.get(name, [])))
         initial = ET.SubElement(structure, "InitialUnknowns")
         for name in outputs:
             ET.SubElement(initial, "Unknown", index=str(index[name]))
@@ -114,11 +117,16 @@ def complete_model_description(xml_text: bytes, units: dict[str, str],
 
 
 def model_description(slave) -> bytes:
-    """The complete ``modelDescription.xml`` of an adapter instance (see :func:`complete_model_description`)."""
+    """The complete ``modelDescription.xml`` of a slave instance (see :func:`complete_model_description`).
+
+    Units and output dependencies come from the adapter's :class:`~antislip_fmu.fmi_support.AdapterVariables`
+    (``slave.variables``); a plain pythonfmu slave without it gets neither.
+    """
     root = slave.to_xml(MODEL_OPTIONS)
     root.set("generationTool", f"antislip-fmu {__version__} (variables declared with PythonFMU {PYTHONFMU_VERSION})")
-    return complete_model_description(ET.tostring(root, encoding="utf-8"), slave.variables.units,
-                                      slave.variables.output_dependencies)
+    declared = getattr(slave, "variables", None)
+    return complete_model_description(ET.tostring(root, encoding="utf-8"), declared.units if declared else {},
+                                      declared.output_dependencies if declared else None)
 
 
 def build_fmu(script: str | os.PathLike, dest_dir: str | os.PathLike) -> Path:

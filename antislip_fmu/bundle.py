@@ -15,7 +15,7 @@ from __future__ import annotations
 import ast
 import hashlib
 import re
-import sys
+import tempfile
 from dataclasses import dataclass
 from modulefinder import ModuleFinder
 from pathlib import Path
@@ -44,18 +44,21 @@ class Bundle:
     files: dict[str, str]
 
 
-def _root_locations() -> list[str]:
-    """Folders that hold the bundled roots, searched first (then ``sys.path``)."""
+def _root_packages() -> list[Path]:
+    """The folders of the bundled root packages."""
     import pythonfmu
 
     import antislip_fmu
 
-    return [str(Path(antislip_fmu.__file__).resolve().parent.parent),
-            str(Path(pythonfmu.__file__).resolve().parent.parent)]
+    return [Path(antislip_fmu.__file__).resolve().parent, Path(pythonfmu.__file__).resolve().parent]
 
 
 def imported_modules(script: Path) -> dict[str, Path]:
     """Modules of :data:`BUNDLED_ROOTS` that ``script`` imports, directly or not.
+
+    The imports are followed statically (also those under ``if TYPE_CHECKING:``, so bundled code
+    keeps type-only imports out of it) with only the bundled roots on the search path: the standard
+    library and third-party packages are neither scanned nor bundled.
 
     Returns:
         module name -> its source file (a package's ``__init__.py``).
@@ -63,11 +66,14 @@ def imported_modules(script: Path) -> dict[str, Path]:
     Raises:
         BuildError: a bundled module imports something of those roots that cannot be found.
     """
-    finder = ModuleFinder(path=_root_locations() + sys.path)
-    finder.run_script(str(script))
-    found = {name: Path(module.__file__) for name, module in finder.modules.items()
-             if name.split(".")[0] in BUNDLED_ROOTS and module.__file__}
-    not_found, _maybe_attributes = finder.any_missing_maybe()  # "from pkg import name" may name an attribute
+    with tempfile.TemporaryDirectory(prefix="antislip_roots_") as roots:
+        for package in _root_packages():
+            (Path(roots) / package.name).symlink_to(package, target_is_directory=True)
+        finder = ModuleFinder(path=[roots])
+        finder.run_script(str(script))
+        found = {name: Path(module.__file__).resolve() for name, module in finder.modules.items()
+                 if name.split(".")[0] in BUNDLED_ROOTS and module.__file__}
+        not_found, _maybe_attributes = finder.any_missing_maybe()  # "from pkg import name" may name an attribute
     missing = sorted(name for name in not_found if name.split(".")[0] in BUNDLED_ROOTS)
     if missing:
         raise BuildError(f"{script.name} imports modules that cannot be found: {', '.join(missing)}")

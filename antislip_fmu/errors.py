@@ -18,10 +18,7 @@ for the plant and for the controller, in-process and in the FMU.
 from __future__ import annotations
 
 import difflib
-from typing import TYPE_CHECKING, Any, Iterable
-
-if TYPE_CHECKING:  # pragma: no cover - import for type hints only
-    from .cosim.recording import Result
+from typing import Any, Iterable
 
 __all__ = [
     "AntislipError",

@@ -42,7 +42,7 @@ def test_failing_fmu_raises_with_name_time_log_and_partial_result(cosim_fmus, pr
     error = info.value
     message = str(error)
     assert "'breaker'" in message and "fmi2DoStep" in message and "t = 0.05 s" in message
-    assert "fmi2Fatal" in message
+    assert "fmi2Error" in message and "RuntimeError: CosimFailing failed deliberately" in message
     assert "CosimFailing: t_fail=0.05 reached at t=0.05" in message  # the FMU's own log text
     assert error.fmu == "breaker" and error.time == 0.05
     assert any("t_fail=0.05 reached" in entry for entry in error.log)
@@ -173,5 +173,5 @@ def test_every_instance_is_closed_on_success_and_on_discard(cosim_fmus, closed_s
 
 def test_after_fatal_only_that_fmu_file_is_left_allocated(cosim_fmus, closed_states):
     with pytest.raises(SimulationError):
-        Master(failing_system(cosim_fmus, t_fail=0.03, mode=0), H, 0.1).run()
+        Master(failing_system(cosim_fmus, t_fail=0.03, mode=2), H, 0.1).run()
     assert sorted(closed_states) == [("breaker", "abandoned"), ("integ", "freed"), ("src", "freed")]

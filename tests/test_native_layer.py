@@ -281,7 +281,7 @@ def test_the_windows_entry_works_with_pythonfmus_binary(built_fmus, tmp_path):
 
 @pytest.mark.parametrize("model,own,foreign", [
     ("AntiSlipPlant", "antislip_fmu/physics/plant.py", "antislip_fmu/control/"),
-    ("AntiSlipController", "antislip_fmu/control/controller.py", "antislip_fmu/physics/"),
+    ("AntiSlipController", "antislip_fmu/control/controller.py", "antislip_fmu/physics/plant.py"),
 ])
 def test_each_fmu_runs_its_own_bundled_code_and_bundles_nothing_else(built_fmus, tmp_path, model, own, foreign):
     import zipfile

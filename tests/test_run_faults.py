@@ -116,7 +116,7 @@ def test_a_failed_run_replaces_an_earlier_result_instead_of_mixing_with_it(tmp_p
     failing.write_text("[scenario]\nstop_time = 0.1\nstep_size = 0.01\n"
                        f"[fmus]\nbreaker = '{cosim_fmus['Failing']}'\n[breaker]\nt_fail = 0.05\n")
     run = antislip("run", failing, "-o", out, "-q")
-    assert run.returncode == 1 and "fmi2DoStep returned fmi2Fatal at t = 0.05 s" in run.stderr
+    assert run.returncode == 1 and "fmi2DoStep returned fmi2Error at t = 0.05 s" in run.stderr
     assert sorted(p.name for p in out.iterdir()) == ["metadata.json", "result.incomplete.csv"]
     assert json.loads((out / "metadata.json").read_text())["end_reason"] == "error"
 

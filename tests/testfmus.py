@@ -1,8 +1,8 @@
 """Build the master's test FMUs from their real source files in ``tests/fmus/``.
 
-* ``tests/fmus/Cosim<Name>.py``: one PythonFMU slave class per script (built with PythonFMU's
-  builder; they run in the Python process that loads them): Source, Gain, Integrator, Failing,
-  Echo, Hold (a discrete Real input).
+* ``tests/fmus/Cosim<Name>.py``: one pythonfmu slave class per script, built like the project's own
+  FMUs (``antislip_fmu.build.build_fmu``: the project's native layer, the script's imports bundled):
+  Source, Gain, Integrator, Failing, Echo, Hold (a discrete Real input).
 * ``tests/fmus/Cosim<Name>/``: a plain C FMU, ``Cosim<Name>.c`` and ``modelDescription.xml``, compiled
   with the system C compiler against fmpy's FMI 2.0 headers: Stop (asks to end the simulation).
 
@@ -52,7 +52,7 @@ def build_test_fmus(dest: str | os.PathLike, names: tuple[str, ...] | None = Non
     Returns:
         the path of each built ``.fmu`` file by short name (``"Gain"`` -> ``dest/CosimGain.fmu``).
     """
-    from pythonfmu.builder import FmuBuilder
+    from antislip_fmu.build import build_fmu
 
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
@@ -63,6 +63,6 @@ def build_test_fmus(dest: str | os.PathLike, names: tuple[str, ...] | None = Non
             if name in C_FMUS:
                 _build_c_fmu(FMU_SOURCES / f"Cosim{name}", target)
             else:
-                FmuBuilder.build_FMU(FMU_SOURCES / f"Cosim{name}.py", dest=dest)
+                build_fmu(FMU_SOURCES / f"Cosim{name}.py", dest)
         built[name] = target
     return built

@@ -1,7 +1,9 @@
-"""Test FMU CosimFailing (FMI 2.0 Co-Simulation, built with PythonFMU by the test session).
+"""Test FMU CosimFailing (FMI 2.0 Co-Simulation, built like the project's FMUs by the test session).
 
 y = u; at the first step starting at or after the fixed parameter t_fail [s] it logs an error and,
-with mode = 0, raises (PythonFMU returns fmi2Fatal) or, with mode = 1, returns False (fmi2Discard).
+with mode = 0, raises a RuntimeError (the native layer returns fmi2Error), with mode = 1, returns
+False (fmi2Discard, the model asks to end the simulation), with mode = 2, raises a MemoryError (the
+interpreter is in trouble: fmi2Fatal).
 """
 
 from pythonfmu import Fmi2Slave, Fmi2Causality, Fmi2Variability, Real, Integer
@@ -26,5 +28,7 @@ class CosimFailing(Fmi2Slave):
             self.log(f"CosimFailing: t_fail={self.t_fail!r} reached at t={current_time!r}", Fmi2Status.error)
             if self.mode == 1:
                 return False
+            if self.mode == 2:
+                raise MemoryError(f"CosimFailing ran out of memory deliberately at t={current_time!r}")
             raise RuntimeError(f"CosimFailing failed deliberately at t={current_time!r}")
         return True
