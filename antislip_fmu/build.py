@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import importlib.util
 import inspect
+import json
 import os
 import sys
 import tempfile
@@ -50,6 +51,8 @@ ENTRY_SOURCE = PACKAGE_DIR / "native" / "fmu_entry.py"
 #: its known defects (docs/native.md), entered through ``resources/slavemodule.txt`` and a one-line
 #: module that imports the model class from the private package.
 WINDOWS_BINARY = Path(pythonfmu.__file__).resolve().parent / "resources" / "binaries" / "win64" / "pythonfmu-export.dll"
+#: Archive path of the record of the Python runtime an FMU was built for (:func:`build_record`).
+BUILD_RECORD = "resources/antislip_build.json"
 #: Capability flags written into the model description (all others as pythonfmu declares them).
 MODEL_OPTIONS = {"needsExecutionTool": True, "canHandleVariableCommunicationStepSize": True,
                  "canInterpolateInputs": False, "canBeInstantiatedOnlyOncePerProcess": False,
@@ -138,9 +141,10 @@ def build_fmu(script: str | os.PathLike, dest_dir: str | os.PathLike) -> Path:
     description = model_description(slave)
     guid = ET.fromstring(description).get("guid")
     bundle = make_bundle(script, model, ENTRY_SOURCE.read_text(encoding="utf-8"))
+    runtime = compiler.build_runtime()
     with tempfile.TemporaryDirectory(prefix="antislip_build_") as work:
         library = compiler.compile_layer(Path(work) / f"{model}.so", model_identifier=model, module=bundle.module,
-                                         package=bundle.package, guid=guid)
+                                         package=bundle.package, guid=guid, runtime=runtime)
         target = dest_dir / f"{model}.fmu"
         with atomic_write(target, "wb") as handle, zipfile.ZipFile(handle, "w", zipfile.ZIP_DEFLATED) as fmu:
             fmu.writestr("modelDescription.xml", description)
@@ -148,9 +152,21 @@ def build_fmu(script: str | os.PathLike, dest_dir: str | os.PathLike) -> Path:
             for path, text in sorted(bundle.files.items()):
                 fmu.writestr(f"resources/{bundle.package}/{path}", text)
             for path, data in {**windows_entry(bundle, model),
-                               **documentation_files(model, script.parent, description)}.items():
+                               **documentation_files(model, script.parent, description),
+                               BUILD_RECORD: build_record(runtime)}.items():
                 fmu.writestr(path, data)
     return target
+
+
+def build_record(runtime: compiler.PythonRuntime) -> str:
+    """The JSON text of :data:`BUILD_RECORD`: the Python runtime the native layer starts and links.
+
+    Keys: ``python_home`` (prefix holding ``lib/pythonX.Y``), ``python_version`` (``"X.Y"``),
+    ``libpython`` (soname) and ``libpython_dir`` (the RUNPATH the layer finds it through), and
+    the project's version; read by ``antislip doctor``.
+    """
+    return json.dumps({"python_home": runtime.home, "python_version": runtime.version, "libpython": runtime.soname,
+                       "libpython_dir": runtime.library_dir, "antislip_fmu": __version__}, indent=2) + "\n"
 
 
 def windows_entry(bundle, model: str) -> dict[str, bytes | str]:

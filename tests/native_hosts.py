@@ -7,7 +7,6 @@ set up is a failure (:func:`require`), never a skip.
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -15,9 +14,10 @@ from pathlib import Path
 import pytest
 from fmpy import extract, read_model_description
 
+from antislip_fmu import hosts
+from antislip_fmu.hosts import BARE_ENV  # noqa: F401  (re-exported for the tests)
+
 HERE = Path(__file__).resolve().parent
-#: Environment of a process that inherits nothing from this one (no venv, no PYTHON*, no LD_*).
-BARE_ENV = {"PATH": "/usr/bin:/bin"}
 
 
 def require(condition: bool, why: str) -> None:
@@ -28,21 +28,12 @@ def require(condition: bool, why: str) -> None:
         pytest.skip(why)
 
 
-def fmi_headers() -> Path:
-    """The FMI 2.0 headers shipped with FMPy."""
-    import fmpy
-
-    return Path(fmpy.__file__).resolve().parent / "c-code"
-
-
 def compile_c_host(dest: Path) -> Path:
-    """Compile ``tests/native/fmu_host.c`` into ``dest``; return the executable."""
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    require(compiler is not None, "no C compiler")
-    exe = dest / "fmu_host"
-    subprocess.run([compiler, "-Wall", "-Wextra", "-Werror", f"-I{fmi_headers()}", str(HERE / "native" / "fmu_host.c"),
-                    "-o", str(exe), "-ldl"], check=True, capture_output=True, text=True)
-    return exe
+    """Compile the C host (``antislip_fmu/native/fmu_host.c``) into ``dest``; return the executable."""
+    try:
+        return hosts.compile_c_host(dest)
+    except hosts.HostUnavailable as missing:
+        require(False, str(missing))
 
 
 class ExtractedFMU:
@@ -61,17 +52,12 @@ class ExtractedFMU:
 def run_c_host(host: Path, fmu: ExtractedFMU, steps: int, step_size: float, names: list[str],
                env: dict | None = None, wrapper: list[str] | None = None, timeout: float = 300):
     """Run the C host on an extracted FMU; return (completed process, {name: value})."""
-    command = [*(wrapper or []), str(host), str(fmu.library), fmu.resource_uri, fmu.guid, str(steps),
-               repr(step_size), *(str(fmu.vr[n]) for n in names)]
+    command = [*(wrapper or []), *hosts.c_host_command(host, fmu.library, fmu.resource_uri, fmu.guid, steps, step_size,
+                                                       [fmu.vr[n] for n in names])]
     done = subprocess.run(command, capture_output=True, text=True, env=env if env is not None else BARE_ENV,
                           timeout=timeout)
-    values = {}
-    by_vr = {str(fmu.vr[n]): n for n in names}
-    for line in done.stdout.splitlines():
-        vr, _, value = line.partition("=")
-        if vr in by_vr:
-            values[by_vr[vr]] = float(value)
-    return done, values
+    values = hosts.parse_c_host_output(done.stdout)
+    return done, {n: values[fmu.vr[n]] for n in names if fmu.vr[n] in values}
 
 
 def pyenv_python(version: str) -> Path | None:

@@ -19,11 +19,12 @@ import pytest
 from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
 
+from antislip_fmu.hosts import FMPY_CLOSED_LOOP
 from fmu_helpers import FMPY, logged_fmu
 from native_hosts import BARE_ENV, ExtractedFMU, compile_c_host, fmpy_only_venv, require, run_c_host
 
 HERE = Path(__file__).resolve().parent
-CLOSED_LOOP = HERE / "hosts" / "closed_loop.py"
+CLOSED_LOOP = FMPY_CLOSED_LOOP
 CYCLES = HERE / "hosts" / "cycles.py"
 MALLOC_DEBUG = Path("/usr/lib/x86_64-linux-gnu/libc_malloc_debug.so.0")
 

@@ -1,12 +1,14 @@
 """Couple AntiSlipPlant and AntiSlipController with FMPy alone, as a host without this project would.
 
-usage: python closed_loop.py PLANT.fmu CONTROLLER.fmu STEPS [TRAJECTORY.csv]
+usage: python fmpy_closed_loop.py PLANT.fmu CONTROLLER.fmu STEPS [TRAJECTORY.csv]
 
 Gauss-Seidel at h = 1 ms, plant first: at each t_k = k h read the plant's current and measured
 speed, set them as the controller's inputs, read the controller's u and set it as the plant's
 input, then step both. The command u_r is the controller input's start value (0.3 V). Prints one
-JSON line with the Python version and the final plant outputs; with a fourth argument, writes the
-plant's w, v and slip at every point. Needs only FMPy (any Python from 3.10).
+JSON line with the Python version and the final plant outputs; with a fourth argument, writes
+``time,w,v,slip,i,u,controller_u`` at every point (the plant's outputs, the input ``u`` it steps
+with and the controller's output ``u``, equal under this order). The controller runs its start
+values (mode ``adaptive``). Needs only FMPy (any Python from 3.10); imports nothing of antislip-fmu.
 """
 
 import json
@@ -31,7 +33,8 @@ def main():
     plant_path, controller_path, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
     plant, pv = open_fmu(plant_path, "plant")
     controller, cv = open_fmu(controller_path, "controller")
-    sensed, drive, recorded = [pv["i"], pv["w_meas"]], [cv["u"]], [pv["w"], pv["v"], pv["slip"]]
+    sensed, drive = [pv["i"], pv["w_meas"]], [cv["u"]]
+    recorded = [pv["w"], pv["v"], pv["slip"], pv["i"], pv["u"]]
     rows = []
 
     def exchange():
@@ -46,17 +49,17 @@ def main():
     for k in range(steps + 1):
         t = k * H
         exchange()
-        rows.append([t] + plant.getReal(recorded))
+        rows.append([t] + plant.getReal(recorded) + controller.getReal(drive))
         if k < steps:
             plant.doStep(t, H)
             controller.doStep(t, H)
-    final = dict(zip(("w", "v", "slip"), plant.getReal(recorded)))
+    final = dict(zip(("w", "v", "slip", "i", "u"), plant.getReal(recorded)))
     for fmu in (plant, controller):
         fmu.terminate()
         fmu.freeInstance()
     if len(sys.argv) > 4:
         with open(sys.argv[4], "w") as out:
-            out.write("time,w,v,slip\n")
+            out.write("time,w,v,slip,i,u,controller_u\n")
             out.writelines(",".join(repr(x) for x in row) + "\n" for row in rows)
     print(json.dumps({"python": "%d.%d" % sys.version_info[:2], **final}))
 
