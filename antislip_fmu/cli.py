@@ -100,6 +100,17 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_doctor(args: argparse.Namespace) -> int:
+    from .doctor import diagnose, failed, format_table
+
+    try:
+        checks = diagnose(args.fmu_dir)
+    except _known_failures() as exc:
+        return _report("doctor", exc)
+    print(format_table(checks))
+    return EXIT_FAILED if failed(checks) else EXIT_OK
+
+
 def make_parser() -> argparse.ArgumentParser:
     """The argument parser with all subcommands."""
     parser = argparse.ArgumentParser(prog="antislip", description=__doc__.splitlines()[0])
@@ -123,6 +134,11 @@ def make_parser() -> argparse.ArgumentParser:
     ssp.add_argument("-o", "--output", type=Path, required=True, help="the .ssp file to write")
     ssp.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
     ssp.set_defaults(handler=_cmd_export_ssp)
+
+    doctor = commands.add_parser("doctor", help="which Python the FMUs start, whether libpython resolves, and "
+                                                "which installed hosts load and step them")
+    doctor.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
+    doctor.set_defaults(handler=_cmd_doctor)
 
     demo = commands.add_parser("demo", help="build the FMUs, run the paper's open-loop and adaptive scenarios, "
                                             "compare them")

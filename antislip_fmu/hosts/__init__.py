@@ -179,7 +179,10 @@ def run_ecos_cli(ssp: str | os.PathLike, steps: int, step_size: float, workdir: 
     The wheel ships the program without its executable bit, so it is copied into ``workdir`` and
     made executable there. It runs with only ``PATH=/usr/bin:/bin`` and ``HOME`` set (no
     ``LD_PRELOAD``, no Python variables), in ``workdir``, where it writes ``<ssp name>.csv``
-    (values printed with 6 decimals).
+    (values printed with 6 decimals). The program adds ``h`` to its clock at every step and stops
+    before a step that would pass the stop time on that clock, so a stop time of exactly
+    ``steps * h`` loses the last step whenever the sum runs above the decimal value (0.1 s, 0.5 s
+    and 1 s at 1 ms do; 2 s does not); the stop time passed is therefore ``(steps + 1/2) h``.
     """
     workdir = Path(workdir)
     program = workdir / "ecos"
@@ -189,7 +192,7 @@ def run_ecos_cli(ssp: str | os.PathLike, steps: int, step_size: float, workdir: 
     home.mkdir(exist_ok=True)
     ssp = Path(ssp).resolve()
     _done, wall = _run("ecos-cli", ["env", "-i", "PATH=/usr/bin:/bin", f"HOME={home}", str(program), "simulate",
-                                    "--path", str(ssp), "--stopTime", repr(steps * step_size), "--stepSize",
+                                    "--path", str(ssp), "--stopTime", repr((steps + 0.5) * step_size), "--stepSize",
                                     repr(step_size), "--parameterSet", "scenario"], env=BARE_ENV, cwd=workdir)
     return Trajectory("ecos-cli", read_ecos_csv(workdir / f"{ssp.stem}.csv"), wall)
 
