@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import AntiSlipError
+from ..errors import AntislipError
 from ..locations import PACKAGE_DIR
 
 HOSTS_DIR = Path(__file__).resolve().parent
@@ -55,11 +55,11 @@ PLANT_OUTPUTS = ("w", "v", "slip", "i")
 TIMEOUT = 900
 
 
-class HostUnavailable(AntiSlipError):
+class HostUnavailable(AntislipError):
     """The host is not installed here (the message says what to install)."""
 
 
-class HostFailed(AntiSlipError, RuntimeError):
+class HostFailed(AntislipError, RuntimeError):
     """The host is installed but could not load or run the FMUs (the message quotes its output)."""
 
 
