@@ -135,7 +135,8 @@ def _c_host(fmus: dict[str, Path], workdir: Path) -> str:
 def diagnose(fmu_dir: str | os.PathLike | None = None) -> list[Check]:
     """All checks for the FMUs in ``fmu_dir`` (default as for runs; built there if missing or stale)."""
     from .locations import SCENARIO_DIR
-    from .runner import MODELS, ensure_fmus
+    from .models import DEFAULT_INSTANCES as MODELS
+    from .runner import ensure_fmus
     from .ssp import export_ssp
 
     paths = ensure_fmus(fmu_dir)

@@ -47,8 +47,9 @@ def fmpy_only_python(venv_cache, tmp_path_factory) -> Path:
     """A venv of this Python version with FMPy only; checked not to see this project (from a
     folder outside the checkout, as ``python -c`` puts the working directory on ``sys.path``)."""
     python = fmpy_only_venv("current", venv_cache)
+    clean = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}  # as a fresh shell would
     probe = subprocess.run([str(python), "-c", "import antislip_fmu"], capture_output=True, text=True,
-                           cwd=tmp_path_factory.mktemp("outside"))
+                           cwd=tmp_path_factory.mktemp("outside"), env=clean)
     assert probe.returncode != 0 and "No module named 'antislip_fmu'" in probe.stderr, probe
     return python
 
