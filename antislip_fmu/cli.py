@@ -73,7 +73,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         with claimed_output_folder(out_dir), deferred_interrupts() as interrupt:
             try:
                 result = run_scenario(scenario, fmu_dir=args.fmu_dir,
-                                      progress=None if args.quiet else ProgressBar(scenario.name))
+                                      progress=None if args.quiet else ProgressBar(scenario.name),
+                                      profile=args.profile)
             except RunError as exc:
                 code = _report("run", exc)
                 if exc.result is not None and len(exc.result):
@@ -82,6 +83,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
                           file=sys.stderr)
                 return code
             written = write_run(result, out_dir)
+            if args.profile:
+                from .cosim.profiling import format_profile
+
+                print(format_profile(result.metadata.profile), file=sys.stderr)
             if args.record_boundaries:
                 written += _write_boundaries(result, scenario, out_dir, args.fmu_dir)
             if interrupt.requested:  # Ctrl-C while writing: the result was finished first
@@ -156,6 +161,8 @@ def make_parser() -> argparse.ArgumentParser:
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     run.add_argument("--record-boundaries", action="store_true",
                      help="also write each FMU's inputs as an FMPy input file, and the fmpy commands that replay them")
+    run.add_argument("--profile", action="store_true",
+                     help="time doStep, get and set per FMU and the master's own work; printed and stored in metrics.json")
     run.set_defaults(handler=_cmd_run)
 
     ssp = commands.add_parser("export-ssp", help="write a scenario's coupled system as an SSP 1.0 archive")

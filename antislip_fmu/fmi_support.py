@@ -4,7 +4,7 @@ PythonFMU 0.7 has no notion of units or of output dependencies. The adapters reg
 variables through :class:`AdapterVariables`, which records both; ``antislip build``
 (:mod:`antislip_fmu.build`) writes them into ``modelDescription.xml`` afterwards.
 
-It also gives the adapters a fast ``get_real`` (:func:`fmu_adapter`).
+It also gives the adapters getters and setters that build nothing per call (:func:`fmu_adapter`).
 
 This module imports PythonFMU and is used only by the adapters and the build, never by the
 physics or control code.
@@ -12,7 +12,8 @@ physics or control code.
 
 from __future__ import annotations
 
-from typing import Any, Callable, Iterable
+from operator import itemgetter
+from typing import Any, Callable, Iterable, Sequence
 
 from pythonfmu import Fmi2Causality, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real, String
@@ -21,35 +22,108 @@ from .parameters import describe
 
 
 def fmu_adapter(cls):
-    """Class decorator for the adapters: a ``get_real`` that builds nothing but its result.
+    """Class decorator for the adapters: getters and setters that build nothing but their result.
 
-    pythonfmu's ``get_real`` looks every value reference up in an ordered dict and checks its type on
-    every call; a master reads all outputs every step. The replacement indexes a table of getters
-    built once from the registered variables (same results; a non-Real reference raises the same
-    ``TypeError``; the FMUs' native layer refuses unknown and mistyped references before Python runs).
+    pythonfmu's ``get_xxx``/``set_xxx`` look every value reference up in an ordered dict, check its
+    type and call one getter or setter per variable on every call; a master reads all outputs and
+    sets the inputs every step. The replacements compile an :class:`_Access` plan once per list of
+    value references (a host passes the same list every step; the FMUs' native layer even passes
+    the same list object) and reuse it: a request covered by a snapshot
+    (:meth:`AdapterVariables.snapshot`) is one ``itemgetter`` over one tuple of values; any other is
+    one getter call per variable. A few lists in turn (e.g. two groups of inputs set every step) each
+    keep their plan. Results are the same; a reference of another type raises the same
+    ``TypeError`` (the native layer refuses unknown and mistyped references before Python runs).
     """
-    def get_real(self, vrs):
-        table = self.__dict__.get("_real_getters")
-        if table is None:
-            table = self._real_getters = _real_getter_table(self.vars)
-        return [table[vr]() for vr in vrs]
-
-    cls.get_real = get_real
+    for kind in (Real, Integer, Boolean):
+        name = kind.__name__.lower()
+        setattr(cls, f"get_{name}", _fast_getter(kind))
+        setattr(cls, f"set_{name}", _fast_setter(kind))
     return cls
 
 
-def _real_getter_table(variables: dict) -> list:
-    """Getter per value reference (``variables`` maps vr -> ScalarVariable); non-Real ones raise."""
-    def not_real(vr):
-        def fail():
-            raise TypeError(f"Variable with valueReference={vr} is not of type Real!")
-        return fail
-    size = max(variables) + 1 if variables else 0
-    table = [not_real(vr) for vr in range(size)]
-    for vr, var in variables.items():
-        if isinstance(var, Real):
-            table[vr] = var.getter
-    return table
+def _not_of_type(vr: int, kind) -> TypeError:
+    return TypeError(f"Variable with valueReference={vr} is not of type {kind.__name__}!")
+
+
+class _Access:
+    """A compiled access for one list of value references: ``key`` (a copy of it), ``run``."""
+
+    __slots__ = ("source", "key", "run")
+
+    def __init__(self, source: list, run: Callable) -> None:
+        self.source = source  # the list object the plan was made for (kept alive: identity stays unique)
+        self.key = list(source)
+        self.run = run
+
+
+_MAX_PLANS = 64  # plans kept per slave and accessor; a host cycling through more lists recompiles
+
+
+def _cached(slave, attribute: str, vrs: list, compile_access: Callable[..., _Access], *args: Any) -> _Access:
+    """The access plan for ``vrs``: the last one if ``vrs`` is its list (same object or equal), else
+    one from the slave's table of plans by references (``compile_access(slave, vrs, *args)`` on
+    first use)."""
+    last = slave.__dict__.get(attribute)
+    if last is not None and (vrs is last.source or vrs == last.key):
+        return last
+    table = slave.__dict__.setdefault(attribute + "_table", {})
+    key = tuple(vrs)
+    access = table.get(key)
+    if access is None:
+        if len(table) >= _MAX_PLANS:
+            table.clear()
+        access = table[key] = compile_access(slave, vrs, *args)
+    access.source = vrs
+    setattr(slave, attribute, access)
+    return access
+
+
+def _fast_getter(kind):
+    attribute = f"_get_{kind.__name__}"
+    convert = {Real: float, Integer: int, Boolean: bool}[kind]
+
+    def get(self, vrs):
+        return _cached(self, attribute, vrs, _compile_get, kind, convert).run()
+
+    get.__doc__ = f"Values of the {kind.__name__} variables ``vrs`` (a list of value references)."
+    return get
+
+
+def _compile_get(slave, vrs: list, kind, convert) -> _Access:
+    """The access plan of ``get_xxx(vrs)``: one snapshot item lookup, or one getter per variable."""
+    variables = slave.vars
+    for vr in vrs:
+        if not isinstance(variables.get(vr), kind):
+            raise _not_of_type(vr, kind)
+    snapshots = getattr(slave, "_snapshots", ())
+    for values, positions in snapshots:
+        if vrs and all(vr in positions for vr in vrs):
+            index = [positions[vr] for vr in vrs]
+            if len(index) == 1:
+                only = index[0]
+                return _Access(vrs, lambda: [values()[only]])
+            pick = itemgetter(*index)
+            return _Access(vrs, lambda: list(pick(values())))
+    getters = tuple(variables[vr].getter for vr in vrs)
+    return _Access(vrs, lambda: [convert(g()) for g in getters])
+
+
+def _fast_setter(kind):
+    attribute = f"_set_{kind.__name__}"
+
+    def compile_set(slave, vrs: list) -> _Access:
+        variables = slave.vars
+        for vr in vrs:
+            if not isinstance(variables.get(vr), kind):
+                raise _not_of_type(vr, kind)
+        return _Access(vrs, tuple(variables[vr].setter for vr in vrs))
+
+    def set_(self, vrs, values):
+        for setter, value in zip(_cached(self, attribute, vrs, compile_set).run, values):
+            setter(value)
+
+    set_.__doc__ = f"Set the {kind.__name__} variables ``vrs`` to ``values`` (lists of equal length)."
+    return set_
 
 
 def _variable_type(value: Any):
@@ -117,6 +191,21 @@ class AdapterVariables:
         if unit and kind is Real:
             self.units[name] = unit
 
+
+    def snapshot(self, names: Sequence[str], values: Callable[[], tuple]) -> None:
+        """Declare that ``values()`` returns the current values of the registered variables ``names``,
+        in that order, as one tuple.
+
+        A getter call asking only for such variables then costs one ``values()`` call and one item
+        lookup (:func:`fmu_adapter`), instead of one getter call per variable. ``values`` must see
+        every change the variables' own getters see (e.g. compute once per step and input set).
+        """
+        by_name = {var.name: vr for vr, var in self.slave.vars.items()}
+        missing = [n for n in names if n not in by_name]
+        if missing:
+            raise ValueError(f"snapshot of unregistered variables {missing}")
+        positions = {by_name[name]: k for k, name in enumerate(names)}
+        self.slave._snapshots = (*getattr(self.slave, "_snapshots", ()), (values, positions))
 
 def _describe(meta: dict) -> str:
     """Description text of a parameter, with its allowed range."""

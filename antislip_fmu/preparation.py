@@ -24,13 +24,14 @@ __all__ = ["make_master"]
 
 
 def make_master(scenario: Scenario, fmu_paths: Mapping[str, str | os.PathLike],
-                progress: Callable[[int, int], None] | None = None) -> Master:
+                progress: Callable[[int, int], None] | None = None, profile: bool = False) -> Master:
     """The configured master for ``scenario``.
 
     Args:
         fmu_paths: instance name -> FMU file for the instances whose file the scenario does not give
             (the project's built FMUs).
         progress: ``progress(k, n_steps)`` callback of the run.
+        profile: time the FMI calls of the stepping loop (``result.metadata.profile``).
 
     Raises:
         ScenarioError: a file is missing or not an FMI 2.0 CS FMU, or a parameter, connection,
@@ -70,7 +71,8 @@ def make_master(scenario: Scenario, fmu_paths: Mapping[str, str | os.PathLike],
     try:
         return Master(system, step_size=scenario.step_size, stop_time=scenario.stop_time,
                       algorithm=scenario.algorithm, order=scenario.order, events=events,
-                      external_inputs=external, record=record, progress=progress)
+                      external_inputs=external, record=record, progress=progress,
+                      profile=profile)
     except ConfigurationError as exc:
         raise scenario.fail(_field(scenario, exc, fields), str(exc)) from None
 

@@ -63,11 +63,12 @@ def true_plant_parameters(scenario: Scenario) -> dict[str, Any]:
 
 
 def run_scenario(source: str | os.PathLike | Mapping[str, Any] | Scenario, fmu_dir: str | os.PathLike | None = None,
-                 progress: Callable[[int, int], None] | None = None) -> Result:
+                 progress: Callable[[int, int], None] | None = None, profile: bool = False) -> Result:
     """Run a scenario (a TOML path, a mapping in the same schema, or a loaded :class:`Scenario`).
 
     The FMUs come from the scenario's ``[fmus]`` table, else from ``fmu_dir`` (default ``fmus/``,
-    built there if missing or stale).
+    built there if missing or stale). ``progress(k, n_steps)`` is called during the run; with
+    ``profile`` the FMI calls of the stepping loop are timed (``result.metadata.profile``).
 
     Returns:
         the result: ``result["plant.slip"]`` etc., ``result.metadata`` (algorithm, order, step size,
@@ -80,7 +81,7 @@ def run_scenario(source: str | os.PathLike | Mapping[str, Any] | Scenario, fmu_d
     """
     scenario = source if isinstance(source, Scenario) else load_scenario(source)
     needs_build = any(instance.fmu is None for instance in scenario.instances)
-    master = make_master(scenario, ensure_fmus(fmu_dir) if needs_build else {}, progress)
+    master = make_master(scenario, ensure_fmus(fmu_dir) if needs_build else {}, progress, profile)
     return master.run(scenario)
 
 

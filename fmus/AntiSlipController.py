@@ -11,6 +11,8 @@ equal the sampling period ``T``; an integer multiple n T runs n samples with the
 """
 
 import math
+from functools import partial
+from operator import attrgetter
 
 from pythonfmu import DefaultExperiment, Fmi2Slave
 from pythonfmu.variables import Boolean, Integer, Real
@@ -18,7 +20,7 @@ from pythonfmu.variables import Boolean, Integer, Real
 from antislip_fmu import __version__
 from antislip_fmu.control import AntiSlipController as Controller
 from antislip_fmu.control import ControllerParameters
-from antislip_fmu.control.controller import OUTPUTS
+from antislip_fmu.control.controller import OUTPUT_NAMES, OUTPUTS
 from antislip_fmu.fmi_support import AdapterVariables, fmu_adapter
 
 #: FMI type of each Python type of the controller's outputs.
@@ -30,6 +32,10 @@ INPUTS = (
     ("w", "rad/s", "measured wheel angular velocity (encoder)", 0.0),
     ("u_r", "V", "voltage command", 0.3),
 )
+INPUT_NAMES = tuple(name for name, _u, _d, _s in INPUTS)
+
+#: The controller's outputs as one tuple, in the order of ``OUTPUTS`` (one C-level call).
+_output_values = attrgetter(*OUTPUT_NAMES)
 
 
 @fmu_adapter
@@ -46,7 +52,7 @@ class AntiSlipController(Fmi2Slave):
         super().__init__(**kwargs)
         self.ctrl = Controller(ControllerParameters())
         self.inputs = {name: start for name, _u, _d, start in INPUTS}
-        self._out = None  # outputs of the current inputs and state; None when they must be recomputed
+        self._out = None  # output and input values (_values); None when they must be recomputed
         self._initialised = False
         self.variables = AdapterVariables(self)
         self.variables.parameters(ControllerParameters, lambda name: getattr(self.ctrl.params, name),
@@ -54,12 +60,10 @@ class AntiSlipController(Fmi2Slave):
         for name, unit, text, _start in INPUTS:
             self.variables.real_input(name, unit, text, lambda n=name: self.inputs[n],
                                       lambda value, n=name: self._set_input(n, value))
-        for name, python_type, unit, text, depends in OUTPUTS:
-            if python_type is float:
-                get = lambda n=name: getattr(self._outputs(), n)  # noqa: E731 - one getter per output
-            else:
-                get = lambda n=name, t=python_type: t(getattr(self._outputs(), n))  # noqa: E731
-            self.variables.output(name, unit, text, get, depends_on=depends, kind=FMI_TYPES[python_type])
+        for k, (name, python_type, unit, text, depends) in enumerate(OUTPUTS):
+            self.variables.output(name, unit, text, partial(self._value, k), depends_on=depends,
+                                  kind=FMI_TYPES[python_type])
+        self.variables.snapshot(OUTPUT_NAMES + INPUT_NAMES, self._values)
 
     def _set_parameter(self, name, value) -> None:
         # during initialisation values are staged (checked one by one) and applied together at its end;
@@ -74,11 +78,18 @@ class AntiSlipController(Fmi2Slave):
         self.inputs[name] = value
         self._out = None
 
-    def _outputs(self):
-        """Controller outputs for the inputs currently set (computed once per step and input set)."""
+    def _values(self) -> tuple:
+        """The outputs (in the order of ``OUTPUTS``), then the inputs: one tuple, computed once per step
+        and input set from the inputs currently set."""
         if self._out is None:
-            self._out = self.ctrl.output(self.inputs["i"], self.inputs["w"], self.inputs["u_r"])
+            inputs = self.inputs
+            out = self.ctrl.output(inputs["i"], inputs["w"], inputs["u_r"])
+            self._out = _output_values(out) + (inputs["i"], inputs["w"], inputs["u_r"])
         return self._out
+
+    def _value(self, k: int):
+        """Entry ``k`` of :meth:`_values`."""
+        return self._values()[k]
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         # sampled at T without numerical integration: a host's tolerance has nothing to act on

@@ -5,6 +5,7 @@ the plant. Build with ``antislip build`` (which also writes units and the model 
 """
 
 from functools import partial
+from operator import attrgetter
 
 from pythonfmu import DefaultExperiment, Fmi2Slave
 
@@ -34,6 +35,9 @@ class AntiSlipPlant(Fmi2Slave):
                                   lambda: self.u, self._set_u)
         for name, unit, text in PLANT_OUTPUTS:
             self.variables.output(name, unit, text, partial(getattr, self.plant, name))
+        # all outputs in one C-level call: a host reading them every step calls nothing per variable
+        names = [name for name, _unit, _text in PLANT_OUTPUTS]
+        self.variables.snapshot(names, partial(attrgetter(*names), self.plant))
 
     def _set_u(self, value: float) -> None:
         self.u = float(value)

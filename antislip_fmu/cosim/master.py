@@ -66,6 +66,7 @@ from .config import ALGORITHMS, GAUSS_SEIDEL, JACOBI, RunConfig
 from .interrupts import InterruptFlag, deferred_interrupts
 from .loading import DISCARD, FmuInstance, extract_fmus
 from .plan import ExchangePlan, run_exchange
+from .profiling import RunProfile
 from .recording import Recorder, Result, ResultMetadata
 from .references import parse_reference
 from .system import System
@@ -97,6 +98,7 @@ class Master:
         record: Sequence[str] | None = None,
         progress: Callable[[int, int], None] | None = None,
         fmu_logging: bool = True,
+        profile: bool = False,
     ) -> None:
         """Configure a run.
 
@@ -118,6 +120,9 @@ class Master:
             progress: ``progress(k, n_steps)``, called at most about 20 times per second of wall
                 time and once at the end.
             fmu_logging: instantiate with ``loggingOn`` (FMUs then also send debug messages).
+            profile: time every FMI call of the stepping loop and report, in ``metadata.profile``,
+                per FMU the calls and microseconds in doStep, get and set and the master's own
+                time (:mod:`~antislip_fmu.cosim.profiling`); off, nothing is timed.
 
         Raises:
             ConfigurationError: anything invalid, with the FMU and variable names in the message
@@ -129,6 +134,7 @@ class Master:
             raise ConfigurationError(f"progress must be a callable progress(k, n_steps), got {progress!r}")
         self.progress = progress
         self.fmu_logging = bool(fmu_logging)
+        self.profile = bool(profile)
         self.last_result: Result | None = None
 
     # -- the configuration, read-only ---------------------------------------------------------
@@ -190,6 +196,7 @@ class Master:
         root: str | None = None
         failure: BaseException | None = None
         plan: ExchangePlan | None = None
+        profiler: RunProfile | None = None
         with deferred_interrupts() as interrupt:
             try:
                 root, unzipdirs = extract_fmus(spec.path for spec in self.system.fmus)
@@ -200,7 +207,17 @@ class Master:
                     instance.instantiate(logging_on=self.fmu_logging)
                 plan = ExchangePlan(self.config, instances)
                 self._initialize(plan)
-                metadata.end_reason = self._step_all(plan, recorder, interrupt)
+                if self.profile:
+                    profiler = RunProfile(self.config.order)
+                    profiler.instrument(plan)
+                loop_started = _time.perf_counter()
+                try:
+                    metadata.end_reason = self._step_all(plan, recorder, interrupt)
+                finally:
+                    if profiler is not None:
+                        profiler.loop_seconds = _time.perf_counter() - loop_started
+                        profiler.steps = max(recorder.rows - 1, 0)
+                        metadata.profile = profiler.report()
             except BaseException as exc:  # noqa: BLE001 - cleanup and partial result on every path
                 failure = exc
             finally:
@@ -274,7 +291,7 @@ class Master:
         times, h, n = grid.times().tolist(), grid.step, grid.n_steps
         stages, steppers = plan.stages, plan.steppers
         timed, thresholds = plan.timed, plan.thresholds
-        has_external = bool(plan.external_tables or plan.external_functions)
+        external_changes = plan.external_changes if (plan.external_tables or plan.external_functions) else ()
         record_copies, rows = plan.record_copies, recorder.buffer
         progress = self.progress
         next_progress = 0.0
@@ -285,7 +302,7 @@ class Master:
                 if timed and k in timed:
                     for event, value in timed[k]:
                         self._apply_event(plan, event, value, t, "timed")
-                if has_external:
+                if k in external_changes:  # an FMU holds its inputs: set only values that changed
                     self._apply_external_inputs(plan, k, t)
             run_exchange(stages, t)
             row = rows[k]

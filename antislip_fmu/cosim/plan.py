@@ -18,7 +18,7 @@ the same as plain tuples.
 from __future__ import annotations
 
 from ctypes import POINTER, addressof, c_uint, cast, sizeof
-from typing import Any, Callable, Mapping, NamedTuple, Sequence
+from typing import Any, Callable, Container, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
@@ -114,6 +114,7 @@ class ExchangePlan:
         timed: step index -> [(event, value)] of the timed events.
         thresholds: pending :class:`Threshold` events.
         external_tables, external_functions, external_sets: the external inputs.
+        external_changes: the steps at which the external inputs must be set (values changed).
         steppers: :class:`Stepper` per instance, in the order.
     """
 
@@ -127,6 +128,7 @@ class ExchangePlan:
         self._build_exchanges()
         self._build_recording()
         self._build_external_inputs()
+        self.external_changes = self._external_changes()
         self._build_events()
         self.fired: list[dict[str, Any]] = []  # events applied so far: {"time", "kind", "event"}
         self.steppers = [Stepper(instances[n].do_step_function, instances[n].component, instances[n])
@@ -255,6 +257,17 @@ class ExchangePlan:
             label = f"fmi2Set{kind}({', '.join(parse_reference(t)[1] for t, _ in members)})"
             self.external_sets.append(self._call(instance, instance.set_functions[kind], vrs, len(members), values,
                                                  label))
+
+    def _external_changes(self) -> Container[int]:
+        """Steps at which an external table changes value (step 0 always): an FMU holds its inputs,
+        so the other steps need no set call. With a callable input: every step."""
+        n = self.config.grid.n_steps
+        if self.external_functions:
+            return range(n + 1)
+        changes = {0}
+        for _values, _j, table in self.external_tables:
+            changes.update(k for k in range(1, len(table)) if table[k] != table[k - 1])
+        return changes
 
     def _build_events(self) -> None:
         self.timed: dict[int, list[tuple[TimedEvent, Any]]] = {}

@@ -60,6 +60,9 @@ class ResultMetadata:
         warnings: number of fmi2Warning statuses returned by the FMUs.
         units: unit of each recorded column (from the modelDescription) where declared.
         connections: the connections as ``"a.y -> b.u"`` strings.
+        profile: with profiling on (``Master(profile=True)``), where the stepping loop's time went:
+            per FMU the calls and microseconds in doStep, get and set, and the master's own time
+            (:mod:`antislip_fmu.cosim.profiling`); ``None`` otherwise.
     """
 
     algorithm: str
@@ -79,6 +82,7 @@ class ResultMetadata:
     warnings: int = 0
     units: dict[str, str] = field(default_factory=dict)
     connections: tuple[str, ...] = ()
+    profile: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The metadata as a JSON-serialisable dictionary."""
