@@ -58,3 +58,53 @@ def open_loop_reference(u, stop_time, times, p=TABLE_I, tyre=PAPER_SNOW, v_eps=0
     vw = P["r"] * w
     slip = (vw - v) / np.maximum(np.maximum(np.abs(vw), np.abs(v)), v_eps)
     return dict(e_i=e_i, i=i, w=w, v=v, slip=slip, x=x, t_break=t_break)
+
+
+def driven_reference(u_steps, h, p=TABLE_I, tyre=PAPER_SNOW, v_eps=0.01, rtol=1e-11):
+    """Reference run from rest driven by a piecewise-constant command: ``u_steps[k]`` [V] held over
+    ``[k h, (k + 1) h)`` (e.g. the commands a closed loop produced).
+
+    Each interval is integrated on its own (``solve_ivp(DOP853)``), the break-away located by an
+    event as in :func:`open_loop_reference`; the wheel must not stick again once it turns. Returns a
+    dict of arrays at the ``len(u_steps) + 1`` communication points: e_i, i, w, v, slip.
+    """
+    P = dict(p)
+
+    def force(w, v):
+        vw = P["r"] * w
+        slip = (vw - v) / max(abs(vw), abs(v), v_eps)
+        return P["N"] * magic_formula(slip, *tyre)
+
+    def rhs(t, y, u, stuck):
+        e_i, i, w, v = y
+        F = force(w, v)
+        de = (P["K1"] * (u - P["KiRi"] * i) - e_i) / P["Ta"]
+        di = (e_i - P["R"] * i - P["Ke"] * w) / P["L"]
+        dw = 0.0 if stuck else (P["Kt"] * i - P["B"] * w - F * P["r"] - P["D"]) / P["J"]
+        return [de, di, dw, (F - P["C"] * v) / P["M"]]
+
+    def breakaway(t, y, u, stuck):
+        return P["Kt"] * y[1] - force(y[2], y[3]) * P["r"] - P["D"]
+    breakaway.terminal = True
+    breakaway.direction = 1
+
+    opts = dict(method="DOP853", rtol=rtol, atol=1e-14)
+    y = np.zeros(4)
+    states = [y]
+    stuck = True
+    for k, u in enumerate(u_steps):
+        t0, t1 = k * h, (k + 1) * h
+        if stuck:
+            part = solve_ivp(rhs, (t0, t1), y, args=(u, True), events=breakaway, **opts)
+            y = part.y[:, -1]
+            if part.status == 1:  # broke away inside the interval: continue turning
+                stuck = False
+                y = solve_ivp(rhs, (part.t[-1], t1), y, args=(u, False), **opts).y[:, -1]
+        else:
+            y = solve_ivp(rhs, (t0, t1), y, args=(u, False), **opts).y[:, -1]
+            assert y[2] > 0.0, "the reference does not model a wheel that comes to rest again"
+        states.append(y)
+    e_i, i, w, v = np.array(states).T
+    vw = P["r"] * w
+    slip = (vw - v) / np.maximum(np.maximum(np.abs(vw), np.abs(v)), v_eps)
+    return dict(e_i=e_i, i=i, w=w, v=v, slip=slip)

@@ -14,7 +14,7 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 
 from fmu_helpers import FMPY, logged_fmu
-from reference import open_loop_reference
+from reference import driven_reference, open_loop_reference
 
 
 
@@ -71,6 +71,21 @@ def test_fmu_matches_reference_integration(plant_fmu, step):
         error = np.max(np.abs(result[name] - ref[name])) / np.max(np.abs(ref[name]))
         assert error < 1e-4, (name, error)
 
+
+
+def test_fmu_in_the_closed_loop_matches_reference_integration(fmu_dir):
+    """The plant FMU in the adaptive closed loop (2 s, Gauss-Seidel through the master): w, v, slip and
+    i vs. solve_ivp(DOP853, rtol 1e-11) driven by the same commands u_k, within 1e-4 (max error over
+    the run / max |reference|). The command changes every step, so the amplifier's transient is
+    excited at every step: this is where the internal step control is tested hardest."""
+    from antislip_fmu.demo import SCENARIO_DIR
+    from antislip_fmu.runner import run_scenario
+
+    result = run_scenario(SCENARIO_DIR / "paper_adaptive.toml", fmu_dir=fmu_dir)
+    ref = driven_reference(result["controller.u"][:-1], result.metadata.step_size)
+    for name in ("w", "v", "slip", "i"):
+        error = np.max(np.abs(result[f"plant.{name}"] - ref[name])) / np.max(np.abs(ref[name]))
+        assert error < 1e-4, (name, error)
 
 def test_invalid_parameters_give_an_fmi_error_with_a_clear_message(plant_fmu):
     for name, value, text in [("M", -1.0, "M = -1.0 must be > 0"), ("r", 0.0, "r = 0.0 must be > 0"),

@@ -214,8 +214,9 @@ class Master:
                 try:
                     metadata.end_reason = self._step_all(plan, recorder, interrupt)
                 finally:
+                    metadata.loop_time = _time.perf_counter() - loop_started
                     if profiler is not None:
-                        profiler.loop_seconds = _time.perf_counter() - loop_started
+                        profiler.loop_seconds = metadata.loop_time
                         profiler.steps = max(recorder.rows - 1, 0)
                         metadata.profile = profiler.report()
             except BaseException as exc:  # noqa: BLE001 - cleanup and partial result on every path

@@ -53,6 +53,8 @@ class ResultMetadata:
             communication point), ``"interrupted"`` (Ctrl-C, between two steps) or ``"error"``.
         error: the error message if the run failed, else ``None``.
         wall_time: elapsed wall-clock time of the run in seconds (loading and cleanup included).
+        loop_time: wall-clock time of the stepping loop alone in seconds (every communication point's
+            exchange, recording and doStep; loading, initialization and cleanup excluded).
         fmpy_version: version of fmpy that loaded the FMUs.
         master_version: version of antislip_fmu.
         events: fired events, each ``{"time": t_k, "kind": "timed"|"threshold", "event": text,
@@ -76,6 +78,7 @@ class ResultMetadata:
     end_reason: str = "error"
     error: str | None = None
     wall_time: float = 0.0
+    loop_time: float = 0.0
     fmpy_version: str = ""
     master_version: str = ""
     events: list[dict[str, Any]] = field(default_factory=list)

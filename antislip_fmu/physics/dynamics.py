@@ -60,7 +60,7 @@ def derivative_factory(p, mu_law: Callable[[float], float]):
     friction mode (``stuck``, or turning in ``direction`` +1/-1): ``rhs(e_i, i, w, v)`` returns
     ``(de_i/dt [V/s], di/dt [A/s], dw/dt [rad/s^2], dv/dt [m/s^2])``.
     """
-    K1, KiRi, inv_Ta = p.K1, p.KiRi, 1.0 / p.Ta
+    K1, K1_KiRi, inv_Ta = p.K1, p.K1 * p.KiRi, 1.0 / p.Ta
     R, Ke, inv_L = p.R, p.Ke, 1.0 / p.L
     Kt, B, D, r, inv_J = p.Kt, p.B, p.D, p.r, 1.0 / p.J
     N, C, inv_M, v_eps = p.N, p.C, 1.0 / p.M, p.v_eps
@@ -78,7 +78,7 @@ def derivative_factory(p, mu_law: Callable[[float], float]):
                 scale = -v
             F = N * mu_law((v_w - v) / (scale if scale > v_eps else v_eps))
             dw = 0.0 if stuck else (Kt * i - B * w - F * r - coulomb) * inv_J
-            return ((drive - K1 * KiRi * i - e_i) * inv_Ta, (e_i - R * i - Ke * w) * inv_L, dw, (F - C * v) * inv_M)
+            return ((drive - K1_KiRi * i - e_i) * inv_Ta, (e_i - R * i - Ke * w) * inv_L, dw, (F - C * v) * inv_M)
 
         return rhs
 

@@ -134,11 +134,30 @@ class AdaptiveIntegrator:
         k1 = f(y[0], y[1], y[2], y[3])
         g0 = event(y) if event is not None else 0.0
         max_factor = _MAX_FACTOR
+        rtol = self.rtol
+        atol0, atol1, atol2, atol3 = self.atol
         while duration - t > 1e-15 * duration:
             remaining = duration - t
-            h = min(self.h, self.max_substep, remaining)
+            h = self.h if self.h < self.max_substep else self.max_substep
+            if h >= remaining:
+                h = remaining
+            elif h + h > remaining:
+                # two equal steps to the end instead of a long one and a short rest: the same number
+                # of steps, each further from the error limit, so far fewer are rejected
+                h = 0.5 * remaining
             y_new, err, k7 = dopri5_step(f, y, k1, h)
-            norm = self.error_norm(y, y_new, err)
+            # error_norm() written out: this runs once per internal step
+            x0, x1, x2, x3 = y[0], y[1], y[2], y[3]
+            n0, n1, n2, n3 = y_new[0], y_new[1], y_new[2], y_new[3]
+            x0, x1, x2, x3 = (x0 if x0 > 0.0 else -x0), (x1 if x1 > 0.0 else -x1), (x2 if x2 > 0.0 else -x2), \
+                (x3 if x3 > 0.0 else -x3)
+            n0, n1, n2, n3 = (n0 if n0 > 0.0 else -n0), (n1 if n1 > 0.0 else -n1), (n2 if n2 > 0.0 else -n2), \
+                (n3 if n3 > 0.0 else -n3)
+            e0 = err[0] / (atol0 + rtol * (x0 if x0 > n0 else n0))
+            e1 = err[1] / (atol1 + rtol * (x1 if x1 > n1 else n1))
+            e2 = err[2] / (atol2 + rtol * (x2 if x2 > n2 else n2))
+            e3 = err[3] / (atol3 + rtol * (x3 if x3 > n3 else n3))
+            norm = (0.25 * (e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3)) ** 0.5
             if not norm <= 1.0:  # also catches NaN
                 max_factor = 1.0  # no growth right after a rejection (Hairer, Norsett & Wanner II.4)
                 self.h = h * (_MIN_FACTOR if norm != norm else max(_MIN_FACTOR, _SAFETY * norm ** -0.2))
@@ -158,7 +177,9 @@ class AdaptiveIntegrator:
             t = t + h if h < remaining else duration
             y, k1 = y_new, k7
             factor = max_factor if norm == 0.0 else min(max_factor, max(_MIN_FACTOR, _SAFETY * norm ** -0.2))
-            if h == self.h or factor < 1.0:  # grow only from steps not cut short by the interval end
+            if h == self.h or factor < 1.0 or h * factor > self.h:
+                # a step cut short by the interval end proposes a step it has not tried: it may
+                # enlarge the carried step but never shrinks it below what was tried before
                 self.h = h * factor
             max_factor = _MAX_FACTOR
         return y, duration, False

@@ -95,7 +95,11 @@ PLANT_OUTPUTS = (
 )
 
 #: Absolute tolerances of the controlled states (e_i [V], i [A], w [rad/s], v [m/s]) per unit rtol.
-_STATE_SCALE = (10.0, 1.0, 10.0, 1.0)
+#: The electrical states get looser ones: at the mechanical states' tolerances the step size was set
+#: by the amplifier's transient after every change of u (its local error 50 times that of w), while
+#: w, v and slip need far less of it; these keep i within 1e-5 and w, v, slip within 3e-5 of a tight
+#: reference in closed loop and halve the internal steps (docs/plant.md).
+_STATE_SCALE = (1000.0, 100.0, 10.0, 1.0)
 
 
 class Plant:
