@@ -59,6 +59,12 @@ def _report(verb: str, exc: BaseException) -> int:
     return EXIT_FAILED
 
 
+def _stream_file(out_dir: Path) -> Path:
+    """Where a streamed run writes its rows: beside the output folder, moved into it at the end."""
+    out_dir.absolute().parent.mkdir(parents=True, exist_ok=True)
+    return out_dir.absolute().parent / f".{out_dir.name}.stream.csv"
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from .cosim.interrupts import deferred_interrupts
     from .errors import RunError
@@ -74,7 +80,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             try:
                 result = run_scenario(scenario, fmu_dir=args.fmu_dir,
                                       progress=None if args.quiet else ProgressBar(scenario.name),
-                                      profile=args.profile)
+                                      profile=args.profile, stream_to=_stream_file(out_dir) if args.stream else None)
             except RunError as exc:
                 code = _report("run", exc)
                 if exc.result is not None and len(exc.result):
@@ -163,6 +169,9 @@ def make_parser() -> argparse.ArgumentParser:
                      help="also write each FMU's inputs as an FMPy input file, and the fmpy commands that replay them")
     run.add_argument("--profile", action="store_true",
                      help="time doStep, get and set per FMU and the master's own work; printed and stored in metrics.json")
+    run.add_argument("--stream", action="store_true",
+                     help="write result.csv in chunks while running (memory independent of the run's length); "
+                          "no metrics or figures")
     run.set_defaults(handler=_cmd_run)
 
     ssp = commands.add_parser("export-ssp", help="write a scenario's coupled system as an SSP 1.0 archive")

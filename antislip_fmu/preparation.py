@@ -24,7 +24,8 @@ __all__ = ["make_master"]
 
 
 def make_master(scenario: Scenario, fmu_paths: Mapping[str, str | os.PathLike],
-                progress: Callable[[int, int], None] | None = None, profile: bool = False) -> Master:
+                progress: Callable[[int, int], None] | None = None, profile: bool = False,
+                stream_to: str | os.PathLike | None = None) -> Master:
     """The configured master for ``scenario``.
 
     Args:
@@ -32,6 +33,8 @@ def make_master(scenario: Scenario, fmu_paths: Mapping[str, str | os.PathLike],
             (the project's built FMUs).
         progress: ``progress(k, n_steps)`` callback of the run.
         profile: time the FMI calls of the stepping loop (``result.metadata.profile``).
+        stream_to: a CSV file to stream the rows to while running (memory independent of the run's
+            length; ``result.metadata.result_file``).
 
     Raises:
         ScenarioError: a file is missing or not an FMI 2.0 CS FMU, or a parameter, connection,
@@ -72,7 +75,7 @@ def make_master(scenario: Scenario, fmu_paths: Mapping[str, str | os.PathLike],
         return Master(system, step_size=scenario.step_size, stop_time=scenario.stop_time,
                       algorithm=scenario.algorithm, order=scenario.order, events=events,
                       external_inputs=external, record=record, progress=progress,
-                      profile=profile)
+                      profile=profile, stream_to=stream_to)
     except ConfigurationError as exc:
         raise scenario.fail(_field(scenario, exc, fields), str(exc)) from None
 

@@ -63,12 +63,16 @@ def true_plant_parameters(scenario: Scenario) -> dict[str, Any]:
 
 
 def run_scenario(source: str | os.PathLike | Mapping[str, Any] | Scenario, fmu_dir: str | os.PathLike | None = None,
-                 progress: Callable[[int, int], None] | None = None, profile: bool = False) -> Result:
+                 progress: Callable[[int, int], None] | None = None, profile: bool = False,
+                 stream_to: str | os.PathLike | None = None) -> Result:
     """Run a scenario (a TOML path, a mapping in the same schema, or a loaded :class:`Scenario`).
 
     The FMUs come from the scenario's ``[fmus]`` table, else from ``fmu_dir`` (default ``fmus/``,
     built there if missing or stale). ``progress(k, n_steps)`` is called during the run; with
-    ``profile`` the FMI calls of the stepping loop are timed (``result.metadata.profile``).
+    ``profile`` the FMI calls of the stepping loop are timed (``result.metadata.profile``). With
+    ``stream_to`` (a CSV path) the rows go to that file in chunks while the run steps, so memory does
+    not grow with the run's length; ``result.data`` then holds only the last chunk and
+    ``result.metadata.result_file`` names the file.
 
     Returns:
         the result: ``result["plant.slip"]`` etc., ``result.metadata`` (algorithm, order, step size,
@@ -81,7 +85,7 @@ def run_scenario(source: str | os.PathLike | Mapping[str, Any] | Scenario, fmu_d
     """
     scenario = source if isinstance(source, Scenario) else load_scenario(source)
     needs_build = any(instance.fmu is None for instance in scenario.instances)
-    master = make_master(scenario, ensure_fmus(fmu_dir) if needs_build else {}, progress, profile)
+    master = make_master(scenario, ensure_fmus(fmu_dir) if needs_build else {}, progress, profile, stream_to)
     return master.run(scenario)
 
 
@@ -105,7 +109,9 @@ def write_run(result: Result, out_dir: str | os.PathLike, figures: bool = True) 
     The files are written into a fresh folder that then replaces ``out_dir`` as a whole, so the
     folder never mixes two runs. A result that did not end cleanly (error or interrupt) is written
     as ``result.incomplete.csv`` with ``metadata.json`` (``end_reason``, ``error``) and no metrics
-    or figures, so it never looks like a finished run.
+    or figures, so it never looks like a finished run. A streamed result
+    (``metadata.result_file``) moves its file in as ``result.csv``; its metrics and figures, which
+    need every row in memory, are not made (``metrics.json`` says so and holds the metadata).
 
     Returns:
         the written paths (inside ``out_dir``).
@@ -115,8 +121,16 @@ def write_run(result: Result, out_dir: str | os.PathLike, figures: bool = True) 
     """
     out_dir = Path(out_dir)
     metadata = run_metadata(result)
+    streamed = result.metadata.result_file
     with replaced_folder(out_dir) as folder:
-        if not result.complete:
+        if streamed is not None:
+            names = ["result.csv", "metrics.json"] if result.complete else ["result.incomplete.csv", "metadata.json"]
+            os.replace(streamed, folder / names[0])
+            metadata["result_file"] = names[0]
+            _write_json(folder / names[1], {"metrics": None, "metadata": metadata,
+                                            "note": "streamed run: metrics and figures are not computed"}
+                        if result.complete else metadata)
+        elif not result.complete:
             names = ["result.incomplete.csv", "metadata.json"]
             write_csv(result, folder / names[0])
             _write_json(folder / names[1], metadata)

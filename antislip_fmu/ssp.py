@@ -186,10 +186,10 @@ def export_ssp(scenario, target: str | os.PathLike, fmu_dir: str | os.PathLike |
         instance, variable = target_name.split(".", 1)
         kind = system.variable(target_name).type
         samples = external.sample(grid.times(), kind)
-        values[instance][variable] = samples[0]
+        values[instance][variable] = float(samples[0]) if kind == "Real" else samples[0]
         if any(sample != samples[0] for sample in samples):
             not_expressed.append(f"the input {target_name} changes after t = {t0} s (SSP 1.0 has no time-varying "
-                                 f"input): exported as the constant {samples[0]!r}")
+                                 f"input): exported as the constant {values[instance][variable]!r}")
     for scheduled in config.events:
         event = scheduled.event
         if scheduled.step == 0:  # acts as a start value

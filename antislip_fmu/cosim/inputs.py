@@ -84,20 +84,21 @@ class ExternalInput:
         if kind == BOOLEAN and not np.all((self.values == 0) | (self.values == 1)):
             raise ConfigurationError(f"external input '{self.target}' is a Boolean input: table values must be 0 or 1")
 
-    def sample(self, times: np.ndarray, kind: str, hold: bool = False) -> list[Any]:
-        """Table values at the communication points ``times`` (seconds), as Python scalars of ``kind``.
+    def sample(self, times: np.ndarray, kind: str, hold: bool = False) -> np.ndarray | list[Any]:
+        """Table values at the communication points ``times`` (seconds): a float64 array for Real
+        inputs (8 bytes per point), else a list of Python scalars of ``kind``.
 
         Real values are interpolated linearly unless ``hold`` (a discrete Real input); all others
         hold. Only for tables (``function is None``), after :meth:`check_kind`.
         """
         assert self.times is not None and self.values is not None
         if kind == REAL and not hold:
-            return np.interp(times, self.times, self.values).tolist()
+            return np.interp(times, self.times, self.values)
         step = float(times[1] - times[0]) if len(times) > 1 else 1.0
         index = np.searchsorted(self.times, np.asarray(times) + TIME_TOLERANCE * step, side="right") - 1
         held = self.values[np.clip(index, 0, self.times.size - 1)]
         if kind == REAL:
-            return held.tolist()
+            return np.asarray(held, dtype=np.float64)
         if kind == INTEGER:
             return [int(v) for v in held]
         return [bool(v) for v in held]

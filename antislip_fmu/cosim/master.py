@@ -54,8 +54,10 @@ How a run ends
 
 from __future__ import annotations
 
+import os
 import shutil
 import time as _time
+from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import fmpy
@@ -68,6 +70,7 @@ from .loading import DISCARD, FmuInstance, extract_fmus
 from .plan import ExchangePlan, run_exchange
 from .profiling import RunProfile
 from .recording import Recorder, Result, ResultMetadata
+from .streaming import DEFAULT_CHUNK_ROWS, StreamingRecorder
 from .references import parse_reference
 from .system import System
 
@@ -99,6 +102,8 @@ class Master:
         progress: Callable[[int, int], None] | None = None,
         fmu_logging: bool = True,
         profile: bool = False,
+        stream_to: str | os.PathLike | None = None,
+        chunk_rows: int = DEFAULT_CHUNK_ROWS,
     ) -> None:
         """Configure a run.
 
@@ -123,6 +128,11 @@ class Master:
             profile: time every FMI call of the stepping loop and report, in ``metadata.profile``,
                 per FMU the calls and microseconds in doStep, get and set and the master's own
                 time (:mod:`~antislip_fmu.cosim.profiling`); off, nothing is timed.
+            stream_to: a CSV file to stream the rows to, ``chunk_rows`` at a time, instead of
+                keeping them all in memory (:mod:`~antislip_fmu.cosim.streaming`): memory then does
+                not grow with the run's length; the result's ``data`` holds the last chunk and
+                ``metadata.result_file`` the file (``<name>.incomplete.csv`` if the run failed).
+            chunk_rows: rows per chunk when streaming.
 
         Raises:
             ConfigurationError: anything invalid, with the FMU and variable names in the message
@@ -135,6 +145,14 @@ class Master:
         self.progress = progress
         self.fmu_logging = bool(fmu_logging)
         self.profile = bool(profile)
+        if stream_to is not None and not Path(stream_to).parent.is_dir():
+            raise ConfigurationError(f"stream_to: the folder of {str(stream_to)!r} does not exist",
+                                     argument=("stream_to", None))
+        if isinstance(chunk_rows, bool) or not isinstance(chunk_rows, int) or chunk_rows < 1:
+            raise ConfigurationError(f"chunk_rows must be a whole number >= 1, got {chunk_rows!r}",
+                                     argument=("chunk_rows", None))
+        self.stream_to = None if stream_to is None else Path(stream_to)
+        self.chunk_rows = chunk_rows
         self.last_result: Result | None = None
 
     # -- the configuration, read-only ---------------------------------------------------------
@@ -191,7 +209,9 @@ class Master:
         """
         started = _time.perf_counter()
         metadata = self._metadata()
-        recorder = Recorder(self.config.record, self.config.grid.times())
+        grid = self.config.grid
+        recorder = (Recorder(self.config.record, grid.times()) if self.stream_to is None
+                    else StreamingRecorder(self.config.record, grid, self.stream_to, self.chunk_rows))
         instances: dict[str, FmuInstance] = {}
         root: str | None = None
         failure: BaseException | None = None
@@ -228,7 +248,7 @@ class Master:
         metadata.warnings = sum(inst.warnings for inst in instances.values())
         if failure is None and metadata.end_reason == "interrupted":
             metadata.error = "interrupted by the user (Ctrl-C)"
-            t_last = float(recorder.buffer[recorder.rows - 1, 0])
+            t_last = grid.start + (recorder.rows - 1) * grid.step
             failure = RunInterrupted(f"interrupted by the user (Ctrl-C) at t = {t_last!r} s, between two steps",
                                      time=t_last)
         elif failure is None and cleanup_problems:
@@ -289,16 +309,17 @@ class Master:
     def _step_all(self, plan: ExchangePlan, recorder: Recorder, interrupt: InterruptFlag) -> str:
         """The stepping loop over all communication points; returns how it ended (``end_reason``)."""
         grid = self.config.grid
-        times, h, n = grid.times().tolist(), grid.step, grid.n_steps
+        t0, h, n = grid.start, grid.step, grid.n_steps
         stages, steppers = plan.stages, plan.steppers
         timed, thresholds = plan.timed, plan.thresholds
         external_changes = plan.external_changes if (plan.external_tables or plan.external_functions) else ()
         record_copies, rows = plan.record_copies, recorder.buffer
+        base, capacity = recorder.base, len(rows)  # a streaming recorder holds rows base .. base + capacity
         progress = self.progress
         next_progress = 0.0
         perf_counter = _time.perf_counter
         for k in range(n + 1):
-            t = times[k]
+            t = t0 + k * h  # the grid's t_k exactly (TimeGrid.times computes it the same way)
             if k:
                 if timed and k in timed:
                     for event, value in timed[k]:
@@ -306,10 +327,13 @@ class Master:
                 if k in external_changes:  # an FMU holds its inputs: set only values that changed
                     self._apply_external_inputs(plan, k, t)
             run_exchange(stages, t)
-            row = rows[k]
+            row = rows[k - base]
             for columns, source, selection in record_copies:
                 row[columns] = source if selection is None else source[selection]
             recorder.rows = k + 1
+            if k + 1 - base == capacity and k < n:  # only a streaming recorder fills before the end
+                recorder.flush()
+                base = recorder.base
             if thresholds:
                 for pending in list(thresholds):
                     if pending.compare(pending.buffer[pending.index], pending.threshold):

@@ -266,7 +266,8 @@ class ExchangePlan:
             return range(n + 1)
         changes = {0}
         for _values, _j, table in self.external_tables:
-            changes.update(k for k in range(1, len(table)) if table[k] != table[k - 1])
+            values = np.asarray(table, dtype=np.float64)
+            changes.update((np.flatnonzero(values[1:] != values[:-1]) + 1).tolist())
         return changes
 
     def _build_events(self) -> None:

@@ -65,6 +65,8 @@ class ResultMetadata:
         profile: with profiling on (``Master(profile=True)``), where the stepping loop's time went:
             per FMU the calls and microseconds in doStep, get and set, and the master's own time
             (:mod:`antislip_fmu.cosim.profiling`); ``None`` otherwise.
+        result_file: for a run streamed to a file (``Master(stream_to=...)``), the CSV holding all
+            rows; ``data`` then holds only the last chunk of them. ``None`` otherwise.
     """
 
     algorithm: str
@@ -86,6 +88,7 @@ class ResultMetadata:
     units: dict[str, str] = field(default_factory=dict)
     connections: tuple[str, ...] = ()
     profile: dict[str, Any] | None = None
+    result_file: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The metadata as a JSON-serialisable dictionary."""
@@ -147,8 +150,11 @@ class Recorder:
     """A preallocated float64 buffer: one row per communication point, ``time`` in column 0.
 
     The master writes row ``k`` (columns ``1:``) in place and sets :attr:`rows`; :meth:`result`
-    returns a zero-copy structured view of the rows written so far.
+    returns a zero-copy structured view of the rows written so far. :attr:`base` is the row index of
+    ``buffer[0]`` (always 0 here; a streaming recorder moves it on at each :meth:`flush`).
     """
+
+    base = 0
 
     def __init__(self, columns: Sequence[str], times: np.ndarray) -> None:
         """Allocate ``len(times)`` rows for ``columns`` and fill the time column with ``times`` (s)."""
@@ -157,6 +163,9 @@ class Recorder:
         self.buffer[:, 0] = times
         self.rows = 0
         self.dtype = np.dtype([("time", np.float64)] + [(c, np.float64) for c in self.columns])
+
+    def flush(self) -> None:
+        """Nothing to do: every row stays in memory (the buffer never fills before the run ends)."""
 
     def result(self, metadata: ResultMetadata, scenario: Any = None) -> Result:
         """The first :attr:`rows` rows as a :class:`Result` (``metadata.n_rows`` is set)."""

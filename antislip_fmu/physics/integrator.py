@@ -139,7 +139,7 @@ class AdaptiveIntegrator:
         while duration - t > 1e-15 * duration:
             remaining = duration - t
             h = self.h if self.h < self.max_substep else self.max_substep
-            if h >= remaining:
+            if h >= remaining - 1e-12 * duration:  # a step a rounding error short of the end ends there
                 h = remaining
             elif h + h > remaining:
                 # two equal steps to the end instead of a long one and a short rest: the same number
