@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import os
 import shutil
+from ctypes import c_double, c_int
 import time as _time
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
@@ -318,6 +319,8 @@ class Master:
         progress = self.progress
         next_progress = 0.0
         perf_counter = _time.perf_counter
+        # fmi2DoStep's arguments as the C types the untyped functions of the plan expect
+        t_argument, h_argument, no_set_state_prior = c_double(), c_double(h), c_int(1)
         for k in range(n + 1):
             t = t0 + k * h  # the grid's t_k exactly (TimeGrid.times computes it the same way)
             if k:
@@ -348,8 +351,9 @@ class Master:
                 return "interrupted"
             if k == n:
                 break
+            t_argument.value = t
             for do_step, component, instance in steppers:
-                status = do_step(component, t, h, 1)
+                status = do_step(component, t_argument, h_argument, no_set_state_prior)
                 if status:
                     if status == DISCARD and instance.termination_requested():
                         instance.state = "step failed"

@@ -17,7 +17,7 @@ the same as plain tuples.
 
 from __future__ import annotations
 
-from ctypes import POINTER, addressof, c_uint, cast, sizeof
+from ctypes import CFUNCTYPE, POINTER, addressof, c_int, c_size_t, c_uint, c_void_p, cast, sizeof
 from typing import Any, Callable, Container, Mapping, NamedTuple, Sequence
 
 import numpy as np
@@ -37,10 +37,10 @@ _EXCHANGED_KINDS = (REAL, INTEGER, BOOLEAN)
 class FmiCall(NamedTuple):
     """One ``fmi2SetXxx``/``fmi2GetXxx`` call on a group of variables of one FMU."""
 
-    function: Callable[..., int]  #: the raw ctypes function
-    component: Any  #: the fmi2Component
+    function: Callable[..., int]  #: the raw C function (ctypes, no argument conversion)
+    component: Any  #: the fmi2Component (c_void_p)
     value_references: Any  #: ctypes array of value references
-    count: int  #: number of variables
+    count: Any  #: number of variables (c_size_t)
     values: Any  #: ctypes array (set) or pointer into the read buffer (get)
     instance: FmuInstance  #: for status checks
     label: str  #: function and variables, for error messages
@@ -83,11 +83,22 @@ class Threshold(NamedTuple):
 
 
 class Stepper(NamedTuple):
-    """``fmi2DoStep`` of one instance."""
+    """``fmi2DoStep`` of one instance, without argument conversion: call it with ``c_double`` time
+    and step and a ``c_int`` flag."""
 
     do_step: Callable[..., int]
     component: Any
     instance: FmuInstance
+
+
+def _untyped(function: Callable[..., int]) -> Callable[..., int]:
+    """The same C function without ctypes argument conversion: a prototype without ``argtypes``.
+
+    The plan passes it only ctypes objects of the exact C types (``c_void_p`` component, a
+    ``c_uint`` array, ``c_size_t`` count, a typed value pointer), so nothing needs converting; each
+    call skips the per-argument ``from_param`` checks of FMPy's typed function (about 0.5 us).
+    """
+    return CFUNCTYPE(c_int)(cast(function, c_void_p).value)
 
 
 def run_exchange(stages: Sequence[Stage], t: float) -> None:
@@ -131,12 +142,12 @@ class ExchangePlan:
         self.external_changes = self._external_changes()
         self._build_events()
         self.fired: list[dict[str, Any]] = []  # events applied so far: {"time", "kind", "event"}
-        self.steppers = [Stepper(instances[n].do_step_function, instances[n].component, instances[n])
+        self.steppers = [Stepper(_untyped(instances[n].do_step_function), c_void_p(instances[n].component), instances[n])
                          for n in config.order]
 
     def _call(self, instance: FmuInstance, function: Callable[..., int], vrs: Any, n: int, values: Any,
               label: str) -> FmiCall:
-        return FmiCall(function, instance.component, vrs, n, values, instance, label)
+        return FmiCall(_untyped(function), c_void_p(instance.component), vrs, c_size_t(n), values, instance, label)
 
     def _build_read_buffers(self) -> None:
         """One ctypes array per kind; each FMU's outputs to read are one contiguous block."""
