@@ -98,23 +98,6 @@ class AdaptiveIntegrator:
         self.h = max_substep  # step size carried over between calls [s]
         self.steps = 0  # accepted steps since construction
 
-    def error_norm(self, y: State, y_new: State, err: tuple) -> float:
-        """RMS over the four states of the error scaled by ``atol + rtol max(|y|, |y_new|)``."""
-        rtol = self.rtol
-        a0, a1, a2, a3 = self.atol
-        x0, x1, x2, x3 = y[0], y[1], y[2], y[3]
-        n0, n1, n2, n3 = y_new[0], y_new[1], y_new[2], y_new[3]
-        # |y| by comparison, not abs()/max() calls: this runs once per internal step
-        x0, x1, x2, x3 = (x0 if x0 > 0.0 else -x0), (x1 if x1 > 0.0 else -x1), (x2 if x2 > 0.0 else -x2), \
-            (x3 if x3 > 0.0 else -x3)
-        n0, n1, n2, n3 = (n0 if n0 > 0.0 else -n0), (n1 if n1 > 0.0 else -n1), (n2 if n2 > 0.0 else -n2), \
-            (n3 if n3 > 0.0 else -n3)
-        e0 = err[0] / (a0 + rtol * (x0 if x0 > n0 else n0))
-        e1 = err[1] / (a1 + rtol * (x1 if x1 > n1 else n1))
-        e2 = err[2] / (a2 + rtol * (x2 if x2 > n2 else n2))
-        e3 = err[3] / (a3 + rtol * (x3 if x3 > n3 else n3))
-        return (0.25 * (e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3)) ** 0.5
-
     def integrate(self, f: RHS, y: State, duration: float,
                   event: Callable[[State], float] | None = None) -> tuple[State, float, bool]:
         """Integrate for ``duration`` [s] from ``y``, stopping early at a sign change of ``event``.
@@ -146,7 +129,8 @@ class AdaptiveIntegrator:
                 # of steps, each further from the error limit, so far fewer are rejected
                 h = 0.5 * remaining
             y_new, err, k7 = dopri5_step(f, y, k1, h)
-            # error_norm() written out: this runs once per internal step
+            # RMS over the four states of the error scaled by atol + rtol max(|y|, |y_new|), written out
+            # (|y| by comparison, not abs()/max() calls): this runs once per internal step
             x0, x1, x2, x3 = y[0], y[1], y[2], y[3]
             n0, n1, n2, n3 = y_new[0], y_new[1], y_new[2], y_new[3]
             x0, x1, x2, x3 = (x0 if x0 > 0.0 else -x0), (x1 if x1 > 0.0 else -x1), (x2 if x2 > 0.0 else -x2), \
