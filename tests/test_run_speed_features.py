@@ -162,3 +162,20 @@ def test_the_accessor_plans_refuse_references_of_another_type():
         slave.get_real([vr_x, vr_n])
     with pytest.raises(TypeError, match="not of type Integer"):
         slave.set_integer([vr_x], [1])
+
+
+def test_antislip_run_stream_writes_the_same_result_csv_and_says_metrics_are_not_computed(fmu_dir, tmp_path):
+    outputs = {}
+    for flag in ("", "--stream"):
+        out = tmp_path / (flag.strip("-") or "memory")
+        command = [sys.executable, "-m", "antislip_fmu.cli", "run", "paper_open_loop", "-q", "-o", str(out),
+                   "--fmu-dir", str(fmu_dir)] + ([flag] if flag else [])
+        done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr
+        outputs[flag] = out
+    assert filecmp.cmp(outputs[""] / "result.csv", outputs["--stream"] / "result.csv", shallow=False)
+    streamed = json.loads((outputs["--stream"] / "metrics.json").read_text())
+    assert streamed["metrics"] is None and "not computed" in streamed["note"]
+    assert streamed["metadata"]["n_rows"] == 2001
+    assert sorted(p.name for p in outputs["--stream"].iterdir()) == ["metrics.json", "result.csv"]
+    assert [p.name for p in tmp_path.iterdir() if ".csv" in p.name] == []  # the streamed file moved in
