@@ -54,6 +54,7 @@ class AntiSlipController(Fmi2Slave):
         self.inputs = {name: start for name, _u, _d, start in INPUTS}
         self._out = None  # output and input values (_values); None when they must be recomputed
         self._initialised = False
+        self._step_size = self._samples = None  # last communication step [s] and its samples per step
         self.variables = AdapterVariables(self)
         self.variables.parameters(ControllerParameters, lambda name: getattr(self.ctrl.params, name),
                                   self._set_parameter)
@@ -70,6 +71,7 @@ class AntiSlipController(Fmi2Slave):
         # afterwards only tunable parameters can change, checked against the whole set
         self.ctrl.set_parameter(name, value, apply=self._initialised)
         self._out = None
+        self._step_size = None  # the sampling period may have changed
 
     def _set_input(self, name: str, value: float) -> None:
         value = float(value)
@@ -101,7 +103,9 @@ class AntiSlipController(Fmi2Slave):
         self._initialised = True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        n = self.ctrl.params.samples_per_step(step_size)
+        if step_size != self._step_size:  # checked once per step size, not every step
+            self._samples, self._step_size = self.ctrl.params.samples_per_step(step_size), step_size
+        n = self._samples
         i, w, u_r = self.inputs["i"], self.inputs["w"], self.inputs["u_r"]
         for _ in range(n):  # n samples per step: the inputs are held over the step
             self.ctrl.update(i, w, u_r)

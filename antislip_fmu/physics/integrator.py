@@ -10,6 +10,11 @@ generic vector code in CPython, and the per-step cost of the plant is a product 
 Error control: the local error estimate of the embedded 4th-order solution is scaled per state by
 ``atol_j + rtol max(|y_j|, |y_j,new|)``; a step is accepted when the RMS of the scaled error is at
 most 1 (Hairer, Norsett & Wanner, Solving ODEs I, II.4). The quadratures do not steer the step.
+
+Step size over a call: the step carried from the previous call is used up to ``max_substep``; when
+the rest of the interval needs two steps of it, two equal steps are taken instead of a long one and
+a short rest (same count, each further from the error limit, so fewer rejections), and a step cut
+short by the interval's end may enlarge the carried step but not shrink it.
 """
 
 from __future__ import annotations
