@@ -83,6 +83,9 @@ def _fast_getter(kind):
     convert = {Real: float, Integer: int, Boolean: bool}[kind]
 
     def get(self, vrs):
+        last = self.__dict__.get(attribute)
+        if last is not None and vrs is last.source:  # the host's list of the previous call: no lookup
+            return last.run()
         return _cached(self, attribute, vrs, _compile_get, kind, convert).run()
 
     get.__doc__ = f"Values of the {kind.__name__} variables ``vrs`` (a list of value references)."
@@ -119,7 +122,9 @@ def _fast_setter(kind):
         return _Access(vrs, tuple(variables[vr].setter for vr in vrs))
 
     def set_(self, vrs, values):
-        for setter, value in zip(_cached(self, attribute, vrs, compile_set).run, values):
+        last = self.__dict__.get(attribute)
+        setters = last.run if last is not None and vrs is last.source else _cached(self, attribute, vrs, compile_set).run
+        for setter, value in zip(setters, values):
             setter(value)
 
     set_.__doc__ = f"Set the {kind.__name__} variables ``vrs`` to ``values`` (lists of equal length)."

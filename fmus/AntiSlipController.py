@@ -59,8 +59,8 @@ class AntiSlipController(Fmi2Slave):
         self.variables.parameters(ControllerParameters, lambda name: getattr(self.ctrl.params, name),
                                   self._set_parameter)
         for name, unit, text, _start in INPUTS:
-            self.variables.real_input(name, unit, text, lambda n=name: self.inputs[n],
-                                      lambda value, n=name: self._set_input(n, value))
+            self.variables.real_input(name, unit, text, partial(self.inputs.__getitem__, name),
+                                      partial(self._set_input, name))
         for k, (name, python_type, unit, text, depends) in enumerate(OUTPUTS):
             self.variables.output(name, unit, text, partial(self._value, k), depends_on=depends,
                                   kind=FMI_TYPES[python_type])
