@@ -49,7 +49,8 @@ def c_caller(work: Path) -> Path:
     import fmpy
 
     exe = work / "fmi_call_cost"
-    subprocess.run(["cc", "-O2", "-Wall", "-Wextra", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
+    subprocess.run(["cc", "-O2", "-Wall", "-Wextra", "-Werror", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
+                    f"-I{ROOT / 'antislip_fmu' / 'native'}",
                     str(HERE / "native" / "fmi_call_cost.c"), "-o", str(exe), "-ldl"], check=True)
     return exe
 

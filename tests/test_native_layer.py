@@ -301,3 +301,27 @@ def test_each_fmu_runs_its_own_bundled_code_and_bundles_nothing_else(built_fmus,
                       n.endswith(own[:-3].replace("/", ".")))
         assert Path(module.__file__).resolve().is_relative_to(folder.resolve())
     assert not any(n.startswith(f"_antislip_{model}_") for n in sys.modules)  # gone with the last instance
+
+
+def test_status_queries_report_the_last_time_and_a_termination_request(cosim_fmus):
+    """fmi2GetRealStatus(fmi2LastSuccessfulTime) and fmi2GetBooleanStatus(fmi2Terminated); every
+    other status is fmi2Discard (never asynchronous); before initialisation a query is an error."""
+    from fmpy.fmi2 import fmi2DoStepStatus, fmi2LastSuccessfulTime, fmi2Terminated
+
+    with logged_fmu(cosim_fmus["Failing"]) as fmu:
+        with pytest.raises(FMICallException) as early:
+            fmu.fmu.getRealStatus(fmi2LastSuccessfulTime)
+        assert early.value.status == 3
+        fmu.initialize({"t_fail": 0.003, "mode": 1})  # do_step returns False from t = 3 ms on
+        for k in range(3):
+            fmu.fmu.doStep(k * 1e-3, 1e-3)
+        assert fmu.fmu.getRealStatus(fmi2LastSuccessfulTime) == pytest.approx(3e-3, abs=1e-15)
+        assert fmu.fmu.getBooleanStatus(fmi2Terminated) is False
+        with pytest.raises(FMICallException) as discard:
+            fmu.fmu.doStep(3e-3, 1e-3)
+        assert discard.value.status == 2
+        assert fmu.fmu.getBooleanStatus(fmi2Terminated) is True
+        assert fmu.fmu.getRealStatus(fmi2LastSuccessfulTime) == pytest.approx(3e-3, abs=1e-15)
+        with pytest.raises(FMICallException) as unavailable:
+            fmu.fmu.getStatus(fmi2DoStepStatus)
+        assert unavailable.value.status == 2

@@ -874,45 +874,32 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 /* ---- FMI: status queries --------------------------------------------------------------------- */
 
-static int status_allowed(Instance *c, const char *call) {
-    return c && allowed(c, call, AFTER_STEP);
-}
-
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    (void)s;
-    (void)value; /* steps are never asynchronous: no status to report */
-    return status_allowed(c, "fmi2GetStatus") ? fmi2Discard : fmi2Error;
+/* A status query: fmi2Error in the wrong state, fmi2OK when the asked-for status is available,
+ * fmi2Discard otherwise (steps are never asynchronous, so only two statuses ever are). */
+static fmi2Status status_query(Instance *c, const char *call, int available) {
+    if (!c || !allowed(c, call, AFTER_STEP)) return fmi2Error;
+    return available ? fmi2OK : fmi2Discard;
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component component, const fmi2StatusKind s, fmi2Real *value) {
     Instance *c = component;
-    if (!status_allowed(c, "fmi2GetRealStatus")) return fmi2Error;
-    if (s != fmi2LastSuccessfulTime || !value) return fmi2Discard;
-    *value = c->time;
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    (void)s;
-    (void)value;
-    return status_allowed(c, "fmi2GetIntegerStatus") ? fmi2Discard : fmi2Error;
+    fmi2Status status = status_query(c, "fmi2GetRealStatus", s == fmi2LastSuccessfulTime && value);
+    if (status == fmi2OK) *value = c->time;
+    return status;
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component component, const fmi2StatusKind s, fmi2Boolean *value) {
     Instance *c = component;
-    if (!status_allowed(c, "fmi2GetBooleanStatus")) return fmi2Error;
-    if (s != fmi2Terminated || !value) return fmi2Discard;
-    *value = c->terminate_requested ? fmi2True : fmi2False;
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    (void)s;
-    (void)value;
-    return status_allowed(c, "fmi2GetStringStatus") ? fmi2Discard : fmi2Error;
+    fmi2Status status = status_query(c, "fmi2GetBooleanStatus", s == fmi2Terminated && value);
+    if (status == fmi2OK) *value = c->terminate_requested ? fmi2True : fmi2False;
+    return status;
 }
 
 /* ---- FMI: what these models do not provide (the model description says so) ----------------- */
+
+/* These functions refuse whatever they are given: their arguments are unused by design. */
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wunused-parameter"
 
 static fmi2Status unsupported(fmi2Component component, const char *call, const char *flag) {
     Instance *c = component;
@@ -920,74 +907,63 @@ static fmi2Status unsupported(fmi2Component component, const char *call, const c
     return fmi2Error;
 }
 
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+    return status_query(c, "fmi2GetStatus", 0);
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
+    return status_query(c, "fmi2GetIntegerStatus", 0);
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
+    return status_query(c, "fmi2GetStringStatus", 0);
+}
+
 #define NO_STATE "canGetAndSetFMUstate=\"false\""
 #define NO_SERIAL "canSerializeFMUstate=\"false\""
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
-    (void)state;
     return unsupported(c, "fmi2GetFMUstate", NO_STATE);
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
-    (void)state;
     return unsupported(c, "fmi2SetFMUstate", NO_STATE);
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
-    (void)state;
     return unsupported(c, "fmi2FreeFMUstate", NO_STATE);
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
-    (void)state;
-    (void)size;
     return unsupported(c, "fmi2SerializedFMUstateSize", NO_SERIAL);
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
-    (void)state;
-    (void)bytes;
-    (void)size;
     return unsupported(c, "fmi2SerializeFMUstate", NO_SERIAL);
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {
-    (void)bytes;
-    (void)size;
-    (void)state;
     return unsupported(c, "fmi2DeSerializeFMUstate", NO_SERIAL);
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference unknown[], size_t nUnknown,
                                         const fmi2ValueReference known[], size_t nKnown, const fmi2Real dvKnown[],
                                         fmi2Real dvUnknown[]) {
-    (void)unknown;
-    (void)nUnknown;
-    (void)known;
-    (void)nKnown;
-    (void)dvKnown;
-    (void)dvUnknown;
     return unsupported(c, "fmi2GetDirectionalDerivative", "providesDirectionalDerivative=\"false\"");
 }
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[]) {
-    (void)vr;
-    (void)nvr;
-    (void)order;
-    (void)value;
     return unsupported(c, "fmi2SetRealInputDerivatives", "canInterpolateInputs=\"false\"");
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[]) {
-    (void)vr;
-    (void)nvr;
-    (void)order;
-    (void)value;
     return unsupported(c, "fmi2GetRealOutputDerivatives", "maxOutputDerivativeOrder=\"0\"");
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) {
     return unsupported(c, "fmi2CancelStep", "canRunAsynchronuously=\"false\"");
 }
+
+#pragma GCC diagnostic pop

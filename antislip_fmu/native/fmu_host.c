@@ -5,26 +5,10 @@
  * seconds from t = 0, prints "vr=value" for each Real value reference given, terminates, frees
  * and unloads it. Every log message goes to stderr. Exit code 0 on success, 1 on any FMI failure.
  */
-#include <dlfcn.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 
-#include "fmi2Functions.h"
-
-static void logger(fmi2ComponentEnvironment environment, fmi2String instance, fmi2Status status,
-                   fmi2String category, fmi2String message, ...) {
-    (void)environment;
-    va_list args;
-    va_start(args, message);
-    fprintf(stderr, "[%s|%d|%s] ", instance, (int)status, category);
-    vfprintf(stderr, message, args);
-    fputc('\n', stderr);
-    va_end(args);
-}
-
-#define LOAD(name) name##TYPE *name = (name##TYPE *)dlsym(library, #name); \
-    if (!name) { fprintf(stderr, "missing symbol %s\n", #name); return 1; }
+#include "host_support.h"
 
 #define CHECK(call) if ((call) > fmi2Warning) { fprintf(stderr, "%s failed\n", #call); return 1; }
 
@@ -33,15 +17,12 @@ int main(int argc, char **argv) {
         fprintf(stderr, "usage: %s LIBRARY RESOURCE_URI GUID STEPS STEP_SIZE [VR ...]\n", argv[0]);
         return 2;
     }
-    void *library = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!library) {
-        fprintf(stderr, "dlopen: %s\n", dlerror());
-        return 1;
-    }
+    void *library = open_library(argv[1]);
+    if (!library) return 1;
     LOAD(fmi2Instantiate) LOAD(fmi2SetupExperiment) LOAD(fmi2EnterInitializationMode)
     LOAD(fmi2ExitInitializationMode) LOAD(fmi2DoStep) LOAD(fmi2GetReal) LOAD(fmi2Terminate)
     LOAD(fmi2FreeInstance)
-    fmi2CallbackFunctions callbacks = {logger, NULL, NULL, NULL, NULL};
+    fmi2CallbackFunctions callbacks = {host_logger, NULL, NULL, NULL, NULL};
     fmi2Component instance = fmi2Instantiate("host", fmi2CoSimulation, argv[3], argv[2], &callbacks,
                                              fmi2False, fmi2False);
     if (!instance) {

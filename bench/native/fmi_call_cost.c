@@ -4,17 +4,11 @@
  * After initialisation, times CALLS calls each of fmi2GetReal(GET_VR), fmi2SetReal(SET_VR) and
  * fmi2DoStep(1 ms), and prints "get_real_ns=...", "set_real_ns=...", "do_step_ns=..." per call.
  */
-#include <dlfcn.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <time.h>
 
-#include "fmi2Functions.h"
-
-static void logger(fmi2ComponentEnvironment e, fmi2String i, fmi2Status s, fmi2String c, fmi2String m, ...) {
-    (void)e;
-    fprintf(stderr, "[%s|%d|%s] %s\n", i, (int)s, c, m);
-}
+#include "host_support.h"
 
 static double now_ns(void) {
     struct timespec t;
@@ -22,22 +16,16 @@ static double now_ns(void) {
     return t.tv_sec * 1e9 + t.tv_nsec;
 }
 
-#define LOAD(name) name##TYPE *name = (name##TYPE *)dlsym(library, #name); \
-    if (!name) { fprintf(stderr, "missing %s\n", #name); return 1; }
-
 int main(int argc, char **argv) {
     if (argc != 7) {
         fprintf(stderr, "usage: %s LIBRARY RESOURCE_URI GUID CALLS GET_VR SET_VR\n", argv[0]);
         return 2;
     }
-    void *library = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!library) {
-        fprintf(stderr, "dlopen: %s\n", dlerror());
-        return 1;
-    }
+    void *library = open_library(argv[1]);
+    if (!library) return 1;
     LOAD(fmi2Instantiate) LOAD(fmi2SetupExperiment) LOAD(fmi2EnterInitializationMode)
     LOAD(fmi2ExitInitializationMode) LOAD(fmi2DoStep) LOAD(fmi2GetReal) LOAD(fmi2SetReal) LOAD(fmi2FreeInstance)
-    fmi2CallbackFunctions callbacks = {logger, NULL, NULL, NULL, NULL};
+    fmi2CallbackFunctions callbacks = {host_logger, NULL, NULL, NULL, NULL};
     fmi2Component c = fmi2Instantiate("bench", fmi2CoSimulation, argv[3], argv[2], &callbacks, fmi2False, fmi2False);
     if (!c) return 1;
     long calls = atol(argv[4]);
