@@ -1,6 +1,7 @@
 """The ``antislip`` command line: thin subcommands over the library.
 
-Exit codes: 0 success, 1 a simulation or build failed, 2 bad input (scenario, parameter, path).
+Exit codes: 0 success, 1 a simulation or build failed, 2 bad input (scenario, study, parameter, path),
+130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from pathlib import Path
 from . import __version__
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_INTERRUPTED = 130  # Ctrl-C, as a shell reports SIGINT
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
@@ -88,6 +90,32 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .progress import ProgressBar
+    from .studies import load_study, run_study
+
+    out_dir = args.output if args.output is not None else Path("out") / Path(args.study).stem
+    try:
+        study = load_study(args.study)
+        bar = None if args.quiet else ProgressBar(study.name, delay=0.0, unit="runs")
+        report = run_study(study, out_dir, workers=args.workers, scheduler=args.scheduler, fmu_dir=args.fmu_dir,
+                           keep_results=args.keep_results, progress=bar, stream=None if args.quiet else sys.stderr)
+    except _known_failures() as exc:
+        return _report("sweep", exc)
+    except KeyboardInterrupt:
+        print(f"antislip sweep: interrupted; the finished runs are kept in {out_dir}; "
+              f"the same command resumes the study", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    for note in report.notes:
+        print(f"antislip sweep: {note}", file=sys.stderr)
+    if report.failed:
+        print(f"antislip sweep: {len(report.failed)} of {report.total} runs failed (status and error columns): "
+              f"{', '.join(report.failed[:10])}{' ...' if len(report.failed) > 10 else ''}", file=sys.stderr)
+    for path in report.tables + report.figures:
+        print(path)
+    return EXIT_OK
+
+
 def make_parser() -> argparse.ArgumentParser:
     """The argument parser with all subcommands."""
     parser = argparse.ArgumentParser(prog="antislip", description=__doc__.splitlines()[0])
@@ -112,6 +140,19 @@ def make_parser() -> argparse.ArgumentParser:
     demo.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
     demo.add_argument("--scenarios", type=Path, default=None, help="folder of the scenario files")
     demo.set_defaults(handler=_cmd_demo)
+
+    sweep = commands.add_parser("sweep", help="run a study (sweep or Monte Carlo): one row of metrics per run, "
+                                              "figures; resumes an interrupted study")
+    sweep.add_argument("study", help="study TOML file (see scenarios/studies/)")
+    sweep.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: out/<study>)")
+    sweep.add_argument("--workers", type=int, default=None, help="local worker processes (default: CPUs)")
+    sweep.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="run on the Dask cluster of this scheduler (tcp://host:8786 or a scheduler file)")
+    sweep.add_argument("--keep-results", action="store_true", help="keep each run's result.csv and metrics.json "
+                                                                   "in runs/<id>/")
+    sweep.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
+    sweep.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    sweep.set_defaults(handler=_cmd_sweep)
     return parser
 
 

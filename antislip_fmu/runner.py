@@ -64,7 +64,7 @@ def make_master(scenario: Scenario, fmu_paths: Mapping[str, str | os.PathLike],
     """
     from fmpy import read_model_description
 
-    paths = {name: str(scenario.fmus.get(name, fmu_paths[name])) for name in MODELS}
+    paths = {name: str(scenario.fmus[name] if name in scenario.fmus else fmu_paths[name]) for name in MODELS}
     for name, path in paths.items():
         if not Path(path).is_file():
             raise ScenarioError(f"{scenario.source}: fmus.{name}: FMU file {path!r} does not exist")

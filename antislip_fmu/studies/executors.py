@@ -1,0 +1,190 @@
+"""Where a study's runs execute: a local pool of worker processes, or a Dask distributed cluster.
+
+Both take :class:`~.task.RunTask` objects and the :class:`~.task.FmuPayload`, and yield one
+:class:`~.task.RunOutcome` per task as the runs finish (in completion order). Each run executes in
+a worker process, never in the driver: FMUs loaded into one process share one Python interpreter
+and its lock, and a crashing FMU takes only its worker down.
+
+A worker that dies (a crash, a kill, a lost machine) does not end the study. Locally, the runs that
+were in flight are run again, one at a time, so that the run that kills its worker is known; it is
+recorded as failed, the others complete. On Dask the scheduler reruns the tasks of a lost worker by
+itself and gives up on a task after its ``allowed-failures`` (``KilledWorker``); that run is
+recorded as failed.
+"""
+
+from __future__ import annotations
+
+import collections
+import multiprocessing
+import signal
+import uuid
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Callable, Iterable, Iterator
+
+from .study import StudyError
+from .task import FAILED, FmuPayload, RunOutcome, RunTask, execute_run, worker_version
+
+#: What a worker runs for one task (replaceable for tests).
+TaskFunction = Callable[[RunTask, FmuPayload], RunOutcome]
+
+#: Hint printed when the optional dependencies of studies are missing.
+INSTALL_HINT = "pip install 'antislip-fmu[studies]'"
+
+
+def _ignore_interrupts() -> None:
+    """Worker initializer: Ctrl-C is the driver's to handle (it stops the workers)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _context():
+    """forkserver where the platform has it (workers start from a clean, preloaded process and end
+    without interpreter teardown), else spawn."""
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload(["antislip_fmu.runner", "antislip_fmu.studies.task"])
+        return context
+    return multiprocessing.get_context("spawn")
+
+
+class LocalPool:
+    """Runs on this machine in ``workers`` separate processes (see the module docstring).
+
+    Use as a context manager; leaving it stops the workers (also on Ctrl-C).
+    """
+
+    def __init__(self, workers: int):
+        if workers < 1:
+            raise StudyError(f"--workers: must be >= 1, got {workers}")
+        self.workers = workers
+        self._pool: ProcessPoolExecutor | None = None
+
+    def __enter__(self) -> "LocalPool":
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self._stop()
+
+    def describe(self) -> str:
+        """``"local pool of N worker processes"``."""
+        return f"local pool of {self.workers} worker process{'es' if self.workers > 1 else ''}"
+
+    def _start(self) -> ProcessPoolExecutor:
+        self._stop()
+        self._pool = ProcessPoolExecutor(self.workers, mp_context=_context(), initializer=_ignore_interrupts)
+        return self._pool
+
+    def _stop(self) -> None:
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        processes = list(getattr(pool, "_processes", {}).values())  # no public way before Python 3.14
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            if process.is_alive():
+                process.terminate()
+        for process in processes:
+            process.join(5)
+
+    def run(self, tasks: Iterable[RunTask], payload: FmuPayload,
+            function: TaskFunction = execute_run) -> Iterator[RunOutcome]:
+        """Yield the outcome of every task as it finishes; at most ``workers`` runs are in flight."""
+        waiting = collections.deque(tasks)
+        suspects: collections.deque[RunTask] = collections.deque()  # in flight when a worker died
+        pool = self._start()
+        in_flight: dict = {}
+        while waiting or suspects or in_flight:
+            isolating = bool(suspects)
+            source, limit = (suspects, 1) if isolating else (waiting, self.workers)
+            while source and len(in_flight) < limit:
+                task = source.popleft()
+                in_flight[pool.submit(function, task, payload)] = task
+            done, _running = wait(in_flight, return_when=FIRST_COMPLETED)
+            broken = False
+            for future in done:
+                task = in_flight.pop(future)
+                try:
+                    yield future.result()
+                except BrokenProcessPool:
+                    broken = True
+                    if isolating:
+                        yield RunOutcome(task.run_id, FAILED, "the worker process died while running it "
+                                                              "(it also died when run alone)")
+                    else:
+                        suspects.append(task)
+                except Exception as exc:  # the outcome could not come back (e.g. not picklable)
+                    yield RunOutcome(task.run_id, FAILED, f"{type(exc).__name__}: {exc}")
+            if broken:
+                suspects.extend(in_flight.values())
+                in_flight.clear()
+                pool = self._start()
+
+
+class DaskCluster:
+    """Runs on a Dask distributed cluster at ``address`` (``tcp://host:8786``, or a scheduler file).
+
+    The FMUs are sent to every worker once (``scatter``, ``broadcast=True``) and each run is one
+    task; the workers need this package installed, in the driver's version, and nothing else.
+
+    Raises:
+        StudyError: Dask is not installed, the scheduler cannot be reached, it has no workers, or a
+            worker lacks this package or has another version.
+    """
+
+    def __init__(self, address: str, timeout: float = 30.0):
+        try:
+            from distributed import Client
+        except ImportError:
+            raise StudyError(f"--scheduler: needs Dask distributed ({INSTALL_HINT})") from None
+        option = {"scheduler_file": address} if address.endswith(".json") else {"address": address}
+        try:
+            self.client = Client(**option, timeout=timeout, set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise StudyError(f"--scheduler {address}: cannot connect to the Dask scheduler ({exc})") from None
+        try:
+            self.client.wait_for_workers(1, timeout=timeout)
+            versions = self.client.run(worker_version)
+        except Exception as exc:  # a timeout, or a worker that cannot import this package
+            self.client.close()
+            raise StudyError(f"--scheduler {address}: the cluster's workers cannot run studies "
+                             f"({type(exc).__name__}: {exc}); install antislip-fmu on every worker") from None
+        from .. import __version__
+
+        wrong = {worker: version for worker, version in versions.items() if version != __version__}
+        if wrong:
+            self.client.close()
+            raise StudyError(f"--scheduler {address}: workers run other versions of antislip-fmu "
+                             f"({wrong}); this driver is {__version__}")
+        self.address = address
+
+    def __enter__(self) -> "DaskCluster":
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.client.close()
+
+    def describe(self) -> str:
+        """``"Dask cluster at ADDRESS (N workers)"``."""
+        return f"Dask cluster at {self.address} ({len(self.client.scheduler_info()['workers'])} workers)"
+
+    def run(self, tasks: Iterable[RunTask], payload: FmuPayload,
+            function: TaskFunction = execute_run) -> Iterator[RunOutcome]:
+        """Submit every task, yield the outcomes as they finish; unfinished tasks are cancelled when
+        the iteration stops early (Ctrl-C)."""
+        from distributed import as_completed
+
+        shared = self.client.scatter(payload, broadcast=True, hash=False)
+        session = uuid.uuid4().hex[:8]  # keys never collide with an interrupted earlier session's
+        futures = {self.client.submit(function, task, shared, key=f"antislip-run-{task.run_id}-{session}",
+                                      pure=False): task for task in tasks}
+        try:
+            for future in as_completed(futures):
+                task = futures.pop(future)
+                try:
+                    yield future.result()
+                except Exception as exc:  # KilledWorker: the worker died on each try
+                    yield RunOutcome(task.run_id, FAILED, f"{type(exc).__name__}: {exc}")
+                future.release()
+        finally:
+            self.client.cancel(list(futures))
+            shared.release()

@@ -1,0 +1,114 @@
+"""Summary figures of a study: metrics against a varied field, one line per value of another, one
+panel per value of a third (side by side).
+
+Runs that differ only in fields the figure does not show (random draws, a field left out) are
+drawn as their mean with a band from their smallest to their largest value. Failed runs are left
+out. Figures are returned, never shown; :func:`antislip_fmu.plots.save_figures` writes them.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable, Mapping
+
+from ..plots import plt  # the plotting module selects the non-interactive backend
+from .study import FigureSpec
+from .task import OK
+
+
+def _distinct(values: Iterable[Any]) -> list[Any]:
+    """The distinct values in order of first appearance."""
+    seen: list[Any] = []
+    for value in values:
+        if value not in seen:
+            seen.append(value)
+    return seen
+
+
+def _matches(record: Mapping[str, Any], where: Mapping[str, Any]) -> bool:
+    for name, wanted in where.items():
+        allowed = wanted if isinstance(wanted, list) else [wanted]
+        if record.get(name) not in allowed:
+            return False
+    return True
+
+
+def _number(value: Any) -> float:
+    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else math.nan
+
+
+def summary_figure(spec: FigureSpec, records: list[Mapping[str, Any]], title: str = "") -> tuple[Any, list[str]]:
+    """Draw one summary figure from the table's records (flat rows: field and metric columns).
+
+    Returns:
+        the figure (None when no successful run matches), and notes on what was left out (a metric
+        that no run reported).
+    """
+    chosen = [r for r in records if r.get("status") == OK and _matches(r, spec.where)]
+    if not chosen:
+        return None, [f"figure {spec.name}: no successful run matches it; not drawn"]
+    notes = []
+    metrics = [m for m in spec.y if any(m in r for r in chosen)]
+    for missing in sorted(set(spec.y) - set(metrics)):
+        known = sorted({k for r in chosen for k in r} - {"run_id", "status", "error"})
+        notes.append(f"figure {spec.name}: no run has the metric {missing!r}; columns: {', '.join(known)}")
+    if not metrics:
+        return None, notes
+    panels = _distinct(r.get(spec.panels) for r in chosen) if spec.panels else [None]
+    lines = _distinct(r.get(spec.lines) for r in chosen) if spec.lines else [None]
+    categorical = any(isinstance(r.get(spec.x), str) for r in chosen)
+    x_order = _distinct(r.get(spec.x) for r in chosen)
+    if not categorical:
+        x_order.sort()
+    fig, axes = plt.subplots(len(metrics), len(panels), squeeze=False, sharex=True, sharey="row",
+                             figsize=(4.0 * len(panels) + 0.8, 2.9 * len(metrics) + 0.9))
+    aggregated = False
+    for row, metric in enumerate(metrics):
+        for column, panel in enumerate(panels):
+            ax = axes[row][column]
+            for line in lines:
+                groups = {x: [_number(r.get(metric)) for r in chosen
+                              if r.get(spec.x) == x and (spec.panels is None or r.get(spec.panels) == panel)
+                              and (spec.lines is None or r.get(spec.lines) == line)] for x in x_order}
+                xs = [x for x in x_order if groups[x]]
+                if not xs:
+                    continue
+                positions = [x_order.index(x) for x in xs] if categorical else xs
+                means = [sum(groups[x]) / len(groups[x]) for x in xs]
+                label = f"{spec.lines} = {line}" if spec.lines else metric
+                (drawn,) = ax.plot(positions, means, marker="o", markersize=3.5, label=label)
+                if any(len(groups[x]) > 1 for x in xs):
+                    aggregated = True
+                    ax.fill_between(positions, [min(groups[x]) for x in xs], [max(groups[x]) for x in xs],
+                                    color=drawn.get_color(), alpha=0.15, linewidth=0)
+            if categorical:
+                ax.set_xticks(range(len(x_order)), [str(x) for x in x_order])
+            ax.grid(True, alpha=0.3)
+            if row == 0 and spec.panels:
+                ax.set_title(f"{spec.panels} = {panel}", fontsize="medium")
+            if column == 0:
+                ax.set_ylabel(metric)
+            if row == len(metrics) - 1:
+                ax.set_xlabel(spec.x)
+    if spec.lines:
+        axes[0][0].legend(fontsize="small", loc="best")
+    heading = title or spec.name
+    if spec.where:
+        heading += " (" + ", ".join(f"{k} = {v}" for k, v in spec.where.items()) + ")"
+    if aggregated:
+        heading += "\nline: mean, band: range over the runs that differ in fields not shown"
+    fig.suptitle(heading, fontsize="medium")
+    fig.tight_layout()
+    return fig, notes
+
+
+def summary_figures(specs: Iterable[FigureSpec], records: list[Mapping[str, Any]],
+                    title: str = "") -> tuple[dict[str, Any], list[str]]:
+    """All figures of a study: name -> figure, and the notes of :func:`summary_figure`."""
+    figures, notes = {}, []
+    for spec in specs:
+        figure, spec_notes = summary_figure(spec, records, title)
+        notes += spec_notes
+        if figure is not None:
+            figures[spec.name] = figure
+    return figures, notes

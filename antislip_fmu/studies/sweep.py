@@ -1,0 +1,168 @@
+"""Running a study: plan, skip what is done, execute the rest, write the table and the figures.
+
+:func:`run_study` is the Python API behind ``antislip sweep``. Everything that can be wrong with the
+study file is found before the first run. Each finished run is appended to the journal at once, so
+the same call after an interruption (Ctrl-C, a killed driver, a lost worker) runs only what is left.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, TextIO
+
+from .expand import PlannedRun, plan_runs, run_document
+from .study import Study, StudyError, load_study
+from .table import JOURNAL, Journal, check_manifest, flatten, table_columns, write_tables
+from .task import FAILED, FmuPayload, RunOutcome, RunTask
+
+#: Folder of the kept result files of each run, inside the output folder.
+RUNS_DIR = "runs"
+
+
+@dataclass
+class StudyReport:
+    """What a finished :func:`run_study` did.
+
+    Attributes:
+        total: runs in the study; ``ran``: run by this call; ``skipped``: found in the journal.
+        failed: run ids whose row has status failed (this call's and earlier ones).
+        tables: the Parquet and CSV paths; ``figures``: the summary figure paths.
+        notes: remarks for the user (a figure's metric that no run has).
+    """
+
+    total: int
+    ran: int
+    skipped: int
+    failed: list[str]
+    tables: list[Path]
+    figures: list[Path] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def study_fmus(study: Study, fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
+    """The FMU files of a study (instance name -> path): the base scenario's ``[fmus]``, else the
+    built ones in ``fmu_dir`` (default ``fmus/``, built there if missing or stale)."""
+    from ..runner import MODELS, ensure_fmus
+
+    paths = {name: Path(path) for name, path in study.base_scenario.fmus.items()}
+    if set(MODELS) - set(paths):
+        built = ensure_fmus(fmu_dir)
+        paths = {name: paths.get(name, built[name]) for name in MODELS}
+    for name, path in paths.items():
+        if not path.is_file():
+            raise StudyError(f"{study.base_path}: fmus.{name}: FMU file {str(path)!r} does not exist")
+    return paths
+
+
+def manifest(study: Study, runs: list[PlannedRun]) -> dict:
+    """What identifies a study's output folder: its name, base scenario and every run's values."""
+    return {"study": study.name, "base": study.base_document,
+            "varied": list(study.varied_fields), "seed": study.seed,
+            "runs": [{"run_id": run.run_id, "values": run.overrides, "sample": run.sample} for run in runs]}
+
+
+def make_row(run: PlannedRun, outcome: RunOutcome, with_sample: bool) -> dict:
+    """The journal row of a finished run."""
+    row = {"run_id": run.run_id, "values": dict(run.overrides)}
+    if with_sample:
+        row["sample"] = run.sample
+    row.update(status=outcome.status, error=outcome.error, wall_time=outcome.wall_time,
+               metrics=dict(outcome.metrics or {}))
+    return row
+
+
+def _write_kept_files(out_dir: Path, outcome: RunOutcome) -> None:
+    from ..cosim.recording import atomic_write
+
+    if not outcome.files:
+        return
+    folder = out_dir / RUNS_DIR / outcome.run_id
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, content in outcome.files.items():
+        with atomic_write(folder / name, "wb") as handle:
+            handle.write(content)
+
+
+def run_study(source: str | os.PathLike | Study, out_dir: str | os.PathLike, workers: int | None = None,
+              scheduler: str | None = None, fmu_dir: str | os.PathLike | None = None,
+              keep_results: bool = False, progress: Callable[[int, int], None] | None = None,
+              stream: TextIO | None = None, executor=None) -> StudyReport:
+    """Run (or resume) a study and write ``out_dir/results.parquet``, ``results.csv`` and the figures.
+
+    Args:
+        source: a study file path, or a loaded :class:`Study`.
+        out_dir: the output folder; a folder of an earlier, interrupted call of the same study
+            resumes it (the runs in its journal are skipped).
+        workers: local worker processes (default: the number of CPUs, at most the runs left).
+        scheduler: address of a Dask scheduler; the runs then execute on its cluster.
+        fmu_dir: folder of the built FMUs (default ``fmus/``), unless the base scenario names them.
+        keep_results: also write each run's ``result.csv`` and ``metrics.json`` into ``out_dir/runs/<id>/``.
+        progress: called with (runs done, runs in total) after each run.
+        stream: where to print one line about the executor (None: quiet).
+        executor: an already open executor (``LocalPool`` or ``DaskCluster``), instead of
+            ``workers``/``scheduler``.
+
+    Returns:
+        a :class:`StudyReport`.
+
+    Raises:
+        StudyError: the study file, the output folder or the scheduler is wrong (before any run).
+        ScenarioError: the base scenario is invalid.
+        KeyboardInterrupt: interrupted; the journal holds every run finished so far.
+    """
+    from .executors import DaskCluster, LocalPool
+
+    study = source if isinstance(source, Study) else load_study(source)
+    runs = plan_runs(study)
+    _check_table_dependency()
+    out_dir = Path(out_dir)
+    payload = FmuPayload.from_paths(study_fmus(study, fmu_dir))
+    check_manifest(out_dir, manifest(study, runs), study.source)
+    journal = Journal(out_dir / JOURNAL)
+    with_sample = study.is_random
+    by_id = {run.run_id: run for run in runs}
+    pending = [run for run in runs if run.run_id not in journal.rows]
+    tasks = [RunTask(run.run_id, run_document(study, run.overrides), f"{study.name}-{run.run_id}", keep_results)
+             for run in pending]
+    if tasks:
+        if executor is None:
+            executor = (DaskCluster(scheduler) if scheduler is not None
+                        else LocalPool(workers or min(os.cpu_count() or 1, len(tasks))))
+        with executor:
+            if stream is not None:
+                stream.write(f"{study.name}: {len(tasks)} of {len(runs)} runs to do on a {executor.describe()}\n")
+            done = len(runs) - len(tasks)
+            if progress is not None:
+                progress(done, len(runs))
+            for outcome in executor.run(tasks, payload):
+                _write_kept_files(out_dir, outcome)  # before the row: a row means its files are there
+                journal.append(make_row(by_id[outcome.run_id], outcome, with_sample))
+                done += 1
+                if progress is not None:
+                    progress(done, len(runs))
+    rows = [journal.rows[run.run_id] for run in runs]
+    tables = write_tables(out_dir, table_columns(study.varied_fields, rows, with_sample), rows)
+    figures, notes = _figures(study, rows, out_dir)
+    return StudyReport(total=len(runs), ran=len(tasks), skipped=len(runs) - len(tasks),
+                       failed=[row["run_id"] for row in rows if row["status"] == FAILED],
+                       tables=tables, figures=figures, notes=notes)
+
+
+def _figures(study: Study, rows: list[dict], out_dir: Path) -> tuple[list[Path], list[str]]:
+    from ..plots import save_figures
+    from .figures import summary_figures
+
+    figures, notes = summary_figures(study.figures, [flatten(row) for row in rows], study.name)
+    return save_figures(figures, out_dir) if figures else [], notes
+
+
+def _check_table_dependency() -> None:
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        from .executors import INSTALL_HINT
+
+        raise StudyError(f"studies write Parquet tables with pyarrow, which is not installed ({INSTALL_HINT})") \
+            from None
