@@ -178,7 +178,7 @@ class DaskCluster:
         futures = {self.client.submit(function, task, shared, key=f"antislip-run-{task.run_id}-{session}",
                                       pure=False): task for task in tasks}
         try:
-            for future in as_completed(futures):
+            for future in as_completed(list(futures), loop=self.client.loop):
                 task = futures.pop(future)
                 try:
                     yield future.result()

@@ -1,0 +1,216 @@
+"""Studies that run: rows equal single ``antislip run`` calls, Dask equals the local pool, failures are
+recorded, interrupted studies resume without a duplicate or lost row."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import pickle
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from antislip_fmu.studies import load_study, run_study
+from antislip_fmu.studies.executors import LocalPool
+from antislip_fmu.studies.expand import plan_runs, run_document
+from antislip_fmu.studies.figures import summary_figure
+from antislip_fmu.studies.table import read_table
+from antislip_fmu.studies.task import FmuPayload, RunTask, execute_run
+from study_helpers import die_on_run_0002
+
+STUDIES = Path(__file__).parent / "studies"
+ROOT = Path(__file__).resolve().parents[1]
+ANTISLIP = [sys.executable, "-m", "antislip_fmu.cli"]
+NOT_COMPARED = {"wall_time"}  # the only column that differs between two runs of the same values
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(built_fmus) -> Path:
+    return built_fmus["AntiSlipPlant"].parent
+
+
+@pytest.fixture(scope="module")
+def local_rows(fmu_dir, tmp_path_factory) -> list[dict]:
+    """The 12-run test study on the local pool of 2 workers, its rows."""
+    out = tmp_path_factory.mktemp("local")
+    report = run_study(STUDIES / "modes_masses_gains.toml", out, workers=2, fmu_dir=fmu_dir)
+    assert report.total == report.ran == 12 and not report.failed
+    return read_table(out / "results.parquet")
+
+
+def comparable(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in row.items() if k not in NOT_COMPARED} for row in rows]
+
+
+def antislip(*args, timeout=600, **kwargs):
+    return subprocess.run(ANTISLIP + [str(a) for a in args], capture_output=True, text=True, timeout=timeout,
+                          cwd=ROOT, **kwargs)
+
+
+def test_rows_equal_single_antislip_run_calls_of_the_same_values(local_rows, fmu_dir, tmp_path):
+    base = (STUDIES / "base.toml").read_text()
+    assert len(local_rows) == 12
+    for row in local_rows:
+        assert row["status"] == "ok" and row["error"] == "" and row["wall_time"] > 0
+        scenario = tmp_path / f"run{row['run_id']}.toml"  # the run's values written by hand, as a user would
+        scenario.write_text(base + f"[plant]\nM = {row['plant.M']!r}\n[controller]\nmode = '{row['controller.mode']}'\n"
+                                   f"K_fb = {row['controller.K_fb']!r}\n")
+        single = antislip("run", scenario, "-o", tmp_path / row["run_id"], "--fmu-dir", fmu_dir, "-q")
+        assert single.returncode == 0, single.stderr
+        expected = json.loads((tmp_path / row["run_id"] / "metrics.json").read_text())["metrics"]
+        assert set(expected) <= set(row)
+        for name, value in expected.items():  # exactly equal (NaN where both are NaN)
+            assert value == row[name] or (math.isnan(value) and math.isnan(row[name])), (row["run_id"], name)
+    modes = {row["controller.mode"]: row for row in local_rows if row["plant.M"] == 0.08 and row["sample"] == 0}
+    assert modes["open_loop"]["peak_slip_after_0.1s"] > 2 * modes["adaptive"]["peak_slip_after_0.1s"]
+
+
+def test_dask_local_cluster_of_two_workers_gives_the_same_rows(local_rows, fmu_dir, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  silence_logs=40) as cluster:
+        report = run_study(STUDIES / "modes_masses_gains.toml", tmp_path, scheduler=cluster.scheduler_address,
+                           fmu_dir=fmu_dir)
+    assert report.ran == 12 and not report.failed
+    assert comparable(read_table(tmp_path / "results.parquet")) == comparable(local_rows)
+
+
+def test_a_run_gets_the_fmus_as_bytes_not_as_driver_paths(fmu_dir, tmp_path):
+    copies = tmp_path / "driver_fmus"
+    shutil.copytree(fmu_dir, copies)
+    payload = FmuPayload.from_paths({"plant": copies / "AntiSlipPlant.fmu",
+                                     "controller": copies / "AntiSlipController.fmu"})
+    study = load_study(STUDIES / "modes_masses_gains.toml")
+    run = plan_runs(study)[0]
+    task = RunTask(run.run_id, run_document(study, run.overrides), "t", keep_result=True)
+    shutil.rmtree(copies)  # nothing of the driver's files is left to read
+    assert str(copies).encode() not in pickle.dumps((task, payload))
+    outcome = execute_run(task, payload)
+    assert outcome.status == "ok", outcome.error
+    assert {"result.csv", "metrics.json"} <= set(outcome.files)
+    assert json.loads(outcome.files["metrics.json"])["metrics"]["distance"] == outcome.metrics["distance"]
+
+
+def test_a_failing_run_in_the_middle_is_recorded_and_the_study_completes(fmu_dir, tmp_path):
+    run = antislip("sweep", STUDIES / "one_bad_combination.toml", "-o", tmp_path, "--fmu-dir", fmu_dir,
+                   "--workers", "2", "--keep-results", "-q")
+    assert run.returncode == 0, run.stderr
+    assert "2 of 8 runs failed (status and error columns): 0003, 0007" in run.stderr
+    rows = read_table(tmp_path / "results.parquet")
+    assert [r["status"] for r in rows] == ["ok", "ok", "ok", "failed"] * 2
+    for row in rows[3], rows[7]:
+        assert row["error"].startswith("invalid scenario: scenario.stop_time: 0.06 s is not a whole number of steps")
+        assert row["distance"] is None and not (tmp_path / "runs" / row["run_id"]).exists()
+    kept = json.loads((tmp_path / "runs" / "0002" / "metrics.json").read_text())["metrics"]
+    assert kept["distance"] == rows[2]["distance"] and (tmp_path / "runs" / "0002" / "result.csv").is_file()
+    csv_header = (tmp_path / "results.csv").read_text().splitlines()[0].split(",")
+    assert csv_header[:7] == ["run_id", "controller.mode", "scenario.step_size", "scenario.stop_time", "status",
+                              "error", "wall_time"]
+
+
+def test_a_worker_that_dies_fails_only_its_own_run(fmu_dir):
+    study = load_study(STUDIES / "modes_masses_gains.toml")
+    payload = FmuPayload.from_paths({"plant": fmu_dir / "AntiSlipPlant.fmu",
+                                     "controller": fmu_dir / "AntiSlipController.fmu"})
+    tasks = [RunTask(run.run_id, run_document(study, run.overrides), "t") for run in plan_runs(study)[:6]]
+    with LocalPool(2) as pool:
+        outcomes = {o.run_id: o for o in pool.run(tasks, payload, function=die_on_run_0002)}
+    assert sorted(outcomes) == [t.run_id for t in tasks]
+    assert outcomes["0002"].status == "failed" and "worker process died" in outcomes["0002"].error
+    assert all(o.status == "ok" for k, o in outcomes.items() if k != "0002")
+
+
+def _interrupt_and_resume(tmp_path, fmu_dir, how: int) -> tuple[int, subprocess.CompletedProcess]:
+    """Start ``antislip sweep`` on the long study, send ``how`` once 2 rows are written, run it again."""
+    out = tmp_path / "out"
+    command = ANTISLIP + ["sweep", str(STUDIES / "long_runs.toml"), "-o", str(out), "--fmu-dir", str(fmu_dir),
+                          "--workers", "1"]
+    driver = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              start_new_session=True)
+    try:
+        journal = out / "runs.jsonl"
+        deadline = time.monotonic() + 300
+        while not (journal.exists() and journal.read_text().count("\n") >= 2):
+            assert driver.poll() is None and time.monotonic() < deadline, driver.communicate()
+            time.sleep(0.005)
+        os.kill(driver.pid, how)
+        driver.wait(60)
+    finally:
+        time.sleep(0.5)
+        try:  # leftover workers of the killed driver, if any
+            os.killpg(driver.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    written = journal.read_text().count("\n")
+    assert 2 <= written < 12, written
+    again = antislip("sweep", STUDIES / "long_runs.toml", "-o", out, "--fmu-dir", fmu_dir, "--workers", "2")
+    assert again.returncode == 0, again.stderr
+    assert f"{12 - written} of 12 runs to do" in again.stderr
+    return driver.returncode, again
+
+
+def _check_complete(out: Path) -> None:
+    ids = [json.loads(line)["run_id"] for line in (out / "runs.jsonl").read_text().splitlines()]
+    assert sorted(ids) == [f"{k:04d}" for k in range(12)]  # every run once: none twice, none lost
+    rows = read_table(out / "results.parquet")
+    assert [r["plant.noise_seed"] for r in rows] == list(range(1, 13)) and all(r["status"] == "ok" for r in rows)
+    assert len({r["rms_speed_estimate_error"] for r in rows}) == 12  # 12 different noise sequences
+
+
+def test_sigkill_of_the_driver_then_the_same_command_completes_the_study(fmu_dir, tmp_path):
+    code, _again = _interrupt_and_resume(tmp_path, fmu_dir, signal.SIGKILL)
+    assert code == -signal.SIGKILL
+    _check_complete(tmp_path / "out")
+    rerun = antislip("sweep", STUDIES / "long_runs.toml", "-o", tmp_path / "out", "--fmu-dir", fmu_dir)
+    assert rerun.returncode == 0 and "runs to do" not in rerun.stderr  # nothing left: only the table again
+    _check_complete(tmp_path / "out")
+
+
+def test_ctrl_c_stops_the_study_with_exit_130_and_it_resumes(fmu_dir, tmp_path):
+    code, _again = _interrupt_and_resume(tmp_path, fmu_dir, signal.SIGINT)
+    assert code == 130
+    _check_complete(tmp_path / "out")
+
+
+def test_bad_study_file_exits_2_with_one_line_before_any_run(tmp_path):
+    study = tmp_path / "bad.toml"
+    study.write_text(f"[study]\nbase = '{(STUDIES / 'base.toml').as_posix()}'\n"
+                     "[[vary]]\nfield = 'plant.surface'\nvalues = ['snow', 'gravel']\n")
+    run = antislip("sweep", study, "-o", tmp_path / "out")
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+    assert run.stderr.strip() == (f"antislip sweep: {study}: vary[0].values[1]: plant.surface = 'gravel' does not fit "
+                                  "the base scenario base.toml: plant.surface: plant parameter surface = 'gravel' is "
+                                  "not allowed; allowed values: 'paper_snow', 'dry_asphalt', 'wet_asphalt', 'snow', "
+                                  "'ice', 'custom'")
+    assert not (tmp_path / "out").exists()
+
+
+def test_another_study_in_the_same_folder_is_refused(fmu_dir, tmp_path, local_rows):
+    run_study(STUDIES / "one_bad_combination.toml", tmp_path, workers=1, fmu_dir=fmu_dir)
+    run = antislip("sweep", STUDIES / "modes_masses_gains.toml", "-o", tmp_path, "--fmu-dir", fmu_dir)
+    assert run.returncode == 2 and "holds the results of a different study" in run.stderr
+
+
+def test_summary_figure_draws_the_mean_over_the_fields_not_shown(local_rows):
+    spec = load_study(STUDIES / "modes_masses_gains.toml").figures[0]
+    figure, notes = summary_figure(spec, local_rows)
+    assert not notes
+    slip_axes = figure.axes[0]
+    lines = {line.get_label(): line for line in slip_axes.get_lines()}
+    assert set(lines) == {"controller.mode = open_loop", "controller.mode = fixed", "controller.mode = adaptive"}
+    for mode, line in lines.items():
+        np.testing.assert_array_equal(line.get_xdata(), [0.04, 0.08])
+        expected = [np.mean([r["peak_slip_after_0.1s"] for r in local_rows
+                             if r["controller.mode"] == mode.split(" = ")[1] and r["plant.M"] == mass])
+                    for mass in (0.04, 0.08)]
+        np.testing.assert_allclose(line.get_ydata(), expected, rtol=1e-15)
+    import matplotlib.pyplot as plt
+
+    plt.close(figure)
