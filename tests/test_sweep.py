@@ -214,3 +214,24 @@ def test_summary_figure_draws_the_mean_over_the_fields_not_shown(local_rows):
     import matplotlib.pyplot as plt
 
     plt.close(figure)
+
+
+def test_a_dask_task_that_kills_its_workers_becomes_a_failed_row(fmu_dir):
+    distributed = pytest.importorskip("distributed")
+    import dask
+
+    from antislip_fmu.studies.executors import DaskCluster
+
+    study = load_study(STUDIES / "modes_masses_gains.toml")
+    payload = FmuPayload.from_paths({"plant": fmu_dir / "AntiSlipPlant.fmu",
+                                     "controller": fmu_dir / "AntiSlipController.fmu"})
+    tasks = [RunTask(run.run_id, run_document(study, run.overrides), "t") for run in plan_runs(study)[:4]]
+    # 2 tries per task, and one task per single-threaded worker at a time, so that only the task
+    # running on a worker when it dies is charged for its death
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1, "distributed.scheduler.worker-saturation": 1.0}), \
+            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                     silence_logs=50) as cluster, DaskCluster(cluster.scheduler_address) as dask_cluster:
+        outcomes = {o.run_id: o for o in dask_cluster.run(tasks, payload, function=die_on_run_0002)}
+    assert sorted(outcomes) == ["0000", "0001", "0002", "0003"], outcomes
+    assert outcomes["0002"].status == "failed" and outcomes["0002"].error.startswith("KilledWorker"), outcomes["0002"]
+    assert all(o.status == "ok" for k, o in outcomes.items() if k != "0002")

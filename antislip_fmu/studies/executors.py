@@ -32,6 +32,11 @@ TaskFunction = Callable[[RunTask, FmuPayload], RunOutcome]
 INSTALL_HINT = "pip install 'antislip-fmu[studies]'"
 
 
+def _hold(value):
+    """The task that holds the study's FMUs on the cluster (returns its argument)."""
+    return value
+
+
 def _ignore_interrupts() -> None:
     """Worker initializer: Ctrl-C is the driver's to handle (it stops the workers)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -123,8 +128,10 @@ class LocalPool:
 class DaskCluster:
     """Runs on a Dask distributed cluster at ``address`` (``tcp://host:8786``, or a scheduler file).
 
-    The FMUs are sent to every worker once (``scatter``, ``broadcast=True``) and each run is one
-    task; the workers need this package installed, in the driver's version, and nothing else.
+    The FMUs travel once, as the argument of one task that every run depends on (workers fetch its
+    result from each other, and the scheduler recomputes it if every worker holding it is lost);
+    each run is one task. The workers need this package installed, in the driver's version, and
+    nothing else.
 
     Raises:
         StudyError: Dask is not installed, the scheduler cannot be reached, it has no workers, or a
@@ -173,8 +180,10 @@ class DaskCluster:
         the iteration stops early (Ctrl-C)."""
         from distributed import as_completed
 
-        shared = self.client.scatter(payload, broadcast=True, hash=False)
         session = uuid.uuid4().hex[:8]  # keys never collide with an interrupted earlier session's
+        # One task holds the FMUs; workers fetch them from each other once. Unlike scattered data,
+        # a task can be recomputed, so the FMUs survive the loss of every worker that had them.
+        shared = self.client.submit(_hold, payload, key=f"antislip-fmus-{session}", pure=False)
         futures = {self.client.submit(function, task, shared, key=f"antislip-run-{task.run_id}-{session}",
                                       pure=False): task for task in tasks}
         try:

@@ -88,7 +88,7 @@ def _write_kept_files(out_dir: Path, outcome: RunOutcome) -> None:
 def run_study(source: str | os.PathLike | Study, out_dir: str | os.PathLike, workers: int | None = None,
               scheduler: str | None = None, fmu_dir: str | os.PathLike | None = None,
               keep_results: bool = False, progress: Callable[[int, int], None] | None = None,
-              stream: TextIO | None = None, executor=None) -> StudyReport:
+              stream: TextIO | None = None) -> StudyReport:
     """Run (or resume) a study and write ``out_dir/results.parquet``, ``results.csv`` and the figures.
 
     Args:
@@ -101,8 +101,6 @@ def run_study(source: str | os.PathLike | Study, out_dir: str | os.PathLike, wor
         keep_results: also write each run's ``result.csv`` and ``metrics.json`` into ``out_dir/runs/<id>/``.
         progress: called with (runs done, runs in total) after each run.
         stream: where to print one line about the executor (None: quiet).
-        executor: an already open executor (``LocalPool`` or ``DaskCluster``), instead of
-            ``workers``/``scheduler``.
 
     Returns:
         a :class:`StudyReport`.
@@ -117,33 +115,30 @@ def run_study(source: str | os.PathLike | Study, out_dir: str | os.PathLike, wor
     study = source if isinstance(source, Study) else load_study(source)
     runs = plan_runs(study)
     _check_table_dependency()
-    out_dir = Path(out_dir)
+    if workers is not None and workers < 1:
+        raise StudyError(f"--workers: must be >= 1, got {workers}")
     payload = FmuPayload.from_paths(study_fmus(study, fmu_dir))
-    check_manifest(out_dir, manifest(study, runs), study.source)
-    journal = Journal(out_dir / JOURNAL)
-    with_sample = study.is_random
-    by_id = {run.run_id: run for run in runs}
-    pending = [run for run in runs if run.run_id not in journal.rows]
-    tasks = [RunTask(run.run_id, run_document(study, run.overrides), f"{study.name}-{run.run_id}", keep_results)
-             for run in pending]
-    if tasks:
-        if executor is None:
-            executor = (DaskCluster(scheduler) if scheduler is not None
-                        else LocalPool(workers or min(os.cpu_count() or 1, len(tasks))))
-        with executor:
-            if stream is not None:
-                stream.write(f"{study.name}: {len(tasks)} of {len(runs)} runs to do on a {executor.describe()}\n")
-            done = len(runs) - len(tasks)
+    out_dir = Path(out_dir)
+    with (DaskCluster(scheduler) if scheduler is not None
+          else LocalPool(workers or min(os.cpu_count() or 1, len(runs)))) as executor:  # connects first
+        check_manifest(out_dir, manifest(study, runs), study.source)
+        journal = Journal(out_dir / JOURNAL)
+        by_id = {run.run_id: run for run in runs}
+        tasks = [RunTask(run.run_id, run_document(study, run.overrides), f"{study.name}-{run.run_id}", keep_results)
+                 for run in runs if run.run_id not in journal.rows]
+        if tasks and stream is not None:
+            stream.write(f"{study.name}: {len(tasks)} of {len(runs)} runs to do on a {executor.describe()}\n")
+        done = len(runs) - len(tasks)
+        if tasks and progress is not None:
+            progress(done, len(runs))
+        for outcome in executor.run(tasks, payload) if tasks else ():
+            _write_kept_files(out_dir, outcome)  # before the row: a row means its files are there
+            journal.append(make_row(by_id[outcome.run_id], outcome, study.is_random))
+            done += 1
             if progress is not None:
                 progress(done, len(runs))
-            for outcome in executor.run(tasks, payload):
-                _write_kept_files(out_dir, outcome)  # before the row: a row means its files are there
-                journal.append(make_row(by_id[outcome.run_id], outcome, with_sample))
-                done += 1
-                if progress is not None:
-                    progress(done, len(runs))
     rows = [journal.rows[run.run_id] for run in runs]
-    tables = write_tables(out_dir, table_columns(study.varied_fields, rows, with_sample), rows)
+    tables = write_tables(out_dir, table_columns(study.varied_fields, rows, study.is_random), rows)
     figures, notes = _figures(study, rows, out_dir)
     return StudyReport(total=len(runs), ran=len(tasks), skipped=len(runs) - len(tasks),
                        failed=[row["run_id"] for row in rows if row["status"] == FAILED],
