@@ -73,7 +73,7 @@ def test_rows_equal_single_antislip_run_calls_of_the_same_values(local_rows, fmu
 
 
 def test_dask_local_cluster_of_two_workers_gives_the_same_rows(local_rows, fmu_dir, tmp_path):
-    distributed = pytest.importorskip("distributed")
+    import distributed
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                                   silence_logs=40) as cluster:
         report = run_study(STUDIES / "modes_masses_gains.toml", tmp_path, scheduler=cluster.scheduler_address,
@@ -217,7 +217,7 @@ def test_summary_figure_draws_the_mean_over_the_fields_not_shown(local_rows):
 
 
 def test_a_dask_task_that_kills_its_workers_becomes_a_failed_row(fmu_dir):
-    distributed = pytest.importorskip("distributed")
+    import distributed
     import dask
 
     from antislip_fmu.studies.executors import DaskCluster
