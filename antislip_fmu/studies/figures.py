@@ -61,7 +61,8 @@ def summary_figure(spec: FigureSpec, records: list[Mapping[str, Any]], title: st
     if not categorical:
         x_order.sort()
     fig, axes = plt.subplots(len(metrics), len(panels), squeeze=False, sharex=True, sharey="row",
-                             figsize=(4.0 * len(panels) + 0.8, 2.9 * len(metrics) + 0.9))
+                             figsize=(4.0 * len(panels) + (2.4 if spec.lines else 0.8), 2.9 * len(metrics) + 0.9),
+                             layout="constrained")
     aggregated = False
     for row, metric in enumerate(metrics):
         for column, panel in enumerate(panels):
@@ -90,15 +91,14 @@ def summary_figure(spec: FigureSpec, records: list[Mapping[str, Any]], title: st
                 ax.set_ylabel(metric)
             if row == len(metrics) - 1:
                 ax.set_xlabel(spec.x)
-    if spec.lines:
-        axes[0][0].legend(fontsize="small", loc="best")
+    if spec.lines:  # beside the panels, where it hides no line
+        fig.legend(*axes[0][0].get_legend_handles_labels(), loc="outside right upper", fontsize="small")
     heading = title or spec.name
     if spec.where:
         heading += " (" + ", ".join(f"{k} = {v}" for k, v in spec.where.items()) + ")"
     if aggregated:
         heading += "\nline: mean, band: range over the runs that differ in fields not shown"
     fig.suptitle(heading, fontsize="medium")
-    fig.tight_layout()
     return fig, notes
 
 
