@@ -93,14 +93,18 @@ class LocalPool:
 
     def run(self, tasks: Iterable[RunTask], payload: FmuPayload,
             function: TaskFunction = execute_run) -> Iterator[RunOutcome]:
-        """Yield the outcome of every task as it finishes; at most ``workers`` runs are in flight."""
+        """Yield the outcome of every task as it finishes.
+
+        Up to two runs per worker are in flight (one running, one queued, so no worker waits for
+        the driver); after a worker died, the runs that were in flight run one at a time.
+        """
         waiting = collections.deque(tasks)
         suspects: collections.deque[RunTask] = collections.deque()  # in flight when a worker died
         pool = self._start()
         in_flight: dict = {}
         while waiting or suspects or in_flight:
             isolating = bool(suspects)
-            source, limit = (suspects, 1) if isolating else (waiting, self.workers)
+            source, limit = (suspects, 1) if isolating else (waiting, 2 * self.workers)
             while source and len(in_flight) < limit:
                 task = source.popleft()
                 in_flight[pool.submit(function, task, payload)] = task
