@@ -7,7 +7,6 @@ Exit codes: 0 success, 1 a simulation or build failed, 2 bad input (scenario, st
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -27,6 +26,15 @@ def _cmd_build(args: argparse.Namespace) -> int:
     for path in paths:
         print(path)
     return EXIT_OK
+
+
+def scenario_file(argument: str) -> Path:
+    """The scenario file a command line names: a path, or the name of a shipped scenario."""
+    from .locations import SCENARIO_DIR
+
+    path = Path(argument)
+    shipped = SCENARIO_DIR / f"{argument}.toml"
+    return shipped if not path.exists() and path.suffix == "" and shipped.is_file() else path
 
 
 def _run_one(path, fmu_dir, quiet: bool = False):
@@ -68,14 +76,26 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     out_dir = args.output if args.output is not None else Path("out") / Path(args.scenario).stem
     try:
-        result = _run_one(args.scenario, args.fmu_dir, args.quiet)
+        result = _run_one(scenario_file(args.scenario), args.fmu_dir, args.quiet)
     except _known_failures() as exc:
         code = _report("run", exc)
         if isinstance(exc, SimulationError) and exc.result is not None and len(exc.result):
             written = write_run(exc.result, out_dir)
             print(f"antislip run: partial result (incomplete) in {written[0]}", file=sys.stderr)
         return code
-    for path in write_run(result, out_dir):
+    written = write_run(result, out_dir)
+    if args.record_boundaries:
+        from .boundaries import write_boundaries
+        from .runner import MODELS, ensure_fmus
+
+        scenario = result.scenario
+        fmu_paths = {**(ensure_fmus(args.fmu_dir) if set(MODELS) - set(scenario.fmus) else {}), **scenario.fmus}
+        try:
+            written += write_boundaries(result, scenario, out_dir, fmu_paths)
+        except ValueError as exc:
+            print(f"antislip run: --record-boundaries: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+    for path in written:
         print(path)
     return EXIT_OK
 
@@ -87,6 +107,19 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         run_demo(args.output, fmu_dir=args.fmu_dir, scenario_dir=args.scenarios, stream=sys.stdout)
     except _known_failures() as exc:
         return _report("demo", exc)
+    return EXIT_OK
+
+
+def _cmd_export_ssp(args: argparse.Namespace) -> int:
+    from .ssp import export_ssp
+
+    try:
+        export = export_ssp(scenario_file(args.scenario), args.output, fmu_dir=args.fmu_dir)
+    except _known_failures() as exc:
+        return _report("export-ssp", exc)
+    for part in export.not_expressed:
+        print(f"antislip export-ssp: warning: {part}", file=sys.stderr)
+    print(export.path)
     return EXIT_OK
 
 
@@ -128,11 +161,19 @@ def make_parser() -> argparse.ArgumentParser:
     build.set_defaults(handler=_cmd_build)
 
     run = commands.add_parser("run", help="run a scenario file: result.csv, metrics.json and figures")
-    run.add_argument("scenario", help="scenario TOML file (see scenarios/)")
+    run.add_argument("scenario", help="scenario TOML file, or the name of a shipped one (e.g. paper_adaptive)")
     run.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: out/<scenario>)")
     run.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--record-boundaries", action="store_true",
+                     help="also write each FMU's inputs as an FMPy input file, and the fmpy commands that replay them")
     run.set_defaults(handler=_cmd_run)
+
+    ssp = commands.add_parser("export-ssp", help="write a scenario's coupled system as an SSP 1.0 archive")
+    ssp.add_argument("scenario", help="scenario TOML file, or the name of a shipped one (e.g. paper_adaptive)")
+    ssp.add_argument("-o", "--output", type=Path, required=True, help="the .ssp file to write")
+    ssp.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
+    ssp.set_defaults(handler=_cmd_export_ssp)
 
     demo = commands.add_parser("demo", help="build the FMUs, run the paper's open-loop and adaptive scenarios, "
                                             "compare them")
@@ -163,18 +204,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def console_main() -> None:
-    """The ``antislip`` command: run :func:`main`, then leave without interpreter teardown.
-
-    After PythonFMU FMUs have run in this process, tearing the interpreter down occasionally aborts
-    with "corrupted double-linked list" (glibc) after all work is done and written (seen in about
-    one process in a few hundred here; docs/cosimulation.md, "Known issue"). Everything is written
-    and flushed before this point, so the process ends with ``os._exit`` and the command's own exit
-    code instead of a spurious crash.
-    """
-    code = main()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    """The ``antislip`` command: run :func:`main` and exit with its code."""
+    sys.exit(main())
 
 
 if __name__ == "__main__":
