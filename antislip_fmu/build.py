@@ -23,7 +23,6 @@ import importlib.util
 import inspect
 import json
 import os
-import sys
 import tempfile
 import zipfile
 from pathlib import Path

@@ -82,7 +82,7 @@ class RunError(AntislipError, RuntimeError):
             ``None`` if it stopped before a result buffer existed.
     """
 
-    def __init__(self, message: str, result: "Result | None" = None) -> None:
+    def __init__(self, message: str, result: Any = None) -> None:
         super().__init__(message)
         self.result = result
 
@@ -96,7 +96,7 @@ class SimulationError(RunError):
         log: the FMU's own log messages captured through the FMI logger callback, oldest first.
     """
 
-    def __init__(self, message: str, result: "Result | None" = None, fmu: str | None = None,
+    def __init__(self, message: str, result: Any = None, fmu: str | None = None,
                  time: float | None = None, log: tuple[str, ...] = ()) -> None:
         super().__init__(message, result)
         self.fmu = fmu
@@ -111,7 +111,7 @@ class RunInterrupted(RunError):
         time: the last communication point recorded [s].
     """
 
-    def __init__(self, message: str, result: "Result | None" = None, time: float | None = None) -> None:
+    def __init__(self, message: str, result: Any = None, time: float | None = None) -> None:
         super().__init__(message, result)
         self.time = time
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import os
 import shutil
 import subprocess
@@ -142,11 +143,13 @@ def test_hundred_instantiate_simulate_free_cycles_do_not_grow_memory(plant_fmu):
                 _run(fmu, 50)
                 fmu.fmu.terminate()
 
-        for _ in range(10):  # warm up: imports, allocator pools
+        for _ in range(100):  # warm up: imports, allocator pools (about 150 cycles until the object count is flat)
             cycle()
+        gc.collect()  # retained memory only: each freed instance leaves its modules as cyclic garbage
         before = _rss_bytes()
         for _ in range(100):
             cycle()
+        gc.collect()
         growth = _rss_bytes() - before
         assert growth < 4 * 2**20, f"RSS grew by {growth / 2**20:.1f} MiB over 100 cycles"
     finally:

@@ -44,12 +44,13 @@ class StudyReport:
 def study_fmus(study: Study, fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
     """The FMU files of a study (instance name -> path): the base scenario's ``[fmus]``, else the
     built ones in ``fmu_dir`` (default ``fmus/``, built there if missing or stale)."""
-    from ..runner import MODELS, ensure_fmus
+    from ..runner import ensure_fmus
 
-    paths = {name: Path(path) for name, path in study.base_scenario.fmus.items()}
-    if set(MODELS) - set(paths):
+    instances = study.base_scenario.instances
+    paths = {i.name: Path(i.fmu) for i in instances if i.fmu is not None}
+    if any(i.fmu is None for i in instances):
         built = ensure_fmus(fmu_dir)
-        paths = {name: paths.get(name, built[name]) for name in MODELS}
+        paths = {i.name: paths.get(i.name, built.get(i.name)) for i in instances}
     for name, path in paths.items():
         if not path.is_file():
             raise StudyError(f"{study.base_path}: fmus.{name}: FMU file {str(path)!r} does not exist")
