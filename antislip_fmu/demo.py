@@ -12,18 +12,18 @@ from .build import PACKAGE_DIR
 DEMO_SCENARIOS = ("paper_open_loop", "paper_adaptive")
 SCENARIO_DIR = PACKAGE_DIR.parent / "scenarios"
 
-#: Metrics shown in the table: (key, heading, format).
-TABLE = (
-    ("peak_slip", "peak slip", "{:.3f}"),
-    ("peak_slip_after_0.1s", "peak slip t>0.1s", "{:.3f}"),
-    ("time_above_slip_threshold", "t(slip>0.1) [s]", "{:.3f}"),
-    ("rms_speed_estimate_error", "rms(v_hat-v) [m/s]", "{:.4f}"),
-    ("distance", "distance [m]", "{:.3f}"),
-    ("traction_efficiency", "traction eff.", "{:.3f}"),
-    ("final_error_J_hat", "J_hat err [%]", "{:+.2f}"),
-    ("final_error_B_hat", "B_hat err [%]", "{:+.2f}"),
-    ("final_error_M_hat", "M_hat err [%]", "{:+.2f}"),
-)
+#: Metrics shown in the table: key -> (heading, format).
+TABLE = {
+    "peak_slip": ("peak slip", "{:.3f}"),
+    "peak_slip_after_0.1s": ("peak slip t>0.1s", "{:.3f}"),
+    "time_above_slip_threshold": ("t(slip>0.1) [s]", "{:.3f}"),
+    "rms_speed_estimate_error": ("rms(v_hat-v) [m/s]", "{:.4f}"),
+    "distance": ("distance [m]", "{:.3f}"),
+    "traction_efficiency": ("traction eff.", "{:.3f}"),
+    "final_error_J_hat": ("J_hat err [%]", "{:+.2f}"),
+    "final_error_B_hat": ("B_hat err [%]", "{:+.2f}"),
+    "final_error_M_hat": ("M_hat err [%]", "{:+.2f}"),
+}
 #: Shown instead of an estimate's error where it was not estimated (it never left its initial guess).
 NOT_ESTIMATED = "not est."
 
@@ -31,11 +31,11 @@ NOT_ESTIMATED = "not est."
 def metrics_table(rows: dict[str, dict[str, float]]) -> str:
     """A plain-text table: one row per scenario, one column per metric of :data:`TABLE`."""
     width = max(len(name) for name in rows) + 2
-    header = "scenario".ljust(width) + "  ".join(h.rjust(len(h)) for _k, h, _f in TABLE)
+    header = "scenario".ljust(width) + "  ".join(h.rjust(len(h)) for h, _f in TABLE.values())
     lines = [header, "-" * len(header)]
     for name, metrics in rows.items():
         cells = []
-        for key, heading, fmt in TABLE:
+        for key, (heading, fmt) in TABLE.items():
             value = metrics.get(key)
             if value is not None:
                 text = fmt.format(value)

@@ -1,8 +1,8 @@
 """Build the master's test FMUs from their real source files in ``tests/fmus/``.
 
-* ``tests/fmus/Cosim<Name>.py``: one PythonFMU slave class per script (built with PythonFMU's
-  builder; they run in the Python process that loads them): Source, Gain, Integrator, Failing,
-  Echo, Hold (a discrete Real input).
+* ``tests/fmus/Cosim<Name>.py``: one PythonFMU slave class per script, on the base class of
+  ``tests/fmus/cosim_slave.py`` (built with PythonFMU's builder; they run in the Python process that
+  loads them): Source, Gain, Integrator, Failing, Echo, Hold (a discrete Real input).
 * ``tests/fmus/Cosim<Name>/``: a plain C FMU, ``Cosim<Name>.c`` and ``modelDescription.xml``, compiled
   with the system C compiler against fmpy's FMI 2.0 headers: Stop (asks to end the simulation).
 
@@ -20,6 +20,7 @@ from pathlib import Path
 import fmpy
 
 FMU_SOURCES = Path(__file__).parent / "fmus"
+BASE_CLASS = FMU_SOURCES / "cosim_slave.py"  # bundled into each PythonFMU test FMU
 PYTHON_FMUS = tuple(sorted(p.stem[len("Cosim"):] for p in FMU_SOURCES.glob("Cosim*.py")))
 C_FMUS = tuple(sorted(p.name[len("Cosim"):] for p in FMU_SOURCES.glob("Cosim*") if p.is_dir()))
 
@@ -63,6 +64,6 @@ def build_test_fmus(dest: str | os.PathLike, names: tuple[str, ...] | None = Non
             if name in C_FMUS:
                 _build_c_fmu(FMU_SOURCES / f"Cosim{name}", target)
             else:
-                FmuBuilder.build_FMU(FMU_SOURCES / f"Cosim{name}.py", dest=dest)
+                FmuBuilder.build_FMU(FMU_SOURCES / f"Cosim{name}.py", dest=dest, project_files=[BASE_CLASS])
         built[name] = target
     return built

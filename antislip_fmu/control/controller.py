@@ -45,6 +45,10 @@ the observer and the speed estimator only see plausible parameters and the comma
 
 Switching ``mode`` to ``fixed`` while running freezes the estimates where they are (``fixed`` from the
 start uses the initial guesses).
+
+This module is longer than the project's guide of about 400 lines on purpose: the per-sample algorithm
+(signals, update, estimation step) shares one state and stays in one class, in the order described
+above, and the output declarations beside it are the single table the FMU adapter registers.
 """
 
 from __future__ import annotations

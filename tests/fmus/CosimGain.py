@@ -3,19 +3,19 @@
 Direct feedthrough: y = k*u, computed by a getter from the current input (tunable k).
 """
 
-from pythonfmu import Fmi2Slave, Fmi2Causality, Fmi2Variability, Real
+from pythonfmu import Real
+
+from cosim_slave import CosimSlave
 
 
-class CosimGain(Fmi2Slave):
+class CosimGain(CosimSlave):
     """y = k*u with direct feedthrough."""
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.k = 1.0
-        self.u = 0.0
-        self.register_variable(Real("k", causality=Fmi2Causality.parameter, variability=Fmi2Variability.tunable))
-        self.register_variable(Real("u", causality=Fmi2Causality.input))
-        self.register_variable(Real("y", causality=Fmi2Causality.output, getter=lambda: self.k * self.u))
+        self.declare(Real, "parameter", "tunable", k=1.0)
+        self.declare(Real, "input", u=0.0)
+        self.declare(Real, "output", y=lambda: self.k * self.u)
 
     def do_step(self, current_time, step_size):
         return True

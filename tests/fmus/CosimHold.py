@@ -5,18 +5,18 @@ points) passed through to the output ``y = u`` (direct feedthrough). A master mu
 input's table values, not interpolate them.
 """
 
-from pythonfmu import Fmi2Slave, Fmi2Causality, Fmi2Variability, Real
+from pythonfmu import Real
+
+from cosim_slave import CosimSlave
 
 
-class CosimHold(Fmi2Slave):
+class CosimHold(CosimSlave):
     """y = u for a discrete Real input u."""
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.u = 0.0
-        self.register_variable(Real("u", causality=Fmi2Causality.input, variability=Fmi2Variability.discrete))
-        self.register_variable(Real("y", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
-                                    getter=lambda: self.u))
+        self.declare(Real, "input", "discrete", u=0.0)
+        self.declare(Real, "output", "discrete", y=lambda: self.u)
 
     def do_step(self, current_time, step_size):
         return True

@@ -3,20 +3,19 @@
 No feedthrough: dx/dt = u, exact for piecewise-constant u (x <- x + h*u per step); fixed x0.
 """
 
-from pythonfmu import Fmi2Slave, Fmi2Causality, Fmi2Variability, Real
+from pythonfmu import Real
+
+from cosim_slave import CosimSlave
 
 
-class CosimIntegrator(Fmi2Slave):
+class CosimIntegrator(CosimSlave):
     """dx/dt = u, exact for piecewise-constant u; no feedthrough."""
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.x0 = 0.0
-        self.u = 0.0
-        self.x = 0.0
-        self.register_variable(Real("x0", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
-        self.register_variable(Real("u", causality=Fmi2Causality.input))
-        self.register_variable(Real("x", causality=Fmi2Causality.output))
+        self.declare(Real, "parameter", "fixed", x0=0.0)
+        self.declare(Real, "input", u=0.0)
+        self.declare(Real, "output", x=0.0)
 
     def enter_initialization_mode(self):
         self.x = self.x0
