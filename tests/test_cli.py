@@ -70,13 +70,16 @@ def test_run_writes_result_metrics_and_figures(tmp_path, built_fmus):
     header = (out / "result.csv").read_text().splitlines()[0].split(",")
     assert header[0] == "time"
     assert all(h.startswith(("plant.", "controller.")) for h in header[1:])
-    assert {"plant.w", "plant.slip", "controller.u", "controller.v_hat"} <= set(header)
+    assert {"plant.w", "plant.slip", "controller.u", "controller.v_hat", "controller.u_r"} <= set(header)
     data = np.genfromtxt(out / "result.csv", delimiter=",", names=True)
     np.testing.assert_array_equal(data["time"], np.arange(51) * 1e-3)
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["metadata"]["algorithm"] == "gauss-seidel" and metrics["metadata"]["complete"]
+    assert set(metrics) == {"metrics", "metadata"}  # each fact once: no second scenario name or version key
+    assert {"fmpy_version", "master_version"} <= set(metrics["metadata"])
+    assert not {"fmpy", "antislip_fmu"} & set(metrics["metadata"])
     assert metrics["metrics"]["distance"] > 0
-    for stem in ("speeds", "slip", "torque", "disturbance", "estimates", "overview"):
+    for stem in ("speeds", "slip", "voltages", "torque", "disturbance", "estimates", "overview"):
         assert (out / f"{stem}.png").stat().st_size > 10_000
 
 

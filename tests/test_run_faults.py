@@ -234,7 +234,7 @@ documents = st.fixed_dictionaries({"scenario": heads},
                                             "controller": parameter_tables, "events": events, "output": outputs})
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
                                                                  HealthCheck.too_slow])
 @given(documents)
 def test_every_scenario_file_runs_or_is_refused_before_the_first_step(tmp_path_factory, fmu_dir, capsys, document):
