@@ -263,10 +263,10 @@ class Master:
             except Exception as exc:
                 raise SimulationError(f"external input '{target}' failed at t = {t!r} s: {type(exc).__name__}: {exc}",
                                       time=t) from exc
-        for function, component, vrs, n, values, instance, label in plan.external_sets:
-            status = function(component, vrs, n, values)
+        for call in plan.external_sets:
+            status = call.function(call.component, call.value_references, call.count, call.values)
             if status:
-                instance.check(status, label, t)
+                call.instance.check(status, call.label, t)
 
     def _step_all(self, plan: ExchangePlan, recorder: Recorder, interrupt: InterruptFlag) -> str:
         """The stepping loop over all communication points; returns how it ended (``end_reason``)."""
@@ -289,8 +289,8 @@ class Master:
                     self._apply_external_inputs(plan, k, t)
             run_exchange(stages, t)
             row = rows[k]
-            for columns, source, selection in record_copies:
-                row[columns] = source if selection is None else source[selection]
+            for copy in record_copies:
+                row[copy.columns] = copy.source if copy.selection is None else copy.source[copy.selection]
             recorder.rows = k + 1
             if thresholds:
                 for pending in list(thresholds):
@@ -306,9 +306,10 @@ class Master:
                 return "interrupted"
             if k == n:
                 break
-            for do_step, component, instance in steppers:
-                status = do_step(component, t, h, 1)
+            for stepper in steppers:
+                status = stepper.do_step(stepper.component, t, h, 1)
                 if status:
+                    instance = stepper.instance
                     if status == DISCARD and instance.termination_requested():
                         instance.state = "step failed"
                         return f"terminated by {instance.name}"

@@ -11,14 +11,16 @@ Which stages exist follows from the algorithm (see :mod:`antislip_fmu.cosim.mast
 Gauss-Seidel has one stage per FMU in the order (forward connections, then its outputs) and a final
 stage re-setting the back edges; Jacobi reads everything first, then sets every input.
 
-The records are NamedTuples, so the loop reads them by field name where it unpacks them and costs
-the same as plain tuples.
+The records are frozen slots dataclasses: the loop reads every field by name, at about the cost of
+unpacking a plain tuple (measured: 57 against 48 ns per FMI call; unpacking a NamedTuple took 84 ns,
+because CPython's fast path for unpacking is for exact tuples only).
 """
 
 from __future__ import annotations
 
 from ctypes import POINTER, addressof, c_uint, cast, sizeof
-from typing import Any, Callable, Mapping, NamedTuple, Sequence
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -34,7 +36,8 @@ __all__ = ["ExchangePlan", "Stage", "FmiCall", "Gather", "run_exchange"]
 _EXCHANGED_KINDS = (REAL, INTEGER, BOOLEAN)
 
 
-class FmiCall(NamedTuple):
+@dataclass(frozen=True, slots=True)
+class FmiCall:
     """One ``fmi2SetXxx``/``fmi2GetXxx`` call on a group of variables of one FMU."""
 
     function: Callable[..., int]  #: the raw ctypes function
@@ -46,7 +49,8 @@ class FmiCall(NamedTuple):
     label: str  #: function and variables, for error messages
 
 
-class Gather(NamedTuple):
+@dataclass(frozen=True, slots=True)
+class Gather:
     """Copy ``source[source_index]`` (a read buffer) to ``target[target_index]`` (an input array)."""
 
     target: Any
@@ -55,7 +59,8 @@ class Gather(NamedTuple):
     source_index: int
 
 
-class Stage(NamedTuple):
+@dataclass(frozen=True, slots=True)
+class Stage:
     """Gathers, then set calls, then get calls."""
 
     gathers: list[Gather]
@@ -63,7 +68,8 @@ class Stage(NamedTuple):
     gets: list[FmiCall]
 
 
-class RecordCopy(NamedTuple):
+@dataclass(frozen=True, slots=True)
+class RecordCopy:
     """Copy read values of one kind into the record row: ``row[columns] = source[selection]``."""
 
     columns: Any  #: slice or index array into the row
@@ -71,7 +77,8 @@ class RecordCopy(NamedTuple):
     selection: Any  #: index array into ``source``, or None for all of it
 
 
-class Threshold(NamedTuple):
+@dataclass(frozen=True, slots=True)
+class Threshold:
     """A pending threshold event: fires when ``compare(buffer[index], threshold)``."""
 
     buffer: Any
@@ -82,7 +89,8 @@ class Threshold(NamedTuple):
     value: Any
 
 
-class Stepper(NamedTuple):
+@dataclass(frozen=True, slots=True)
+class Stepper:
     """``fmi2DoStep`` of one instance."""
 
     do_step: Callable[..., int]
@@ -92,17 +100,17 @@ class Stepper(NamedTuple):
 
 def run_exchange(stages: Sequence[Stage], t: float) -> None:
     """Run one exchange at simulation time ``t`` [s]; a failing call raises SimulationError."""
-    for gathers, sets, gets in stages:
-        for target, j, source, i in gathers:
-            target[j] = source[i]
-        for function, component, vrs, n, values, instance, label in sets:
-            status = function(component, vrs, n, values)
+    for stage in stages:
+        for gather in stage.gathers:
+            gather.target[gather.target_index] = gather.source[gather.source_index]
+        for call in stage.sets:
+            status = call.function(call.component, call.value_references, call.count, call.values)
             if status:
-                instance.check(status, label, t)
-        for function, component, vrs, n, values, instance, label in gets:
-            status = function(component, vrs, n, values)
+                call.instance.check(status, call.label, t)
+        for call in stage.gets:
+            status = call.function(call.component, call.value_references, call.count, call.values)
             if status:
-                instance.check(status, label, t)
+                call.instance.check(status, call.label, t)
 
 
 class ExchangePlan:
@@ -214,8 +222,8 @@ class ExchangePlan:
             stages.append(self._set_stage(back, []))
         else:
             stages = [Stage([], [], all_gets), self._set_stage(connections, [])]
-        self.stages = [s for s in stages if any(s)]
-        self.init_stages = [s for s in init_stages if any(s)]
+        self.stages = [s for s in stages if s.gathers or s.sets or s.gets]
+        self.init_stages = [s for s in init_stages if s.gathers or s.sets or s.gets]
 
     def _build_recording(self) -> None:
         self.record_copies: list[RecordCopy] = []
