@@ -54,6 +54,7 @@ above, and the output declarations beside it are the single table the FMU adapte
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from ..errors import ParameterError
 from ..parameters import check_value, describe, tunable_names
@@ -105,6 +106,38 @@ class ControllerOutputs:
 #: Names of the outputs, in the order of :data:`OUTPUTS`.
 OUTPUT_NAMES = ControllerOutputs.__slots__
 
+#: Names of the inputs, in the order of :attr:`AntiSlipController.inputs`.
+INPUT_NAMES = ("i", "w", "u_r")
+
+_new_sample = tuple.__new__
+
+
+class _Sample(NamedTuple):
+    """Everything at one sample that depends on the inputs, computed once for the outputs and the update.
+
+    Built with ``tuple.__new__`` (a third of the cost of a slots object) and read by field name.
+    """
+
+    u: float  #: voltage command [V]
+    tau: float  #: observed disturbance torque tau_f_hat [N m]
+    F: float  #: estimated tyre force after the T3 low-pass [N]
+    v_hat: float  #: estimated vehicle speed [m/s]
+    slip_hat: float  #: estimated slip ratio [-]
+    slip_det: float  #: slip ratio for detection, wheel speed lagged like v_hat [-]
+    q1: float  #: observer's filtered drive torque Q[K_t i] [N m]
+    q2: float  #: observer's filtered wheel speed Q[w] [rad/s]
+    x_c: float  #: Coulomb friction input of the Q lag this sample [N m]
+    c: float  #: Q-lagged Coulomb friction [N m]
+    f1_raw: float  #: drive force without the inertial term, before the T3 low-pass [N]
+    x_raw: float  #: drive force per unit J_hat, before the T3 low-pass [N/(kg m^2)]
+    f1: float  #: f1_raw after the T3 low-pass [N]
+    x: float  #: x_raw after the T3 low-pass [N/(kg m^2)]
+    p1: float  #: body momentum part independent of J_hat [N s]
+    px: float  #: body momentum part per unit J_hat [N s/(kg m^2)]
+    moving: bool  #: the wheel turns (|w| >= w_stop)
+    v_wf: float  #: wheel speed lagged like v_hat [m/s]
+    v_raw: float  #: v_hat before it is taken as the estimate [m/s]
+
 
 class AntiSlipController:
     """Adaptive anti-slip controller: observer, speed estimator, feedback and RLS estimation.
@@ -116,6 +149,7 @@ class AntiSlipController:
     def __init__(self, params: ControllerParameters | None = None):
         self.params = params if params is not None else ControllerParameters()
         self.params.validate()
+        self._inputs = (0.0, 0.0, 0.0)
         self._configure()
         self.reset()
 
@@ -166,7 +200,8 @@ class AntiSlipController:
         self.reset()
 
     def _configure(self) -> None:
-        """Precompute every coefficient from the parameters."""
+        """Precompute every coefficient from the parameters (the outputs are computed afresh)."""
+        self._sample = self._outputs = None
         p = self.params
         T = p.T
         self._half_T = 0.5 * T
@@ -235,8 +270,7 @@ class AntiSlipController:
         n = self._n_post
         self._buffer = [None] * n
         self._index = 0
-        self._cache_key = None
-        self._cache = None
+        self._sample = self._outputs = None  # of the current inputs and state, computed when asked for
         self.k = 0  # samples advanced since reset
 
     @property
@@ -245,10 +279,32 @@ class AntiSlipController:
         return self._trusted
 
     # -- per sample -------------------------------------------------------------------------------
-    def _signals(self, i: float, w: float, u_r: float) -> tuple:
-        """Everything at the current sample that depends on the inputs; no state change."""
+    def set_inputs(self, i: float, w: float, u_r: float) -> None:
+        """Set the inputs of the current sample: ``i`` [A], ``w`` [rad/s], ``u_r`` [V].
+
+        Raises:
+            ValueError: an input is not finite.
+        """
         if not (math.isfinite(i) and math.isfinite(w) and math.isfinite(u_r)):
             raise ValueError(f"controller inputs must be finite, got i={i!r}, w={w!r}, u_r={u_r!r}")
+        inputs = (i, w, u_r)
+        if inputs != self._inputs:
+            self._inputs = inputs
+            self._sample = self._outputs = None
+
+    def set_input(self, name: str, value: float) -> None:
+        """Set one input by name (one of :data:`INPUT_NAMES`) [its unit]."""
+        inputs = list(self._inputs)
+        inputs[INPUT_NAMES.index(name)] = float(value)
+        self.set_inputs(*inputs)
+
+    @property
+    def inputs(self) -> tuple[float, float, float]:
+        """The inputs of the current sample ``(i [A], w [rad/s], u_r [V])``."""
+        return self._inputs
+
+    def _compute_sample(self, i: float, w: float, u_r: float) -> _Sample:
+        """Everything at the current sample that depends on the inputs; no state change."""
         p = self.params
         J_hat, M_hat = self.J_hat, self.M_hat
         q1, q2 = self._obs.filtered(i, w)
@@ -293,23 +349,21 @@ class AntiSlipController:
         correction = self._feedback * (v_w - v_hat)
         lim = p.u_fb_max
         u = u_r - (lim if correction > lim else -lim if correction < -lim else correction)
-        return (u, tau, F, v_hat, slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1, px, moving, v_wf,
-                v_raw)
+        return _new_sample(_Sample, (u, tau, F, v_hat, slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1,
+                                     px, moving, v_wf, v_raw))
 
-    def output(self, i: float, w: float, u_r: float) -> ControllerOutputs:
-        """Outputs at the current sample for inputs ``i`` [A], ``w`` [rad/s], ``u_r`` [V]; no state change.
-
-        Raises:
-            ValueError: an input is not finite.
-        """
-        key = (i, w, u_r)
-        if key == self._cache_key:
-            s = self._cache
-        else:
-            s = self._signals(i, w, u_r)
-            self._cache_key, self._cache = key, s
-        out = ControllerOutputs()
-        out.u, out.tau_f_hat, out.F_hat, out.v_hat, out.slip_hat, out.slip_detect = s[:6]
+    def outputs(self) -> ControllerOutputs:
+        """Outputs at the current sample for the inputs set (computed once per inputs and state;
+        treat the returned object as read-only)."""
+        out = self._outputs
+        if out is not None:
+            return out
+        s = self._sample
+        if s is None:
+            s = self._sample = self._compute_sample(*self._inputs)
+        out = self._outputs = ControllerOutputs()
+        out.u, out.tau_f_hat, out.F_hat, out.v_hat, out.slip_hat, out.slip_detect = (
+            s.u, s.tau, s.F, s.v_hat, s.slip_hat, s.slip_det)
         out.J_hat, out.B_hat, out.M_hat = self.J_hat, self.B_hat, self.M_hat
         ns = self._rls_ns
         out.theta1_noslip, out.theta2_noslip, out.theta3_noslip = ns.t1, ns.t2, ns.t3
@@ -318,16 +372,36 @@ class AntiSlipController:
         out.slip_detected, out.phase = self._slip, self._phase
         return out
 
-    def update(self, i: float, w: float, u_r: float) -> None:
-        """Advance the state by one period T with the inputs of the current sample.
+    def output(self, i: float, w: float, u_r: float) -> ControllerOutputs:
+        """Outputs at the current sample for inputs ``i`` [A], ``w`` [rad/s], ``u_r`` [V]; no state change.
 
         Raises:
             ValueError: an input is not finite.
         """
-        key = (i, w, u_r)
-        s = self._cache if key == self._cache_key else self._signals(i, w, u_r)
-        self._cache_key = self._cache = None
-        (u, tau, F, v_hat, slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1, px, moving, v_wf,
+        if (i, w, u_r) != self._inputs:
+            self.set_inputs(i, w, u_r)
+        out = self._outputs
+        return out if out is not None else self.outputs()
+
+    def update(self, i: float, w: float, u_r: float) -> None:
+        """Advance the state by one period T with the inputs ``i`` [A], ``w`` [rad/s], ``u_r`` [V].
+
+        Raises:
+            ValueError: an input is not finite.
+        """
+        if (i, w, u_r) != self._inputs:
+            self.set_inputs(i, w, u_r)
+        self.advance()
+
+    def advance(self) -> None:
+        """Advance the state by one period T with the inputs set (:meth:`set_inputs`)."""
+        s = self._sample
+        if s is None:
+            s = self._compute_sample(*self._inputs)
+        self._sample = self._outputs = None
+        i, w, _u_r = self._inputs
+        # the fields of _Sample, in its declared order
+        (_u, tau, F, _v_hat, _slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1, px, moving, v_wf,
          v_raw) = s
         p = self.params
         # observer, Coulomb lag, force low-passes, body momenta, lag-matched wheel speed
