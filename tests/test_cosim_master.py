@@ -1,6 +1,6 @@
 """Stepping semantics of the co-simulation master: Gauss-Seidel vs Jacobi, the time grid, data types.
 
-The FMUs are the tiny pythonfmu models of antislip_fmu.cosim.testfmus, built once per session.
+The FMUs are the small test models of tests/fmus/ (built by tests/testfmus.py once per session).
 """
 
 from __future__ import annotations
