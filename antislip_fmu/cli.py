@@ -7,7 +7,6 @@ folder; found before any FMU is stepped), 130 interrupted by Ctrl-C (the partial
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -26,6 +25,15 @@ def _cmd_build(args: argparse.Namespace) -> int:
     for path in paths:
         print(path)
     return EXIT_OK
+
+
+def scenario_file(argument: str) -> Path:
+    """The scenario file a command line names: a path, or the name of a shipped scenario."""
+    from .locations import SCENARIO_DIR
+
+    path = Path(argument)
+    shipped = SCENARIO_DIR / f"{argument}.toml"
+    return shipped if not path.exists() and path.suffix == "" and shipped.is_file() else path
 
 
 def _known_failures() -> tuple[type, ...]:
@@ -61,7 +69,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     out_dir = args.output if args.output is not None else Path("out") / Path(args.scenario).stem
     try:
-        scenario = load_scenario(args.scenario)
+        scenario = load_scenario(scenario_file(args.scenario))
         with claimed_output_folder(out_dir), deferred_interrupts() as interrupt:
             try:
                 result = run_scenario(scenario, fmu_dir=args.fmu_dir,
@@ -74,6 +82,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                           file=sys.stderr)
                 return code
             written = write_run(result, out_dir)
+            if args.record_boundaries:
+                written += _write_boundaries(result, scenario, out_dir, args.fmu_dir)
             if interrupt.requested:  # Ctrl-C while writing: the result was finished first
                 print("antislip run: interrupted after the run; its results are complete", file=sys.stderr)
     except _known_failures() as exc:
@@ -81,6 +91,30 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for path in written:
         print(path)
     return EXIT_INTERRUPTED if interrupt.requested else EXIT_OK
+
+
+def _write_boundaries(result, scenario, out_dir: Path, fmu_dir: Path | None) -> list[Path]:
+    """``--record-boundaries``: each FMU's inputs as FMPy input files and the commands that replay them."""
+    from .boundaries import write_boundaries
+    from .errors import InputError
+
+    try:
+        return write_boundaries(result, scenario, out_dir, fmu_dir)
+    except ValueError as exc:
+        raise InputError(f"--record-boundaries: {exc}") from exc
+
+
+def _cmd_export_ssp(args: argparse.Namespace) -> int:
+    from .ssp import export_ssp
+
+    try:
+        export = export_ssp(scenario_file(args.scenario), args.output, fmu_dir=args.fmu_dir)
+    except _known_failures() as exc:
+        return _report("export-ssp", exc)
+    for part in export.not_expressed:
+        print(f"antislip export-ssp: warning: {part}", file=sys.stderr)
+    print(export.path)
+    return EXIT_OK
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -105,11 +139,19 @@ def make_parser() -> argparse.ArgumentParser:
     build.set_defaults(handler=_cmd_build)
 
     run = commands.add_parser("run", help="run a scenario file: result.csv, metrics.json and figures")
-    run.add_argument("scenario", help="scenario TOML file (see scenarios/)")
+    run.add_argument("scenario", help="scenario TOML file, or the name of a shipped one (e.g. paper_adaptive)")
     run.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: out/<scenario>)")
     run.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--record-boundaries", action="store_true",
+                     help="also write each FMU's inputs as an FMPy input file, and the fmpy commands that replay them")
     run.set_defaults(handler=_cmd_run)
+
+    ssp = commands.add_parser("export-ssp", help="write a scenario's coupled system as an SSP 1.0 archive")
+    ssp.add_argument("scenario", help="scenario TOML file, or the name of a shipped one (e.g. paper_adaptive)")
+    ssp.add_argument("-o", "--output", type=Path, required=True, help="the .ssp file to write")
+    ssp.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
+    ssp.set_defaults(handler=_cmd_export_ssp)
 
     demo = commands.add_parser("demo", help="build the FMUs, run the paper's open-loop and adaptive scenarios, "
                                             "compare them")
@@ -127,18 +169,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def console_main() -> None:
-    """The ``antislip`` command: run :func:`main`, then leave without interpreter teardown.
-
-    After PythonFMU FMUs have run in this process, tearing the interpreter down occasionally aborts
-    with "corrupted double-linked list" (glibc) after all work is done and written (seen in about
-    one process in a few hundred here; docs/cosimulation.md, "Known issue"). Everything is written
-    and flushed before this point, so the process ends with ``os._exit`` and the command's own exit
-    code instead of a spurious crash.
-    """
-    code = main()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    """The ``antislip`` command: run :func:`main` and exit with its code."""
+    sys.exit(main())
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Every exception of antislip-fmu, one base class per kind of fault.
 
-Two kinds of fault are kept apart, because they call for different answers:
+Three kinds of fault are kept apart, because they call for different answers:
 
 * :class:`InputError` -- something the user gave is wrong (a scenario field, a parameter value, a
   connection, an output folder). It is raised before any FMU is stepped, its message is one line
@@ -8,6 +8,8 @@ Two kinds of fault are kept apart, because they call for different answers:
 * :class:`RunError` -- a run that had started could not finish (an FMU returned discard, error or
   fatal, a callback raised, the user interrupted it). It carries the partial result; the command
   exits with 1 (130 after an interrupt).
+* :class:`BuildError` -- an FMU could not be built (a missing compiler, headers or shared libpython,
+  an adapter script that does not declare one model); the command exits with 1.
 
 The same fault raises the same class everywhere: an unknown parameter is a :class:`ParameterError`
 for the plant and for the controller, in-process and in the FMU.
@@ -16,10 +18,7 @@ for the plant and for the controller, in-process and in the FMU.
 from __future__ import annotations
 
 import difflib
-from typing import TYPE_CHECKING, Any, Iterable
-
-if TYPE_CHECKING:  # pragma: no cover - import for type hints only
-    from .cosim.recording import Result
+from typing import Any, Iterable
 
 __all__ = [
     "AntislipError",
@@ -31,6 +30,7 @@ __all__ = [
     "RunError",
     "SimulationError",
     "RunInterrupted",
+    "BuildError",
     "closest_name",
 ]
 
@@ -114,6 +114,10 @@ class RunInterrupted(RunError):
     def __init__(self, message: str, result: "Result | None" = None, time: float | None = None) -> None:
         super().__init__(message, result)
         self.time = time
+
+
+class BuildError(AntislipError, RuntimeError):
+    """An FMU could not be built (the message names the script or tool and the reason)."""
 
 
 def closest_name(name: str, candidates: Iterable[str]) -> str:

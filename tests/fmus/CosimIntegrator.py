@@ -3,19 +3,18 @@
 No feedthrough: dx/dt = u, exact for piecewise-constant u (x <- x + h*u per step); fixed x0.
 """
 
-from pythonfmu import Real
-
-from cosim_slave import CosimSlave
+from pythonfmu import Fmi2Slave, Fmi2Causality, Fmi2Variability, Real
 
 
-class CosimIntegrator(CosimSlave):
+class CosimIntegrator(Fmi2Slave):
     """dx/dt = u, exact for piecewise-constant u; no feedthrough."""
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.declare(Real, "parameter", "fixed", x0=0.0)
-        self.declare(Real, "input", u=0.0)
-        self.declare(Real, "output", x=0.0)
+        self.x0 = self.u = self.x = 0.0
+        self.register_variable(Real("x0", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
+        for name, causality in (("u", Fmi2Causality.input), ("x", Fmi2Causality.output)):
+            self.register_variable(Real(name, causality=causality))
 
     def enter_initialization_mode(self):
         self.x = self.x0
