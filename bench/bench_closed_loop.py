@@ -5,8 +5,11 @@ Runs the paper's adaptive scenario (2 s = 2000 steps) and prints microseconds pe
 * ``in-process``       -- :func:`antislip_fmu.inprocess.run_closed_loop` (plant and controller objects,
   no FMI: the baseline, measured in the same run);
 * ``co-sim (GS)``      -- the project's master on the two FMUs, Gauss-Seidel, every output recorded
-  (wall time of ``Master.run`` minus nothing: loading and freeing included);
+  (``Master.run`` as a whole: loading and freeing included);
 * ``co-sim (Jacobi)``  -- the same with Jacobi.
+
+Times are CPU time of this process (``time.process_time``; the FMUs run in it), so other processes on
+a shared machine disturb them far less than wall time.
 
 Usage: ``python bench/bench_closed_loop.py [--repeat 3]``
 """
@@ -39,13 +42,15 @@ def main(argv=None) -> int:
         fmu_paths = {"plant": paths["AntiSlipPlant"], "controller": paths["AntiSlipController"]}
 
         def in_process() -> float:
-            start = time.perf_counter()
+            start = time.process_time()
             run_closed_loop(PlantParameters(), ControllerParameters(mode="adaptive"), 0.3, scenario.stop_time)
-            return time.perf_counter() - start
+            return time.process_time() - start
 
         def cosim(algorithm: str) -> float:
             master = make_master(dataclasses.replace(scenario, algorithm=algorithm), fmu_paths)
-            return master.run().metadata.wall_time
+            start = time.process_time()
+            master.run()
+            return time.process_time() - start
 
         results = {"in-process": min(in_process() for _ in range(args.repeat)),
                    "co-sim (GS)": min(cosim("gauss-seidel") for _ in range(args.repeat)),

@@ -12,7 +12,9 @@ Baselines (same FMU binaries, same process):
                     that single FMU (1 ``fmi2GetReal`` + 1 ``fmi2DoStep`` per step for both)
 
 Master and fmpy times are per-step differences between a long and a short run, which removes
-the fixed cost of extracting, loading and instantiating; the loops are timed directly.
+the fixed cost of extracting, loading and instantiating; the loops are timed directly. All times are
+CPU time of this process (``time.process_time``; the FMUs run in it), so other processes on a shared
+machine disturb them far less than wall time.
 The master's own overhead is ``master - hand-written`` (us/step).
 
 Run: ``python bench/bench_master.py [--steps 10000] [--repeat 5]``
@@ -40,6 +42,10 @@ from testfmus import build_test_fmus  # noqa: E402  (the test FMUs' sources live
 H = 1e-3
 SHORT = 10
 
+#: CPU time of this process [s]: the FMUs run in it, so this is the work done, and time spent waiting
+#: for the CPU while other processes run (a shared machine) is not counted.
+_clock = time.process_time
+
 
 def chain_system(fmus: dict[str, Path]) -> System:
     """Source -> Gain (k=2) -> Integrator."""
@@ -53,16 +59,21 @@ def chain_system(fmus: dict[str, Path]) -> System:
 
 
 def per_step(run, n_steps: int, repeat: int) -> float:
-    """Best-of-``repeat`` (T(n_steps) - T(SHORT)) / (n_steps - SHORT), in microseconds."""
-    best = float("inf")
+    """(best T(n_steps) - best T(SHORT)) / (n_steps - SHORT) over ``repeat`` runs each, in microseconds.
+
+    The best of each length is taken separately: the best of the differences would pick the pair in
+    which the short run happened to be slowest (a one-time cost in it) and understate the step.
+    """
+    run(SHORT)  # one-time costs of the first run in this process (imports inside the FMUs)
+    best_short = best_long = float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = _clock()
         run(SHORT)
-        t1 = time.perf_counter()
+        t1 = _clock()
         run(n_steps)
-        t2 = time.perf_counter()
-        best = min(best, ((t2 - t1) - (t1 - t0)) / (n_steps - SHORT))
-    return best * 1e6
+        t2 = _clock()
+        best_short, best_long = min(best_short, t1 - t0), min(best_long, t2 - t1)
+    return (best_long - best_short) / (n_steps - SHORT) * 1e6
 
 
 def master_runner(system: System, algorithm: str, record: list[str]):
@@ -103,13 +114,13 @@ class LoadedChain:
         """Seconds per step of n_steps rounds of 3 doStep calls."""
         steppers = [(i.do_step_function, i.component) for i in self.instances]
         k0 = round(self.t / H)
-        t0 = time.perf_counter()
+        t0 = _clock()
         for k in range(k0, k0 + n_steps):
             t = k * H
             for do_step, c in steppers:
                 do_step(c, t, H, 1)
         self.t = (k0 + n_steps) * H
-        return (time.perf_counter() - t0) / n_steps
+        return (_clock() - t0) / n_steps
 
     def hand_written(self, n_steps: int) -> float:
         """Seconds per step of the minimal Gauss-Seidel loop with the master's FMI calls."""
@@ -125,7 +136,7 @@ class LoadedChain:
         rows = np.zeros((n_steps + 1, 4))
         ds_s, ds_g, ds_i = (i.do_step_function for i in self.instances)
         k0 = round(self.t / H)
-        t0 = time.perf_counter()
+        t0 = _clock()
         for k in range(n_steps + 1):
             t = (k0 + k) * H
             get_s(cs, vr_sy, 1, p0)
@@ -142,7 +153,7 @@ class LoadedChain:
             ds_g(cg, t, H, 1)
             ds_i(ci, t, H, 1)
         self.t = (k0 + n_steps) * H
-        return (time.perf_counter() - t0) / n_steps
+        return (_clock() - t0) / n_steps
 
     def close(self) -> None:
         for inst in self.instances:
