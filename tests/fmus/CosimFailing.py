@@ -15,13 +15,11 @@ class CosimFailing(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.t_fail = 1e300
-        self.mode = 0
-        self.u = 0.0
-        self.register_variable(Real("t_fail", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
-        self.register_variable(Integer("mode", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
-        self.register_variable(Real("u", causality=Fmi2Causality.input))
-        self.register_variable(Real("y", causality=Fmi2Causality.output, getter=lambda: self.u))
+        self.t_fail, self.mode, self.u = 1e300, 0, 0.0  # fails never, by raising, at t = 0 s held input
+        fixed = {"causality": Fmi2Causality.parameter, "variability": Fmi2Variability.fixed}
+        for variable in (Real("t_fail", **fixed), Integer("mode", **fixed), Real("u", causality=Fmi2Causality.input),
+                         Real("y", causality=Fmi2Causality.output, getter=lambda: self.u)):
+            self.register_variable(variable)
 
     def do_step(self, current_time, step_size):
         if current_time + 0.5 * step_size >= self.t_fail:
