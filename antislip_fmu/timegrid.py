@@ -13,15 +13,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["TIME_TOLERANCE", "TimeGrid", "whole_multiple"]
+__all__ = ["TIME_TOLERANCE", "MAX_STEPS", "TimeGrid", "whole_multiple"]
 
 #: Relative tolerance for a time to count as a grid point (relative to the step size) [-].
 TIME_TOLERANCE = 1e-9
+#: The most communication steps one run may have (a year at 1 ms is 3.2e10).
+MAX_STEPS = 10**11
 
 
 def whole_multiple(span: float, step: float) -> int | None:
     """``n`` if ``span`` [s] is ``n >= 1`` whole steps of ``step`` [s] (within the tolerance), else None."""
     ratio = span / step
+    if not math.isfinite(ratio):
+        return None
     n = round(ratio)
     if n < 1 or abs(n - ratio) > TIME_TOLERANCE * max(1.0, ratio):
         return None
@@ -56,6 +60,9 @@ class TimeGrid:
         span = stop - start
         if not span > 0:
             raise ValueError(f"the stop time ({stop!r} s) must be after the start time ({start!r} s)")
+        if not span / step <= MAX_STEPS:
+            raise ValueError(f"{span!r} s in steps of {step!r} s are more than {MAX_STEPS:.0e} steps, the most "
+                             f"one run may have")
         n = whole_multiple(span, step)
         if n is None:
             ratio = span / step

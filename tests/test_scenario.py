@@ -198,3 +198,11 @@ def test_mutating_a_valid_scenario_gives_a_scenario_or_a_scenario_error(section,
         load_scenario(document)
     except ScenarioError:
         pass
+
+
+def test_a_stop_time_of_more_steps_than_a_run_may_have_is_refused():
+    """Found by the property test: 1.8e305 s at 1 ms overflowed the step count."""
+    from antislip_fmu.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match=r"scenario\.stop_time: .* the most one run may have"):
+        load_scenario({"scenario": {"stop_time": 1.797693134862316e+305, "step_size": 1e-3}})
