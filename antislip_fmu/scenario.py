@@ -57,7 +57,6 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -70,6 +69,7 @@ from .models import DEFAULT_COMMAND_TARGET, DEFAULT_CONNECTIONS, DEFAULT_INSTANC
     check_parameter_set, parameter_type
 from .scenario_objects import Instance, RoadChange, Scenario, ScenarioEvent
 from .timegrid import TimeGrid
+from .tomlfiles import read_toml
 
 __all__ = ["Scenario", "Instance", "ScenarioEvent", "RoadChange", "ScenarioError", "load_scenario",
            "check_model_parameters", "DEFAULT_CONNECTIONS"]
@@ -89,17 +89,7 @@ def load_scenario(source: str | os.PathLike | Mapping[str, Any], name: str | Non
         return _Reader("<mapping>", None).scenario(source, name or "scenario")
     path = Path(source)
     label = str(path)
-    if not path.is_file():
-        raise ScenarioError(f"{label}: no such scenario file")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{label}: cannot read the file ({exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{label}: not valid TOML ({exc})") from None
-    except RecursionError:
-        raise ScenarioError(f"{label}: nested too deeply to be a scenario (tables and arrays nest at most "
-                            f"{_MAX_DEPTH} levels)") from None
+    data = read_toml(path, ScenarioError, "scenario")
     return _Reader(label, path.parent).scenario(data, name or path.stem)
 
 

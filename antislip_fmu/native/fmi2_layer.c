@@ -744,16 +744,26 @@ fmi2Status fmi2Reset(fmi2Component component) {
 
 /* ---- FMI: getting and setting variables ------------------------------------------------------ */
 
-static fmi2Status get_values(Instance *c, int type, const char *call, const fmi2ValueReference vr[], size_t nvr,
-                             void *values) {
-    if (!c || !allowed(c, call, GETTABLE)) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
+/* The checks every get and set makes before Python runs: the state, the arrays, each reference
+ * (and, for a set, whether it may be set now). Returns 1 to go on, 0 when there is nothing to do
+ * (no references), -1 after logging why not. */
+static int access_checked(Instance *c, const char *call, unsigned states, int type, const fmi2ValueReference vr[],
+                          size_t nvr, const void *values, int setting) {
+    if (!c || !allowed(c, call, states)) return -1;
+    if (nvr == 0) return 0;
     if (!vr || !values) {
         say(c, fmi2Error, "logStatusError", "%s: NULL value reference or value array", call);
-        return fmi2Error;
+        return -1;
     }
     for (size_t k = 0; k < nvr; k++)
-        if (!known_reference(c, call, vr[k], type)) return fmi2Error;
+        if (!known_reference(c, call, vr[k], type) || (setting && !settable(c, call, vr[k]))) return -1;
+    return 1;
+}
+
+static fmi2Status get_values(Instance *c, int type, const char *call, const fmi2ValueReference vr[], size_t nvr,
+                             void *values) {
+    int go = access_checked(c, call, GETTABLE, type, vr, nvr, values, 0);
+    if (go <= 0) return go ? fmi2Error : fmi2OK;
     PyGILState_STATE gil = PyGILState_Ensure();
     fmi2Status status = fmi2OK;
     PyObject *refs = reference_list(&c->get_refs[type], vr, nvr);
@@ -805,14 +815,8 @@ static fmi2Status get_values(Instance *c, int type, const char *call, const fmi2
 
 static fmi2Status set_values(Instance *c, int type, const char *call, const fmi2ValueReference vr[], size_t nvr,
                              const void *values) {
-    if (!c || !allowed(c, call, SETTABLE)) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
-    if (!vr || !values) {
-        say(c, fmi2Error, "logStatusError", "%s: NULL value reference or value array", call);
-        return fmi2Error;
-    }
-    for (size_t k = 0; k < nvr; k++)
-        if (!known_reference(c, call, vr[k], type) || !settable(c, call, vr[k])) return fmi2Error;
+    int go = access_checked(c, call, SETTABLE, type, vr, nvr, values, 1);
+    if (go <= 0) return go ? fmi2Error : fmi2OK;
     PyGILState_STATE gil = PyGILState_Ensure();
     PyObject *refs = reference_list(&c->set_refs[type], vr, nvr);
     PyObject *list = c->set_values[type];

@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -50,6 +49,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..scenario import Scenario, ScenarioError, load_scenario
+from ..tomlfiles import read_toml
 from .fields import FieldPathError, parse_field_path
 
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "integers": ("low", "high"),
@@ -141,14 +141,7 @@ def load_study(path: str | os.PathLike) -> Study:
     """
     path = Path(path)
     label = str(path)
-    if not path.is_file():
-        raise StudyError(f"{label}: no such study file")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise StudyError(f"{label}: cannot read the file ({exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise StudyError(f"{label}: not valid TOML ({exc})") from None
+    data = read_toml(path, StudyError, "study")
     return _StudyChecker(label, path.parent).study(data, path.stem)
 
 
@@ -200,7 +193,7 @@ class _StudyChecker:
         if not base_path.is_file():
             self.fail("study.base", f"base scenario file {str(base_path)!r} does not exist")
         base_scenario = load_scenario(base_path)  # its own errors name the base file and field
-        base_document = tomllib.loads(base_path.read_text(encoding="utf-8"))
+        base_document = read_toml(base_path, ScenarioError, "scenario")  # parsed fine just above
         if not isinstance(doc["vary"], list) or not doc["vary"]:
             self.fail("vary", f"must be a non-empty array of tables ([[vary]]), got {_kind(doc['vary'])}")
         variations = tuple(self.variation(item, f"vary[{k}]") for k, item in enumerate(doc["vary"]))

@@ -1,0 +1,31 @@
+"""Reading the project's TOML files (scenarios, studies) with one clear error for each way it fails."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+
+def read_toml(path: Path, error: type[Exception], kind: str) -> dict[str, Any]:
+    """The parsed TOML document at ``path``.
+
+    Args:
+        path: the file.
+        error: the exception class to raise (its message starts with the file's path).
+        kind: what the file should be (``"scenario"``, ``"study"``), for the messages.
+
+    Raises:
+        error: the file is missing, unreadable, not TOML, or nested too deeply to parse.
+    """
+    label = str(path)
+    if not path.is_file():
+        raise error(f"{label}: no such {kind} file")
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"{label}: cannot read the file ({exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{label}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise error(f"{label}: nested too deeply to be a {kind} file") from None
