@@ -1,4 +1,5 @@
-"""``antislip demo``: the paper's open-loop and adaptive runs side by side, with a metrics table."""
+"""``antislip demo``: the paper's open-loop and adaptive runs and the traction mode side by side, with a
+metrics table (distance also as a percentage of the physical traction limit)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import TextIO
 from .build import PACKAGE_DIR
 
 #: The default scenarios of the demo, in display order (file stems in ``scenarios/``).
-DEMO_SCENARIOS = ("paper_open_loop", "paper_adaptive")
+DEMO_SCENARIOS = ("paper_open_loop", "paper_adaptive", "traction_snow")
 SCENARIO_DIR = PACKAGE_DIR.parent / "scenarios"
 
 #: Metrics shown in the table: (key, heading, format).
@@ -19,6 +20,7 @@ TABLE = (
     ("time_above_slip_threshold", "t(slip>0.1) [s]", "{:.3f}"),
     ("rms_speed_estimate_error", "rms(v_hat-v) [m/s]", "{:.4f}"),
     ("distance", "distance [m]", "{:.3f}"),
+    ("distance_vs_limit", "vs limit [%]", "{:.1f}"),
     ("traction_efficiency", "traction eff.", "{:.3f}"),
     ("final_error_J_hat", "J_hat err [%]", "{:+.2f}"),
     ("final_error_M_hat", "M_hat err [%]", "{:+.2f}"),
@@ -52,7 +54,7 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", fmu_dir: str | os.PathLike
     from .metrics import compute_metrics
     from .plots import comparison_figure, save_figures
     from .progress import ProgressBar
-    from .runner import ensure_fmus, run_scenario, true_plant_parameters, write_run
+    from .runner import ensure_fmus, run_scenario, scenario_limit, true_plant_parameters, write_run
     from .scenario import load_scenario
 
     out_dir = Path(out_dir)
@@ -64,7 +66,7 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", fmu_dir: str | os.PathLike
         result = run_scenario(scenario, fmu_dir=fmu_paths["plant"].parent, progress=ProgressBar(scenario.name))
         write_run(result, out_dir / scenario.name)
         results[scenario.name] = result
-        rows[scenario.name] = compute_metrics(result, true_plant_parameters(scenario))
+        rows[scenario.name] = compute_metrics(result, true_plant_parameters(scenario), limit=scenario_limit(scenario))
     first = next(iter(results.values()))
     figure = comparison_figure(results, true_plant_parameters(first.scenario))
     (written,) = save_figures({"comparison": figure}, out_dir)

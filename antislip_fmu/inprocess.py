@@ -15,7 +15,7 @@ The result is a numpy structured array with a ``time`` column and ``plant.<name>
 from __future__ import annotations
 
 import math
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -24,7 +24,7 @@ from .control.parameters import ControllerParameters
 from .physics.plant import Plant, PlantParameters
 
 #: Plant outputs recorded by :func:`run_closed_loop`.
-PLANT_OUTPUTS = ("e_i", "i", "w", "w_meas", "v", "v_w", "slip", "mu", "F", "tau_f")
+PLANT_OUTPUTS = ("e_i", "i", "w", "w_meas", "v", "v_w", "slip", "mu", "F", "tau_f", "x", "mu_peak")
 
 
 def result_dtype() -> np.dtype:
@@ -36,7 +36,8 @@ def result_dtype() -> np.dtype:
 
 def run_closed_loop(plant_params: PlantParameters | None, controller_params: ControllerParameters | None,
                     u_r_of_t: Callable[[float], float] | float, stop_time: float, T: float | None = None,
-                    *, plant: Plant | None = None, controller: AntiSlipController | None = None) -> np.ndarray:
+                    *, plant: Plant | None = None, controller: AntiSlipController | None = None,
+                    road: Sequence = ()) -> np.ndarray:
     """Simulate the closed loop in-process and return every communication point.
 
     Args:
@@ -47,6 +48,10 @@ def run_closed_loop(plant_params: PlantParameters | None, controller_params: Con
         T: communication step = controller sampling period [s] (default: the controller's ``T``).
         plant, controller: existing objects to continue from their current state instead of fresh ones
             (time in the result then starts at 0 again; the objects are not reset).
+        road: surface changes, each applied once, in order: objects with ``surface`` and ``at_time`` [s]
+            or ``at_distance`` [m] (the scenario's road). As in the FMU master, a change at a time
+            applies before the outputs of that point are read; a change at a distance fires on the
+            recorded ``x`` of a point and acts from the step after it.
 
     Returns:
         structured array of ``N + 1`` rows, dtype :func:`result_dtype`.
@@ -70,8 +75,12 @@ def run_closed_loop(plant_params: PlantParameters | None, controller_params: Con
     plant_cols = [rows[f"plant.{name}"] for name in PLANT_OUTPUTS]
     ctrl_cols = [rows[f"controller.{name}"] for name in OUTPUT_NAMES]
     time_col, ur_col = rows["time"], rows["controller.u_r"]
+    timed = [c for c in road if getattr(c, "at_time", None) is not None]
+    by_distance = [c for c in road if getattr(c, "at_time", None) is None]
     for k in range(n + 1):
         t = k * T
+        while timed and t >= timed[0].at_time - 1e-9 * T:
+            plant.set_parameter("surface", timed.pop(0).surface)
         u_r = float(command(t))
         out = ctrl.output(plant.i, plant.w_meas, u_r)
         time_col[k] = t
@@ -80,6 +89,8 @@ def run_closed_loop(plant_params: PlantParameters | None, controller_params: Con
             col[k] = getattr(plant, name)
         for col, name in zip(ctrl_cols, OUTPUT_NAMES):
             col[k] = getattr(out, name)
+        while by_distance and plant.x >= by_distance[0].at_distance:
+            plant.set_parameter("surface", by_distance.pop(0).surface)
         if k < n:
             ctrl.update(plant.i, plant.w_meas, u_r)
             plant.step(out.u, T)

@@ -34,20 +34,58 @@ def traction_efficiency(F: np.ndarray, mu_peak: np.ndarray, N: float) -> float:
     return float(np.mean(F)) / available if available > 0 else math.nan
 
 
+def limit_metrics(time: np.ndarray, x: np.ndarray, v: np.ndarray, slip: np.ndarray | None, limit) -> dict[str, float]:
+    """The run measured against the physical traction limit of the same plant and command.
+
+    Args:
+        time [s], x [m], v [m/s], slip [-]: the recorded run.
+        limit: a :class:`~antislip_fmu.physics.limit.TractionLimit` of the same plant, command and road.
+
+    Returns:
+        ``limit_distance`` [m], ``limit_final_speed`` [m/s], ``limit_traction_efficiency`` [-],
+        ``distance_vs_limit`` and ``final_speed_vs_limit`` [%]; for a run that starts moving and stops
+        (braking): ``stopping_distance``, ``limit_stopping_distance`` [m], ``stopping_distance_vs_limit``
+        [%] and ``peak_slip_braking`` [-], the largest |slip| from 0.1 s until the vehicle has slowed
+        to 10 % of its initial speed (the slip ratio is ill-conditioned near standstill).
+    """
+    from .physics.limit import stopping_distance
+
+    out = {"limit_distance": limit.distance, "limit_final_speed": limit.final_speed,
+           "limit_traction_efficiency": limit.traction_efficiency,
+           "distance_vs_limit": _percent(float(x[-1]), limit.distance),
+           "final_speed_vs_limit": _percent(float(v[-1]), limit.final_speed)}
+    stop = stopping_distance(time, x, v)
+    if math.isfinite(stop):
+        out["stopping_distance"] = stop
+        out["limit_stopping_distance"] = limit.stopping_distance
+        out["stopping_distance_vs_limit"] = _percent(stop, limit.stopping_distance)
+        if slip is not None:
+            moving = (time >= time[0] + 0.1) & (v >= 0.1 * v[0]) & (np.cumsum(v <= 0.0) == 0)
+            out["peak_slip_braking"] = float(np.max(np.abs(slip[moving]))) if np.any(moving) else math.nan
+    return out
+
+
+def _percent(value: float, reference: float) -> float:
+    return 100.0 * value / reference if reference else math.nan
+
+
 def compute_metrics(result, plant_parameters: Mapping[str, Any],
-                    slip_threshold: float = DEFAULT_SLIP_THRESHOLD) -> dict[str, float]:
+                    slip_threshold: float = DEFAULT_SLIP_THRESHOLD, limit=None) -> dict[str, float]:
     """Metrics of one run.
 
     Args:
         result: the recorded result.
         plant_parameters: the true plant parameters of the run (``J``, ``B``, ``M``, ``r``, ``N``).
         slip_threshold: threshold for ``time_above_slip_threshold`` [-].
+        limit: the run's :class:`~antislip_fmu.physics.limit.TractionLimit`, for the metrics of
+            :func:`limit_metrics` (omitted when None).
 
     Returns:
         ``peak_slip`` [-], ``peak_slip_after_0.1s`` [-], ``time_above_slip_threshold`` [s],
         ``slip_threshold`` [-], ``rms_speed_estimate_error`` [m/s] (``v_hat - v``), ``distance`` [m],
         ``final_speed`` [m/s], ``traction_efficiency`` [-], and where the controller estimates them,
-        ``final_error_J_hat``, ``final_error_B_hat``, ``final_error_M_hat`` [%] (relative, signed).
+        ``final_error_J_hat``, ``final_error_B_hat``, ``final_error_M_hat`` [%] (relative, signed), and
+        with a ``limit`` those of :func:`limit_metrics`.
     """
     time = _column(result, "time")
     metrics: dict[str, float] = {}
@@ -69,6 +107,8 @@ def compute_metrics(result, plant_parameters: Mapping[str, Any],
     F, mu_peak = _column(result, "plant.F"), _column(result, "plant.mu_peak")
     if F is not None and mu_peak is not None:
         metrics["traction_efficiency"] = traction_efficiency(F, mu_peak, float(plant_parameters["N"]))
+    if limit is not None and x is not None and v is not None:
+        metrics.update(limit_metrics(time, x, v, slip, limit))
     for estimate, true_name in (("J_hat", "J"), ("B_hat", "B"), ("M_hat", "M")):
         column = _column(result, f"controller.{estimate}")
         true = float(plant_parameters[true_name])

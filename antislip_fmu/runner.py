@@ -21,6 +21,7 @@ from .build import FMU_SOURCE_DIR, MODEL_NAMES, PACKAGE_DIR, build_all
 from .cosim import Master, Result, SimulationError, System, ThresholdEvent, TimedEvent, write_csv
 from .cosim.recording import atomic_write
 from .metrics import compute_metrics
+from .physics.limit import TractionLimit, traction_limit
 from .physics.plant import PlantParameters
 from .physics.tyre import peak
 from .scenario import Scenario, ScenarioError, check_against_fmus, load_scenario
@@ -53,6 +54,18 @@ def true_plant_parameters(scenario: Scenario) -> dict[str, Any]:
     values = asdict(params)
     values["slip_peak"], values["mu_peak"] = peak(params.magic_formula(), params.mf_form)
     return values
+
+
+def scenario_limit(scenario: Scenario) -> TractionLimit:
+    """The physical traction limit of a scenario: its plant, command (held over each step) and road.
+
+    Events other than road changes are not part of the limit.
+    """
+    def command(t: float) -> float:
+        return float(scenario.command.sample([t])[0])
+
+    return traction_limit(PlantParameters(**scenario.plant), command, scenario.stop_time, scenario.step_size,
+                          scenario.road)
 
 
 def make_master(scenario: Scenario, fmu_paths: Mapping[str, str | os.PathLike],
@@ -156,7 +169,8 @@ def write_run(result: Result, out_dir: str | os.PathLike, figures: bool = True) 
     written = [out_dir / "result.csv", out_dir / "metrics.json"]
     write_csv(result, written[0])
     true = true_plant_parameters(result.scenario)
-    _write_json(written[1], {"scenario": result.scenario.name, "metrics": compute_metrics(result, true),
+    metrics = compute_metrics(result, true, limit=scenario_limit(result.scenario))
+    _write_json(written[1], {"scenario": result.scenario.name, "metrics": metrics,
                              "metadata": metadata})
     if figures:
         from .plots import save_figures, scenario_figures

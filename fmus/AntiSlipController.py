@@ -29,7 +29,7 @@ INPUTS = (
 #: Direct-feedthrough outputs: (name, unit, description, inputs it depends on at the same instant).
 FEEDTHROUGH = ("i", "w", "u_r")
 OUTPUTS = (
-    ("u", "V", "voltage command to the current amplifier, u_r - K_fb (r w - v_hat)", FEEDTHROUGH),
+    ("u", "V", "voltage command to the amplifier: u_r - K_fb (r w - v_hat), or the traction mode's slip regulator", FEEDTHROUGH),
     ("tau_f_hat", "N.m", "observed disturbance torque (eq. 7)", ("i", "w")),
     ("F_hat", "N", "estimated tyre drive force after the T3 low-pass", ("i", "w")),
     ("v_hat", "m/s", "estimated vehicle speed (eq. 9)", ("i", "w")),
@@ -44,6 +44,7 @@ OUTPUTS = (
     ("tau_c_hat", "N.m", "friction torque parameter of the friction_offset slip model", ()),
     ("lambda_f", "1", "forgetting factor of the slip-model RLS", ()),
     ("lambda_f_noslip", "1", "forgetting factor of the no-slip RLS", ()),
+    ("slip_target", "1", "slip target of the traction mode's peak seeking (0 in other modes)", ()),
 )
 
 

@@ -56,6 +56,7 @@ from .filters import Biquad, Lag, g0_coefficients, g1_coefficients, lag_coeffici
 from .observer import DisturbanceObserver
 from .parameters import ControllerParameters
 from .rls import RLS2, RLS3
+from .traction import TractionRegulator
 
 #: Values of :attr:`ControllerOutputs.phase`: which model the last update fed.
 PHASE_NONE, PHASE_NOSLIP, PHASE_SLIP = 0, 1, 2
@@ -80,13 +81,14 @@ class ControllerOutputs:
         tau_c_hat: friction-torque parameter of the slip model variant [N m] (0 for ``paper``).
         lambda_f: forgetting factor of the slip RLS [-].
         lambda_f_noslip: forgetting factor of the no-slip RLS [-].
+        slip_target: slip target of the traction mode [-] (its peak-seeking state; 0 in other modes).
         slip_detected: deep slip detected at the last update [bool].
         phase: model fed at the last update: 0 none, 1 no-slip, 2 slip.
     """
 
     __slots__ = ("u", "tau_f_hat", "F_hat", "v_hat", "slip_hat", "slip_detect", "J_hat", "B_hat", "M_hat",
                  "theta1_noslip", "theta2_noslip", "theta3_noslip", "tau_c_hat", "lambda_f", "lambda_f_noslip",
-                 "slip_detected", "phase")
+                 "slip_target", "slip_detected", "phase")
 
     def as_dict(self) -> dict:
         """All outputs as a name -> value dict."""
@@ -165,7 +167,8 @@ class AntiSlipController:
         self._beta_q, self._gamma_q = lag_coefficients(p.T2, T)
         self._g0 = g0_coefficients(p.T1, T)
         self._g1 = g1_coefficients(p.T1, T)
-        self._feedback = 0.0 if p.mode == "open_loop" else p.K_fb
+        self._feedback = 0.0 if p.mode in ("open_loop", "traction") else p.K_fb
+        self._traction = TractionRegulator(p) if p.mode == "traction" else None
         self._estimate = p.mode != "fixed"
         self._paper = p.slip_model == "paper"
         self._n_pre = int(math.ceil(4.0 * p.T1 / T - 1e-9))
@@ -197,6 +200,9 @@ class AntiSlipController:
         self._lag_f = Lag(p.T3, p.T)  # T3 low-pass of the J-independent part of F_hat
         self._lag_x = Lag(p.T3, p.T)  # T3 low-pass of the part of F_hat per unit J_hat
         self._lag_vw = Lag(p.T3, p.T)  # T3 low-pass of r Q[w] (lag-matched wheel speed)
+        if p.v0:  # start rolling at v0: observer and lag-matched wheel speed in steady state
+            self._obs.reset(0.0, p.v0 / p.r)
+            self._lag_vw.reset(p.v0)
         self._f_tau = Biquad(*self._g0)
         self._f_w = Biquad(*self._g0)
         self._f_wdot = Biquad(*self._g1)
@@ -209,9 +215,10 @@ class AntiSlipController:
         self._c_x = 0.0
         # body model as momenta: v_hat = (p1 - J_hat px) / M_hat, so that v_hat is always the estimate
         # that the current J_hat and M_hat give (no memory of earlier wrong guesses)
-        self._p1 = self._px = 0.0  # [N s], [N s / (kg m^2)]
+        self._p1 = p.M0 * p.v0  # [N s]
+        self._px = 0.0  # [N s / (kg m^2)]
         self._f1 = self._x = 0.0  # low-passed inputs of the previous sample
-        self._v = 0.0  # v_hat of the previous sample [m/s]
+        self._v = p.v0  # v_hat of the previous sample [m/s]
         self._F_hold = 0.0  # estimated tyre force held while the wheel stands still [N]
         self.J_hat = p.J0
         self.M_hat = p.M0
@@ -281,11 +288,15 @@ class AntiSlipController:
         v_hat = v_raw
         v_w = p.r * w
         slip_hat = (v_w - v_hat) / max(abs(v_w), abs(v_hat), p.v_eps)
-        correction = self._feedback * (v_w - v_hat)
-        lim = p.u_fb_max
-        u = u_r - (lim if correction > lim else -lim if correction < -lim else correction)
+        if self._traction is not None:
+            u, target, limiting = self._traction.command(u_r, v_w, v_hat, F, M_hat)
+        else:
+            correction = self._feedback * (v_w - v_hat)
+            lim = p.u_fb_max
+            u = u_r - (lim if correction > lim else -lim if correction < -lim else correction)
+            target, limiting = v_w, False
         return (u, tau, F, v_hat, slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1, px, moving, v_wf,
-                v_raw)
+                v_raw, target, limiting)
 
     def output(self, i: float, w: float, u_r: float) -> ControllerOutputs:
         """Outputs at the current sample for inputs ``i`` [A], ``w`` [rad/s], ``u_r`` [V]; no state change.
@@ -306,6 +317,7 @@ class AntiSlipController:
         out.theta1_noslip, out.theta2_noslip, out.theta3_noslip = ns.t1, ns.t2, ns.t3
         out.tau_c_hat = 0.0 if self._paper else self._rls_sl.t2
         out.lambda_f, out.lambda_f_noslip = self._rls_sl.lam, ns.lam
+        out.slip_target = self._traction.target if self._traction is not None else 0.0
         out.slip_detected, out.phase = self._slip, self._phase
         return out
 
@@ -319,8 +331,10 @@ class AntiSlipController:
         s = self._cache if key == self._cache_key else self._signals(i, w, u_r)
         self._cache_key = self._cache = None
         (u, tau, F, v_hat, slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1, px, moving, v_wf,
-         v_raw) = s
+         v_raw, target, limiting) = s
         p = self.params
+        if self._traction is not None:
+            self._traction.advance(u_r, target, p.r * w, F, limiting)
         # observer, Coulomb lag, force low-passes, body momenta, lag-matched wheel speed
         self._obs.advance(i, w, q1, q2)
         self._c_y, self._c_x = c, x_c

@@ -12,7 +12,9 @@ from dataclasses import dataclass
 from ..parameters import ParameterError, parameter, validate as validate_fields
 
 #: Controller modes: no feedback / feedback with the initial guesses / feedback with estimation.
-MODES = ("open_loop", "fixed", "adaptive")
+#: ``traction``: the command passed on while the tyre grips, slip held at a peak-seeking target when
+#: the wheel would spin or lock (traction control and ABS, :mod:`.traction`), with estimation.
+MODES = ("open_loop", "fixed", "adaptive", "traction")
 
 #: Slip-phase estimation models: eq. (24) as printed, or the variant that converges (docs/estimation.md).
 SLIP_MODELS = ("friction_offset", "paper")
@@ -31,14 +33,33 @@ class ControllerParameters:
     K_fb: float = parameter(1.0, "V.s/m", "feedback gain on r w - v_hat (eq. 12; 1 in the paper)", "nonnegative")
     u_fb_max: float = parameter(1.0, "V", "bound of the feedback correction |K_fb (r w - v_hat)|", "positive")
     mode: str = parameter("adaptive", "", "open_loop: u = u_r; fixed: feedback with J0, M0; "
-                          "adaptive: feedback with the estimates", MODES)
+                          "adaptive: feedback with the estimates; traction: slip held near the friction peak "
+                          "only when the wheel would spin or lock", MODES)
     slip_model: str = parameter("friction_offset", "", "slip-phase estimator: friction_offset (converges) "
                                 "or paper (eq. 24 as printed)", SLIP_MODELS)
+    # traction mode (docs/controller.md)
+    K_slip: float = parameter(3.0, "V.s/m", "traction mode: gain on the wheel-speed error to the slip target",
+                              "positive")
+    Ti_slip: float = parameter(0.03, "s", "traction mode: integral time of the slip regulator", "positive")
+    slip_target: float = parameter(0.16, "1", "traction mode: initial slip target of the peak seeking", "positive")
+    slip_target_min: float = parameter(0.06, "1", "traction mode: smallest slip target", "positive")
+    slip_target_max: float = parameter(0.28, "1", "traction mode: largest slip target", "positive")
+    slip_target_max_braking: float = parameter(0.25, "1", "traction mode: largest slip target while braking (ABS)",
+                                               "positive")
+    seek_step: float = parameter(0.02, "1", "traction mode: step of the slip target per seek period", "positive")
+    seek_period: float = parameter(0.04, "s", "traction mode: period of the peak seeking", "positive")
+    u_reverse_max: float = parameter(0.5, "V", "traction mode: largest command against the driver's direction "
+                                     "(keeps a braked wheel turning against its own friction)", "nonnegative")
+    release_ratio: float = parameter(0.6, "1", "traction mode: pass the command on when the tyre force falls "
+                                     "below this fraction of the episode's largest", "fraction")
+    release_time: float = parameter(0.1, "s", "traction mode: how long the command is passed on after a release",
+                                    "nonnegative")
     # initial guesses
     J0: float = parameter(4.00e-5, "kg.m2", "initial guess of the wheel and rotor inertia J", "positive")
     B0: float = parameter(2.48e-5, "N.m.s/rad", "viscous friction B (used by the observer, initial guess)",
                           "nonnegative")
     M0: float = parameter(0.06, "kg", "initial guess of the vehicle mass M", "positive")
+    v0: float = parameter(0.0, "m/s", "initial vehicle speed, the wheel rolling with it (0: at rest)", "finite")
     # known constants
     Kt: float = parameter(0.07154, "N.m/A", "torque constant of the motor", "positive")
     D: float = parameter(7.84e-3, "N.m", "Coulomb friction torque of the wheel", "nonnegative")
@@ -76,6 +97,12 @@ class ControllerParameters:
         _order(self, "J_min", "J0", "J_max")
         _order(self, "M_min", "M0", "M_max")
         _order(self, "slip_grip", "slip_off", "slip_on")
+        _order(self, "slip_target_min", "slip_target", "slip_target_max")
+        if self.slip_target_max_braking < self.slip_target_min:
+            raise ParameterError(f"controller parameter slip_target_max_braking = {self.slip_target_max_braking!r} "
+                                 f"must be >= slip_target_min = {self.slip_target_min!r}")
+        if max(self.slip_target_max, self.slip_target_max_braking) >= 1.0:
+            raise ParameterError("controller parameters slip_target_max and slip_target_max_braking must be < 1")
         if self.B0 > self.B_max:
             raise ParameterError(f"controller parameter B0 = {self.B0!r} must be <= B_max = {self.B_max!r}")
         if self.T1 < self.T or self.T2 < self.T or self.T3 < self.T:

@@ -13,6 +13,11 @@ Vehicle body and tyre, eqs. (2), (3), (26)::
 
     M dv/dt + C v = F,     F = mu(lambda) N,     lambda = (r w - v) / max(|r w|, |v|, v_eps)
 
+Actuator limits (optional, off when 0): the current loop's command is bounded, ``|u| <= K_i R_i i_max``
+(so the steady current stays within ``i_max`` [A]), and the amplifier output ``e_i`` saturates at
+``+-e_max`` [V] (its supply voltage): ``de_i/dt`` is held at 0 while ``e_i`` sits at the limit and
+would leave the range, and the armature sees ``e_i`` clipped to the range.
+
 Coulomb friction ``T_c`` (Karnopp's stick-slip model): ``D sgn(w)`` while the wheel turns; while it
 sticks (w = 0) it balances the applied torque ``K_t i - F r`` exactly as long as that stays within
 ``+-D``, so the wheel neither chatters nor creeps. The plant switches between the modes at the
@@ -49,6 +54,19 @@ def applied_wheel_torque(i: float, w: float, F: float, Kt: float, B: float, r: f
     return Kt * i - B * w - F * r
 
 
+def limited_command(u: float, p) -> float:
+    """The command u [V] the current loop acts on: bounded to ``+-K_i R_i i_max`` when ``i_max`` > 0.
+
+    Args:
+        u: voltage command to the amplifier [V].
+        p: a :class:`~antislip_fmu.physics.plant.PlantParameters` (``i_max`` [A], ``KiRi`` [V/A]).
+    """
+    if p.i_max and p.KiRi:
+        bound = p.KiRi * p.i_max
+        return bound if u > bound else -bound if u < -bound else u
+    return u
+
+
 def derivative_factory(p, mu_law: Callable[[float], float]):
     """Bind the parameters once; return ``make(u, stuck, direction) -> Derivatives``.
 
@@ -64,9 +82,10 @@ def derivative_factory(p, mu_law: Callable[[float], float]):
     R, Ke, inv_L = p.R, p.Ke, 1.0 / p.L
     Kt, B, D, r, inv_J = p.Kt, p.B, p.D, p.r, 1.0 / p.J
     N, C, inv_M, v_eps = p.N, p.C, 1.0 / p.M, p.v_eps
+    e_max = p.e_max
 
     def make(u: float, stuck: bool, direction: float) -> Derivatives:
-        drive = K1 * u
+        drive = K1 * limited_command(u, p)
         coulomb = D * direction
 
         def rhs(e_i: float, i: float, w: float, v: float) -> tuple:
@@ -78,7 +97,16 @@ def derivative_factory(p, mu_law: Callable[[float], float]):
                 scale = -v
             F = N * mu_law((v_w - v) / (scale if scale > v_eps else v_eps))
             dw = 0.0 if stuck else (Kt * i - B * w - F * r - coulomb) * inv_J
-            return ((drive - K1 * KiRi * i - e_i) * inv_Ta, (e_i - R * i - Ke * w) * inv_L, dw, (F - C * v) * inv_M)
+            de = (drive - K1 * KiRi * i - e_i) * inv_Ta
+            e = e_i
+            if e_max:  # amplifier output saturation (off when e_max = 0)
+                if e >= e_max:
+                    e = e_max
+                    de = de if de < 0.0 else 0.0
+                elif e <= -e_max:
+                    e = -e_max
+                    de = de if de > 0.0 else 0.0
+            return (de, (e - R * i - Ke * w) * inv_L, dw, (F - C * v) * inv_M)
 
         return rhs
 

@@ -44,6 +44,9 @@ class PlantParameters:
     KiRi: float = parameter(1.0, "V/A", "current feedback gain K_i R_i of the amplifier", "nonnegative")
     K1: float = parameter(60.0, "1", "amplifier gain G_i K_p", "positive")
     Ta: float = parameter(0.01, "s", "amplifier time constant", "positive")
+    e_max: float = parameter(0.0, "V", "amplifier output voltage limit |e_i| <= e_max (0: no limit)",
+                             "nonnegative")
+    i_max: float = parameter(0.0, "A", "current limit of the amplifier's current loop (0: no limit)", "nonnegative")
     N: float = parameter(0.7, "N", "vertical force on the wheel", "positive")
     C: float = parameter(0.0, "N.s/m", "viscous friction of the vehicle body", "nonnegative")
     surface: str = parameter(DEFAULT_SURFACE, "", "road surface (Magic Formula set)", SURFACE_CHOICES)
@@ -199,6 +202,16 @@ class Plant:
     def state(self) -> tuple:
         """The state vector (e_i [V], i [A], w [rad/s], v [m/s], theta [rad], x [m])."""
         return self._y
+
+    def set_state(self, state) -> None:
+        """Put the plant into state ``(e_i [V], i [A], w [rad/s], v [m/s], theta [rad], x [m])`` at its
+        current time (for computations that move along a prescribed path, such as the traction limit).
+
+        Raises:
+            FloatingPointError: a value is not finite.
+        """
+        self._y = tuple(float(value) for value in state)
+        self._update_outputs()
 
 
 def _wheel_speed(y) -> float:

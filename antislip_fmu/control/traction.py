@@ -1,0 +1,159 @@
+"""Traction control and ABS that use the road's grip: slip regulation at a peak-seeking slip target.
+
+The ``traction`` mode of :class:`~.controller.AntiSlipController` passes the driver's command on
+(``u = u_r``) while the tyre grips and takes torque away only when the wheel would spin (driving) or
+lock (braking). It uses only the controller's own signals: the measured wheel speed ``w``, the
+command ``u_r`` and the estimates ``v_hat`` (body speed), ``F_hat`` (tyre force) and ``M_hat`` (mass).
+
+Law, per sample T, with ``s = sign(u_r)`` (+1 driving, -1 braking):
+
+1. Body speed now: ``v_pred = v_hat + (T2 + T3) F_hat / M_hat`` [m/s]. ``v_hat`` and ``F_hat`` lag the
+   truth by about the observer and low-pass time constants ``T2 + T3``; ``v_pred`` extrapolates over
+   that lag with the estimated acceleration.
+2. Wheel-speed target for the slip target ``lambda*``: ``v_w* = v_pred / (1 - lambda*)`` driving,
+   ``v_w* = v_pred (1 - lambda*)`` braking, and at least ``lambda* v_eps`` away from ``v_pred`` (the
+   slip-ratio floor near standstill).
+3. PI on the wheel-speed error, in the direction of the command: ``e = s (v_w* - r w)`` [m/s]
+   (negative when the wheel runs ahead of the target, i.e. spins or locks),
+   ``s u = clip(u_I + K_slip e, -u_reverse_max, |u_r|)``. The integral ``u_I`` grows by
+   ``K_slip T / Ti_slip e`` per sample and is clipped to the same range: it cannot wind up past the
+   command (then ``u = u_r`` exactly, the command untouched) nor past the reverse bound. A command
+   against the driver's direction is needed while braking: the wheel's own Coulomb and viscous
+   friction (and the back-EMF current of a turning motor) brake the wheel harder than a low-grip tyre
+   can brake the body, so without drive torque the wheel locks even at ``u = 0``. A plant whose amplifier
+   saturates simply delivers less slip, so the error turns positive and the integral returns to the
+   command: nothing winds up.
+4. Peak seeking (perturb and observe): while the regulator holds the torque below the command, every
+   ``seek_period`` the mean ``|F_hat|`` of the second half of the period is compared with that of the
+   previous period; ``lambda*`` moves by ``seek_step`` in the same direction if the force grew, in
+   the opposite one otherwise, within ``[slip_target_min, slip_target_max]`` (braking:
+   ``slip_target_max_braking``). The force estimate does
+   not depend on the mass, so this finds the slip of the largest force even where ``v_hat`` is biased.
+5. Graceful release: if, while the regulator cuts torque, ``s F_hat`` falls below ``release_ratio``
+   times the largest ``s F_hat`` of the episode, cutting torque is losing grip instead of gaining it
+   (the premise "the wheel spins" is false, e.g. ``v_hat`` is too low because ``M_hat`` is too large):
+   the command is passed on untouched for ``release_time``.
+
+A change of the command's direction (or a zero command) restarts the regulator at the command.
+Plain floats, no FMI.
+"""
+
+from __future__ import annotations
+
+
+class TractionRegulator:
+    """The slip regulator of the ``traction`` mode (parameters from a ControllerParameters).
+
+    Args:
+        p: a :class:`~.parameters.ControllerParameters` (``K_slip`` [V s/m], ``Ti_slip`` [s],
+            ``slip_target`` and its bounds [-], ``seek_step`` [-], ``seek_period`` [s],
+            ``release_ratio`` [-], ``release_time`` [s], ``u_reverse_max`` [V], ``T``, ``T2``, ``T3`` [s], ``r`` [m],
+            ``v_eps`` [m/s]).
+    """
+
+    def __init__(self, p):
+        self.p = p
+        self._lead = p.T2 + p.T3
+        self._ki = p.K_slip * p.T / p.Ti_slip
+        self._period = max(2, int(round(p.seek_period / p.T)))
+        self._release = int(round(p.release_time / p.T))
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the initial state: command passed on, slip target at its start value."""
+        self.direction = 0.0
+        self.u_int = 0.0  # integral part of |u| [V]
+        self.target = self.p.slip_target
+        self._seek_dir = 1.0
+        self._count = 0
+        self._sum = 0.0
+        self._last_mean = None
+        self._f_max = 0.0
+        self._hold = 0  # samples left in which the command is passed on (release)
+        self._limiting_run = 0
+
+    def command(self, u_r: float, v_w: float, v_hat: float, F_hat: float, M_hat: float) -> tuple[float, float, bool]:
+        """``(u [V], target wheel speed v_w* [m/s], limiting)`` for this sample; no state change.
+
+        Args:
+            u_r: driver's command [V]; v_w: measured wheel circumferential speed r w [m/s];
+            v_hat: estimated body speed [m/s]; F_hat: estimated tyre force [N]; M_hat: mass estimate [kg].
+        """
+        s = 1.0 if u_r > 0.0 else -1.0 if u_r < 0.0 else 0.0
+        if s == 0.0:
+            return u_r, v_w, False
+        p = self.p
+        v_pred = v_hat + self._lead * F_hat / M_hat
+        lam = self.target
+        if s > 0.0:
+            target = max(v_pred / (1.0 - lam), v_pred + lam * p.v_eps)
+        else:
+            target = min(v_pred * (1.0 - lam), v_pred - lam * p.v_eps)
+        error = s * (target - v_w)
+        magnitude = abs(u_r)
+        integral = self.u_int if s == self.direction else magnitude
+        if self._hold > 0 and s == self.direction:
+            return u_r, target, False
+        level = integral + p.K_slip * error
+        low = -p.u_reverse_max
+        level = low if level < low else magnitude if level > magnitude else level
+        return s * level, target, level < magnitude
+
+    def advance(self, u_r: float, target: float, v_w: float, F_hat: float, limiting: bool) -> None:
+        """Advance one sample with this sample's command [V], target and wheel speed [m/s], F_hat [N]."""
+        s = 1.0 if u_r > 0.0 else -1.0 if u_r < 0.0 else 0.0
+        magnitude = abs(u_r)
+        if s != self.direction:  # new direction or no command: restart at the command
+            self.direction, self.u_int = s, magnitude
+            self._reset_episode()
+            return
+        if s == 0.0:
+            return
+        if self._hold > 0:
+            self._hold -= 1
+            self.u_int = magnitude
+            return
+        error = s * (target - v_w)
+        u_int = self.u_int + self._ki * error
+        low = -self.p.u_reverse_max
+        self.u_int = low if u_int < low else magnitude if u_int > magnitude else u_int
+        force = s * F_hat
+        if not limiting:
+            self._limiting_run = 0
+            self._count, self._sum = 0, 0.0
+            if force > self._f_max:
+                self._f_max = force
+            return
+        self._limiting_run += 1
+        if force > self._f_max:
+            self._f_max = force
+        if self._f_max > 0.0 and force < self.p.release_ratio * self._f_max and self._limiting_run > self._period:
+            self._hold = self._release  # cutting torque loses grip: pass the command on for a while
+            self.u_int = magnitude
+            self._reset_episode()
+            return
+        self._seek(force)
+
+    def _seek(self, force: float) -> None:
+        """Perturb-and-observe step of the slip target on the tyre force ``force`` [N]."""
+        p = self.p
+        self._count += 1
+        if self._count > self._period // 2:
+            self._sum += force
+        if self._count < self._period:
+            return
+        mean = self._sum / (self._period - self._period // 2)
+        if self._last_mean is not None and mean < self._last_mean:
+            self._seek_dir = -self._seek_dir
+        self._last_mean = mean
+        target = self.target + self._seek_dir * p.seek_step
+        top = p.slip_target_max if self.direction > 0.0 else p.slip_target_max_braking
+        self.target = min(max(target, p.slip_target_min), top)
+        self._count, self._sum = 0, 0.0
+
+    def _reset_episode(self) -> None:
+        self._f_max = 0.0
+        self._count, self._sum = 0, 0.0
+        self._last_mean = None
+        self._limiting_run = 0
+

@@ -1,0 +1,269 @@
+"""The physical traction limit: the best motion the plant's motor and tyre allow for a given command.
+
+A traction controller can only take torque away (``u <= u_r`` while driving, ``u >= u_r`` while
+braking). The best it can then do at every instant is:
+
+* **tyre-limited** (the motor could spin or lock the wheel): hold the slip ratio exactly at the peak
+  of the Magic Formula, ``lambda = +-slip_peak``, so that the tyre force is ``+-mu_peak N``. The wheel
+  is then tied to the body, ``w = v / (r (1 - slip_peak))`` (braking: ``w = v (1 - slip_peak) / r``),
+  and the motor must supply the torque of eq. (1) for that motion::
+
+      K_t i = J dw/dt + B w + D sgn(w) + F r,     F = +-mu_peak N,     M dv/dt + C v = F
+
+  with the current ``i`` and amplifier output ``e_i`` this needs (eqs. 1 and 10), and the command
+  ``u = (T_a de_i/dt + e_i) / K_1 + K_i R_i i`` that produces them. This holds as long as that
+  command stays within the driver's command (``s u <= s u_r``, ``s`` the sign of the command).
+* **motor-limited** (it cannot): the command is passed on, ``u = u_r``, and the plant's own dynamics
+  (:class:`~.plant.Plant`, the same equations and integrator as every simulation) move the state,
+  with the tyre below its peak. When the slip reaches the peak in the direction of the command
+  (``s lambda >= slip_peak``), the motion becomes tyre-limited again.
+
+Idealisations (each favours the limit, so that it is an upper bound of what a controller sampled at
+1 ms with noisy sensors can reach): when the tyre-limited motion starts, or the surface changes during
+it, the current and the wheel speed are put onto the tyre-limited path at once (the command may go
+arbitrarily far below ``u_r`` for an instant); the slip is held exactly at the peak.
+
+Why "traction efficiency" (mean F / mean(mu_peak N)) cannot reach 1: in the motor-limited phases even
+this ideal controller has ``|F| < mu_peak N``, because the motor (its current falls with the back-EMF
+``K_e w`` as the wheel speeds up, and part of its torque accelerates the wheel's own inertia J) cannot
+supply more. The limit's own efficiency is reported as :attr:`TractionLimit.traction_efficiency`.
+
+Plain physics, no FMI: the dynamics, the tyre law and its peak come from :mod:`.plant`,
+:mod:`.dynamics` and :mod:`.tyre`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .dynamics import limited_command
+from .plant import Plant, PlantParameters
+
+#: Fine steps per communication step used by :func:`traction_limit` by default.
+DEFAULT_SUBSTEPS = 10
+
+
+@dataclass
+class TractionLimit:
+    """The limit trajectory at the communication points (SI units).
+
+    Attributes:
+        time: communication points [s].
+        x: travelled distance [m].
+        v: vehicle speed [m/s].
+        w: wheel angular velocity [rad/s].
+        F: tyre force [N].
+        mu_peak: peak friction coefficient of the surface at each point [-].
+        tyre_limited: True where the tyre is held at its peak (False: motor-limited, u = u_r).
+        N: vertical force of the run [N].
+    """
+
+    time: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    w: np.ndarray
+    F: np.ndarray
+    mu_peak: np.ndarray
+    tyre_limited: np.ndarray
+    N: float
+
+    @property
+    def distance(self) -> float:
+        """Distance travelled at the end [m]."""
+        return float(self.x[-1])
+
+    @property
+    def final_speed(self) -> float:
+        """Vehicle speed at the end [m/s]."""
+        return float(self.v[-1])
+
+    @property
+    def stopping_distance(self) -> float:
+        """Distance [m] until the vehicle first stands still (v <= 0), NaN if it never does."""
+        return stopping_distance(self.time, self.x, self.v)
+
+    @property
+    def traction_efficiency(self) -> float:
+        """The limit's own mean(|F|) / mean(mu_peak N) [-] (below 1 wherever the motor binds)."""
+        return float(np.mean(np.abs(self.F)) / (np.mean(self.mu_peak) * self.N))
+
+
+def stopping_distance(time: np.ndarray, x: np.ndarray, v: np.ndarray) -> float:
+    """Distance [m] travelled until the speed first reaches zero from a positive start, else NaN.
+
+    Interpolated linearly between the two communication points around the stop; ``time`` [s],
+    ``x`` [m], ``v`` [m/s].
+    """
+    if len(v) == 0 or not v[0] > 0.0:
+        return math.nan
+    stopped = np.nonzero(v <= 0.0)[0]
+    if len(stopped) == 0:
+        return math.nan
+    k = int(stopped[0])
+    fraction = v[k - 1] / (v[k - 1] - v[k]) if v[k - 1] != v[k] else 1.0
+    return float(x[k - 1] + fraction * (x[k] - x[k - 1]))
+
+
+class _PeakPath:
+    """The tyre-limited motion in one direction on one surface: everything as a function of ``v``.
+
+    Args:
+        plant: the plant (for its parameters and the peak of its current surface).
+        direction: +1 driving (slip +slip_peak), -1 braking (slip -slip_peak).
+    """
+
+    def __init__(self, plant: Plant, direction: float):
+        p = plant.params
+        self.p, self.s = p, direction
+        self.slip, self.F = direction * plant.slip_peak, direction * plant.mu_peak * p.N
+
+    def wheel_speed(self, v: float) -> float:
+        """Wheel angular velocity [rad/s] with the slip ratio at the peak for vehicle speed ``v`` [m/s].
+
+        Inverts ``slip = (r w - v) / max(|r w|, |v|, v_eps)`` of :func:`.tyre.slip_ratio` (the wheel is
+        faster than the body while driving, slower while braking).
+        """
+        p, slip = self.p, self.slip
+        v_w = v / (1.0 - slip) if slip > 0.0 else v * (1.0 + slip)
+        if max(abs(v_w), abs(v)) < p.v_eps:
+            v_w = v + slip * p.v_eps
+        return v_w / p.r
+
+    def acceleration(self, v: float) -> float:
+        """Body acceleration dv/dt [m/s^2] at speed ``v`` [m/s] (eq. 3)."""
+        return (self.F - self.p.C * v) / self.p.M
+
+    def motor_state(self, v: float) -> tuple[float, float, float]:
+        """Amplifier output e_i [V], current i [A] and command u [V] that hold the path at speed v [m/s]."""
+        p = self.p
+        dv = 1e-6 * max(abs(v), 1e-3)
+
+        def current(speed: float) -> tuple[float, float]:
+            w = self.wheel_speed(speed)
+            w_dot = (self.wheel_speed(speed + dv) - self.wheel_speed(speed - dv)) / (2.0 * dv) * self.acceleration(speed)
+            coulomb = p.D if w > 0.0 else -p.D if w < 0.0 else 0.0
+            return (p.J * w_dot + p.B * w + coulomb + self.F * p.r) / p.Kt, w
+
+        def amplifier(speed: float) -> tuple[float, float]:
+            i, w = current(speed)
+            di = (current(speed + dv)[0] - current(speed - dv)[0]) / (2.0 * dv) * self.acceleration(speed)
+            return p.R * i + p.Ke * w + p.L * di, i
+
+        e_i, i = amplifier(v)
+        de_i = (amplifier(v + dv)[0] - amplifier(v - dv)[0]) / (2.0 * dv) * self.acceleration(v)
+        return e_i, i, (p.Ta * de_i + e_i) / p.K1 + p.KiRi * i
+
+    def advance(self, v: float, x: float, h: float) -> tuple[float, float]:
+        """Speed [m/s] and distance [m] after ``h`` [s] on the path (exact for C = 0, RK4 otherwise)."""
+        a1 = self.acceleration(v)
+        a2 = self.acceleration(v + 0.5 * h * a1)
+        a3 = self.acceleration(v + 0.5 * h * a2)
+        a4 = self.acceleration(v + h * a3)
+        v_new = v + h * (a1 + 2.0 * a2 + 2.0 * a3 + a4) / 6.0
+        x_new = x + h * (v + h * (a1 + a2 + a3) / 6.0)
+        return v_new, x_new
+
+    def feasible(self, u: float, e_i: float, u_r: float) -> bool:
+        """Whether the command ``u`` [V] and amplifier output ``e_i`` [V] the path needs are within the
+        driver's command ``u_r`` [V] and the amplifier's own limits."""
+        p = self.p
+        if self.s * u > self.s * u_r or limited_command(u, p) != u:
+            return False
+        return not (p.e_max and abs(e_i) > p.e_max)
+
+
+def traction_limit(plant_params: PlantParameters, command: Callable[[float], float], stop_time: float,
+                   step: float = 1e-3, road: Sequence = (), substeps: int = DEFAULT_SUBSTEPS) -> TractionLimit:
+    """The traction limit of a run (see the module docstring).
+
+    Args:
+        plant_params: the true plant parameters (noise settings are irrelevant).
+        command: the driver's command u_r [V] as a function of time [s]; it is held over each step.
+        stop_time: end of the run [s].
+        step: communication step [s] (the command is sampled and the road checked at these points).
+        road: surface changes applied in order, each once: objects with ``surface`` and either
+            ``at_time`` [s] or ``at_distance`` [m] (the other None), like the scenario's road.
+        substeps: fine steps per communication step.
+
+    Returns:
+        the limit trajectory at the communication points.
+
+    Raises:
+        ValueError: ``stop_time``, ``step`` or ``substeps`` is not positive.
+    """
+    if not (stop_time > 0.0 and step > 0.0 and substeps >= 1):
+        raise ValueError(f"traction_limit needs stop_time > 0, step > 0 and substeps >= 1, got "
+                         f"{stop_time!r}, {step!r}, {substeps!r}")
+    plant = Plant(dataclasses.replace(plant_params, noise_enabled=False, encoder_ppr=0))
+    n = int(round(stop_time / step))
+    h = step / substeps
+    pending = list(road)
+    columns = {name: np.zeros(n + 1) for name in ("time", "x", "v", "w", "F", "mu_peak")}
+    held = np.zeros(n + 1, dtype=bool)
+    path: _PeakPath | None = None  # the tyre-limited path while on it
+    for k in range(n + 1):
+        t = k * step
+        while pending and _due(pending[0], t, plant.x):
+            plant.set_parameter("surface", pending.pop(0).surface)
+            if path is not None:
+                path = _enter_path(plant, path.s)
+        columns["time"][k], columns["x"][k], columns["v"][k] = t, plant.x, plant.v
+        columns["w"][k], columns["F"][k], columns["mu_peak"][k] = plant.w, plant.F, plant.mu_peak
+        held[k] = path is not None
+        if k == n:
+            break
+        u_r = float(command(t))
+        for j in range(substeps):
+            t_next = t + (j + 1) * h
+            if path is not None:
+                v, x = path.advance(plant.v, plant.x, h)
+                if path.s < 0.0 and v <= 0.0:  # braked to a stop: the body stands still from here
+                    plant.set_state((0.0, 0.0, 0.0, 0.0, plant.state()[4], x))
+                    plant.t, path = t_next, None
+                    continue
+                e_i, i, u = path.motor_state(v)
+                if path.feasible(u, e_i, u_r):
+                    _place(plant, path, v, x, e_i, i, t_next)
+                    continue
+                path = None  # the motor cannot follow: the plant's own dynamics take over with u = u_r
+            plant.step(u_r, h, t + j * h)
+            s = 1.0 if u_r > 0.0 else -1.0 if u_r < 0.0 else 0.0
+            moving_on = plant.v >= 0.0 if s > 0.0 else plant.v > 0.0  # forward driving or braking
+            if s and moving_on and s * plant.slip >= plant.slip_peak:
+                path = _enter_path(plant, s)
+    return TractionLimit(columns["time"], columns["x"], columns["v"], columns["w"], columns["F"],
+                         columns["mu_peak"], held, plant.params.N)
+
+
+def _due(change, t: float, x: float) -> bool:
+    """Whether a road change applies at time ``t`` [s] and distance ``x`` [m]."""
+    if getattr(change, "at_time", None) is not None:
+        return t >= change.at_time - 1e-9 * max(1.0, abs(change.at_time))
+    return x >= change.at_distance
+
+
+def _enter_path(plant: Plant, direction: float) -> _PeakPath | None:
+    """Start the tyre-limited path in ``direction`` from the plant's speed and distance.
+
+    Returns None (stay motor-limited) when the path needs more current than the motor carries now:
+    then the slip passed the peak by a transient that the current cannot sustain.
+    """
+    path = _PeakPath(plant, direction)
+    e_i, i, _u = path.motor_state(plant.v)
+    if direction * i > direction * plant.i:
+        return None
+    _place(plant, path, plant.v, plant.x, e_i, i, plant.t)
+    return path
+
+
+def _place(plant: Plant, path: _PeakPath, v: float, x: float, e_i: float, i: float, t: float) -> None:
+    """Put the plant onto the path at speed ``v`` [m/s], distance ``x`` [m], time ``t`` [s]."""
+    w = path.wheel_speed(v)
+    theta = plant.state()[4]
+    plant.set_state((e_i, i, w, v, theta + (t - plant.t) * 0.5 * (w + plant.w), x))
+    plant.t = t
