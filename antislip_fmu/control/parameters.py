@@ -50,7 +50,7 @@ class ControllerParameters:
     seek_period: float = parameter(0.04, "s", "traction mode: period of the peak seeking", "positive")
     u_reverse_max: float = parameter(0.5, "V", "traction mode: largest command against the driver's direction "
                                      "(keeps a braked wheel turning against its own friction)", "nonnegative")
-    release_ratio: float = parameter(0.6, "1", "traction mode: pass the command on when the tyre force falls "
+    release_ratio: float = parameter(0.3, "1", "traction mode: pass the command on when the tyre force falls "
                                      "below this fraction of the episode's largest", "fraction")
     release_time: float = parameter(0.1, "s", "traction mode: how long the command is passed on after a release",
                                     "nonnegative")

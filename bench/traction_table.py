@@ -1,0 +1,108 @@
+"""The evaluation tables of docs/results.md: open loop, the paper's controller and the traction mode
+against the physical traction limit, on every surface and the surface-change road, at 0.3 V and 1 V,
+braking, the 2000 pulse/rev encoder, and the -50 %/+50 % mass vehicles.
+
+Run: ``python bench/traction_table.py [--workers N]`` (in-process closed loop, about a minute on two
+cores). Every figure is a ratio against the limit computed in the same run
+(:func:`antislip_fmu.physics.limit.traction_limit`): distance in 2 s (3 s on the surface-change road)
+or stopping distance, in percent of the limit; "slip" is the largest |slip| after 0.1 s (braking: from
+0.1 s until the vehicle has slowed to 10 % of its initial speed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from antislip_fmu.evaluation import Case, run_case  # noqa: E402
+
+SURFACES = ("paper_snow", "dry_asphalt", "wet_asphalt", "snow", "ice", "surface_change")
+MODES = (("open_loop", "open loop"), ("adaptive", "paper K_fb=1"), ("traction", "traction"))
+
+
+def driving_cases() -> list[Case]:
+    """Every surface and the road, 0.3 V and 1 V, the three modes."""
+    return [Case(s, u, m, stop_time=3.0 if s == "surface_change" else 2.0)
+            for u in (0.3, 1.0) for s in SURFACES for m, _ in MODES]
+
+
+def braking_cases() -> list[Case]:
+    """Braking from 2 m/s on every surface, -0.3 V and -1 V, the three modes."""
+    return [Case(s, u, m) for u in (-0.3, -1.0) for s in SURFACES[:-1] for m, _ in MODES]
+
+
+def variant_cases() -> list[Case]:
+    """Encoder and mass variants of the traction mode (with open loop as the reference)."""
+    cases = []
+    for s in SURFACES[:-1]:
+        for u in (0.3, 1.0):
+            cases += [Case(s, u, "traction", encoder_ppr=2000), Case(s, u, "open_loop", encoder_ppr=2000)]
+    for M in (0.03, 0.09):
+        for s in ("paper_snow", "ice"):
+            for u in (0.3, 1.0):
+                cases += [Case(s, u, "traction", M=M), Case(s, u, "traction", M=M, identify=True),
+                          Case(s, u, "open_loop", M=M), Case(s, u, "adaptive", M=M)]
+    return cases
+
+
+def _row(cells) -> str:
+    return "| " + " | ".join(cells) + " |"
+
+
+def main(argv=None) -> int:
+    """Print the tables; return 0."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    args = parser.parse_args(argv)
+    cases = driving_cases() + braking_cases() + variant_cases()
+    start = time.perf_counter()
+    with ProcessPoolExecutor(max(1, args.workers)) as pool:
+        results = dict(zip(cases, pool.map(run_case, cases)))
+    elapsed = time.perf_counter() - start
+
+    print("Driving: distance in % of the traction limit / largest |slip| after 0.1 s")
+    print(_row(["surface", "u_r [V]", "limit [m]"] + [label for _m, label in MODES]))
+    print(_row(["---"] * (3 + len(MODES))))
+    for case in driving_cases()[::len(MODES)]:
+        row = [case.surface, f"{case.u_r:g}", f"{results[case]['limit_distance']:.3f}"]
+        for mode, _label in MODES:
+            m = results[Case(case.surface, case.u_r, mode, stop_time=case.stop_time)]
+            row.append(f"{m['distance_vs_limit']:.1f} % / {m['peak_slip_after_0.1s']:.3f}")
+        print(_row(row))
+
+    print("\nBraking from 2 m/s: stopping distance in % of the limit / largest |slip| while braking")
+    print(_row(["surface", "u_r [V]", "limit [m]"] + [label for _m, label in MODES]))
+    print(_row(["---"] * (3 + len(MODES))))
+    for case in braking_cases()[::len(MODES)]:
+        row = [case.surface, f"{case.u_r:g}", f"{results[case]['limit_stopping_distance']:.3f}"]
+        for mode, _label in MODES:
+            m = results[Case(case.surface, case.u_r, mode)]
+            row.append(f"{m['stopping_distance_vs_limit']:.1f} % / {m['peak_slip_braking']:.3f}")
+        print(_row(row))
+
+    print("\nVariants (traction mode; open loop in brackets): distance in % of the limit / largest |slip| after 0.1 s")
+    print(_row(["vehicle / sensor", "surface", "u_r [V]", "traction", "open loop", "paper K_fb=1", "M_hat end [kg]"]))
+    print(_row(["---"] * 7))
+    for case in variant_cases():
+        if case.mode != "traction":
+            continue
+        m = results[case]
+        ol = results[Case(case.surface, case.u_r, "open_loop", M=case.M, encoder_ppr=case.encoder_ppr)]
+        paper = results.get(Case(case.surface, case.u_r, "adaptive", M=case.M))
+        what = (f"encoder {case.encoder_ppr} ppr" if case.encoder_ppr else
+                f"M = {case.M:g} kg, " + ("identified first" if case.identify else "M0 = 0.06 kg"))
+        print(_row([what, case.surface, f"{case.u_r:g}",
+                    f"{m['distance_vs_limit']:.1f} % / {m['peak_slip_after_0.1s']:.3f}",
+                    f"{ol['distance_vs_limit']:.1f} %",
+                    f"{paper['distance_vs_limit']:.1f} %" if paper else "-", f"{m['final_M_hat']:.4f}"]))
+    print(f"\n{len(cases)} runs in {elapsed:.0f} s ({args.workers} workers)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
