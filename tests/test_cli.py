@@ -85,8 +85,9 @@ def test_demo_writes_the_comparison_and_prints_the_metrics_table(tmp_path, built
     assert run.returncode == 0, run.stderr
     lines = run.stdout.splitlines()
     assert lines[0].split()[:3] == ["scenario", "peak", "slip"]
-    rows = {line.split()[0]: line.split() for line in lines[2:4]}
-    assert set(rows) == {"paper_open_loop", "paper_adaptive"}
+    rows = {line.split()[0]: line.split() for line in lines[2:5]}
+    assert set(rows) == {"paper_open_loop", "paper_adaptive", "traction_snow"}
+    assert float(rows["traction_snow"][6]) >= 97.0  # traction mode: distance vs the limit [%]
     assert float(rows["paper_open_loop"][1]) > 0.3  # open loop: the wheel slips
     assert float(rows["paper_adaptive"][2]) <= 0.1  # adaptive: slip after 0.1 s stays small
     assert (out / "comparison.png").stat().st_size > 50_000

@@ -1,0 +1,150 @@
+"""The traction limit, the traction mode (traction control and ABS) and the amplifier limits."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from antislip_fmu.control.parameters import ControllerParameters
+from antislip_fmu.control.traction import TractionRegulator
+from antislip_fmu.evaluation import Case, run_case
+from antislip_fmu.physics.limit import traction_limit
+from antislip_fmu.physics.plant import Plant, PlantParameters
+
+SURFACES = ("paper_snow", "dry_asphalt", "wet_asphalt", "snow", "ice")
+
+
+@pytest.mark.parametrize("surface, u_r", [("paper_snow", 0.3), ("ice", 1.0)])
+def test_no_command_sequence_beats_the_limit(surface, u_r):
+    """Brute force over controllers with u <= u_r: open loop, constant and random piecewise-constant
+    commands, and the traction mode all stay below the limit; the traction mode comes within 5 % in 1 s."""
+    params = PlantParameters(surface=surface, noise_enabled=False)
+    limit = traction_limit(params, lambda _t: u_r, 1.0)
+    rng = np.random.default_rng(3)
+    sequences = [np.full(10, u_r), np.full(10, 0.7 * u_r)] + [u_r * rng.uniform(0.2, 1.0, 10) for _ in range(6)]
+    for levels in sequences:
+        plant = Plant(params)
+        for k in range(1000):
+            plant.step(float(levels[k // 100]), 1e-3, k * 1e-3)
+        assert plant.x <= limit.distance * 1.002
+    from antislip_fmu.inprocess import run_closed_loop
+
+    res = run_closed_loop(params, ControllerParameters(mode="traction"), u_r, 1.0)
+    assert 0.95 * limit.distance <= res["plant.x"][-1] <= limit.distance * 1.002
+
+
+def test_the_limit_is_the_open_loop_plant_where_the_motor_always_binds():
+    """At 0.3 V the motor cannot reach the peak on dry asphalt: the limit is the plant with u = u_r."""
+    params = PlantParameters(surface="dry_asphalt", noise_enabled=False)
+    limit = traction_limit(params, lambda _t: 0.3, 1.0)
+    assert not limit.tyre_limited.any()
+    assert limit.traction_efficiency < 0.2  # the explanation of docs/results.md: far from mu_peak N
+    plant = Plant(params)
+    for k in range(1000):
+        plant.step(0.3, 1e-3, k * 1e-3)
+    assert limit.distance == pytest.approx(plant.x, rel=1e-6)
+
+
+def test_the_braking_limit_is_the_peak_deceleration():
+    """Braking from speed with a strong command: |F| = mu_peak N until the stop, x = v0^2 M / (2 mu_peak N)."""
+    params = PlantParameters(surface="ice", v0=2.0, w0=2.0 / 0.03, noise_enabled=False)
+    limit = traction_limit(params, lambda _t: -1.0, 2.5)
+    mu_peak = Plant(params).mu_peak
+    assert limit.stopping_distance == pytest.approx(2.0 ** 2 * params.M / (2 * mu_peak * params.N), rel=0.005)
+
+
+@pytest.mark.parametrize("u_r", [0.3, 1.0])
+@pytest.mark.parametrize("surface", SURFACES)
+def test_traction_mode_reaches_97_percent_of_the_limit(surface, u_r):
+    """Nominal vehicle, paper's noise: distance in 2 s >= 97 % of the limit; at 1 V slip <= 0.3 after 0.1 s."""
+    m = run_case(Case(surface, u_r, "traction"))
+    assert m["distance_vs_limit"] >= 97.0
+    if u_r == 1.0:
+        assert m["peak_slip_after_0.1s"] <= 0.3
+
+
+@pytest.mark.parametrize("surface", ["paper_snow", "snow", "ice"])
+def test_abs_keeps_the_wheel_turning_and_stops_near_the_limit(surface):
+    """Braking from 2 m/s at -0.3 V: |slip| <= 0.3 after 0.1 s (open loop locks), stop within 110 %."""
+    m = run_case(Case(surface, -0.3, "traction"))
+    assert m["peak_slip_braking"] <= 0.3
+    assert m["stopping_distance_vs_limit"] <= 110.0
+    assert run_case(Case(surface, -0.3, "open_loop"))["peak_slip_braking"] > 0.9
+
+
+def test_the_command_is_untouched_while_the_tyre_grips():
+    """Dry asphalt at 0.3 V: after the break-away, u equals u_r exactly at every sample."""
+    from antislip_fmu.inprocess import run_closed_loop
+
+    res = run_closed_loop(PlantParameters(surface="dry_asphalt"), ControllerParameters(mode="traction"), 0.3, 2.0)
+    late = res["time"] >= 0.1
+    np.testing.assert_array_equal(res["controller.u"][late], 0.3)
+
+
+@pytest.mark.parametrize("M, surface, u_r", [(0.09, "paper_snow", 1.0), (0.09, "ice", 1.0), (0.03, "paper_snow", 1.0),
+                                             (0.03, "ice", 0.3)])
+def test_after_identification_other_masses_reach_95_percent(M, surface, u_r):
+    """With the mass identified in a grip phase first, -50 %/+50 % vehicles reach >= 95 % of the limit
+    (the M = 0.03 kg vehicle on ice at 1 V does not: docs/results.md)."""
+    m = run_case(Case(surface, u_r, "traction", M=M, identify=True))
+    assert abs(m["final_M_hat"] - M) / M < 0.1
+    assert m["distance_vs_limit"] >= 95.0
+
+
+def test_the_regulator_does_not_wind_up():
+    """A long spin drives the integral to its lower bound, no further; once the wheel grips again the
+    command is back at u_r within Ti_slip-scale time."""
+    p = ControllerParameters(mode="traction")
+    reg = TractionRegulator(p)
+    for _ in range(2000):  # the wheel runs 1 m/s ahead of the body
+        u, target, limiting = reg.command(1.0, 2.0, 1.0, 0.05, 0.06)
+        reg.advance(1.0, target, 2.0, 0.05, limiting)
+    assert reg.u_int == -p.u_reverse_max
+    for k in range(200):  # now it grips (wheel at the body speed)
+        u, target, limiting = reg.command(1.0, 1.0, 1.0, 0.05, 0.06)
+        reg.advance(1.0, target, 1.0, 0.05, limiting)
+        if u == 1.0:
+            break
+    assert u == 1.0 and k * p.T < 0.15
+
+
+def test_amplifier_limits_bound_the_plant_and_the_limit_follows():
+    """e_max clips the amplifier output, i_max the steady current; the traction mode stays within
+    97 % of the limit of the limited plant (its integral does not wind up against the saturation)."""
+    plant = Plant(PlantParameters(e_max=2.0, noise_enabled=False))
+    peak_e = 0.0
+    for k in range(300):
+        plant.step(1.0, 1e-3, k * 1e-3)
+        peak_e = max(peak_e, abs(plant.e_i))
+    assert peak_e <= 2.0 * (1 + 1e-4)  # to within the integration tolerance
+    plant = Plant(PlantParameters(i_max=0.2, surface="dry_asphalt", noise_enabled=False))
+    for k in range(300):
+        plant.step(1.0, 1e-3, k * 1e-3)
+    assert plant.i <= 0.2
+    from antislip_fmu.inprocess import run_closed_loop
+
+    params = PlantParameters(surface="ice", i_max=0.3)
+    res = run_closed_loop(params, ControllerParameters(mode="traction"), 1.0, 2.0)
+    limit = traction_limit(params, lambda _t: 1.0, 2.0)
+    assert res["plant.x"][-1] >= 0.97 * limit.distance
+
+
+def test_traction_scenario_through_the_fmus_equals_the_in_process_loop(built_fmus, tmp_path):
+    """The traction mode through the two FMUs and the master: equal to the in-process loop, and its
+    metrics.json reports the distance against the limit."""
+    import json
+
+    from antislip_fmu.demo import SCENARIO_DIR
+    from antislip_fmu.inprocess import run_closed_loop
+    from antislip_fmu.runner import run_scenario, write_run
+
+    result = run_scenario(SCENARIO_DIR / "traction_snow.toml", fmu_dir=built_fmus["AntiSlipPlant"].parent)
+    reference = run_closed_loop(PlantParameters(), ControllerParameters(mode="traction"), 0.3, 2.0)
+    for name in ("plant.x", "plant.slip", "controller.u", "controller.slip_target"):
+        np.testing.assert_allclose(np.asarray(result[name]), reference[name], rtol=0, atol=1e-12)
+    write_run(result, tmp_path, figures=False)
+    metrics = json.loads((tmp_path / "metrics.json").read_text())["metrics"]
+    assert metrics["distance_vs_limit"] >= 97.0
+    assert metrics["limit_distance"] == pytest.approx(traction_limit(PlantParameters(), lambda _t: 0.3, 2.0).distance)
