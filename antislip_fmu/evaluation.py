@@ -79,7 +79,9 @@ class Case:
 
 
 def run_case(case: Case) -> dict[str, float]:
-    """Run one case in-process and return its metrics (with those against the traction limit).
+    """Run one case in-process and return its metrics (with those against the traction limit), plus
+    ``start_M_hat`` and ``final_M_hat`` [kg] (mass estimate at the start and end of the evaluated run)
+    and ``start_speed`` [m/s] (the body's speed at its start: 0 after an identification phase).
 
     With ``identify``, the identification phase runs first on the same plant and controller objects;
     the plant is then at rest and the evaluated run starts from there (time and distance from 0).
@@ -98,6 +100,7 @@ def run_case(case: Case) -> dict[str, float]:
     limit = traction_limit(plant_params, lambda _t: case.u_r, case.stop_time, road=case.road)
     true = dataclasses.asdict(plant_params)
     metrics = compute_metrics(result, true, limit=limit)
-    metrics["final_M_hat"] = float(result["controller.M_hat"][-1])
-    metrics["start_speed"] = float(np.abs(result["plant.v"][0]))
+    metrics["start_M_hat"] = float(result["controller.M_hat"][0])  # after identification, if any [kg]
+    metrics["final_M_hat"] = float(result["controller.M_hat"][-1])  # [kg]
+    metrics["start_speed"] = float(np.abs(result["plant.v"][0]))  # [m/s]
     return metrics

@@ -21,6 +21,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from antislip_fmu.evaluation import Case, run_case  # noqa: E402
 
+#: Traction-mode settings for the 2000 pulse/rev encoder (docs/controller.md): a 10-sample moving
+#: average of the wheel speed and a lower gain for the delay it adds.
+ENCODER_TUNING = (("w_average", 10), ("K_slip", 1.5))
 SURFACES = ("paper_snow", "dry_asphalt", "wet_asphalt", "snow", "ice", "surface_change")
 MODES = (("open_loop", "open loop"), ("adaptive", "paper K_fb=1"), ("traction", "traction"))
 
@@ -41,7 +44,8 @@ def variant_cases() -> list[Case]:
     cases = []
     for s in SURFACES[:-1]:
         for u in (0.3, 1.0):
-            cases += [Case(s, u, "traction", encoder_ppr=2000), Case(s, u, "open_loop", encoder_ppr=2000)]
+            cases += [Case(s, u, "traction", encoder_ppr=2000, controller=ENCODER_TUNING),
+                      Case(s, u, "open_loop", encoder_ppr=2000), Case(s, u, "adaptive", encoder_ppr=2000)]
     for M in (0.03, 0.09):
         for s in ("paper_snow", "ice"):
             for u in (0.3, 1.0):
@@ -85,21 +89,21 @@ def main(argv=None) -> int:
             row.append(f"{m['stopping_distance_vs_limit']:.1f} % / {m['peak_slip_braking']:.3f}")
         print(_row(row))
 
-    print("\nVariants (traction mode; open loop in brackets): distance in % of the limit / largest |slip| after 0.1 s")
-    print(_row(["vehicle / sensor", "surface", "u_r [V]", "traction", "open loop", "paper K_fb=1", "M_hat end [kg]"]))
+    print("\nVariants: distance in % of the limit (traction mode: / largest |slip| after 0.1 s)")
+    print(_row(["vehicle / sensor", "surface", "u_r [V]", "traction", "open loop", "paper K_fb=1", "M_hat start [kg]"]))
     print(_row(["---"] * 7))
     for case in variant_cases():
         if case.mode != "traction":
             continue
         m = results[case]
         ol = results[Case(case.surface, case.u_r, "open_loop", M=case.M, encoder_ppr=case.encoder_ppr)]
-        paper = results.get(Case(case.surface, case.u_r, "adaptive", M=case.M))
-        what = (f"encoder {case.encoder_ppr} ppr" if case.encoder_ppr else
+        paper = results.get(Case(case.surface, case.u_r, "adaptive", M=case.M, encoder_ppr=case.encoder_ppr))
+        what = (f"encoder {case.encoder_ppr} ppr, w_average 10, K_slip 1.5" if case.encoder_ppr else
                 f"M = {case.M:g} kg, " + ("identified first" if case.identify else "M0 = 0.06 kg"))
         print(_row([what, case.surface, f"{case.u_r:g}",
                     f"{m['distance_vs_limit']:.1f} % / {m['peak_slip_after_0.1s']:.3f}",
                     f"{ol['distance_vs_limit']:.1f} %",
-                    f"{paper['distance_vs_limit']:.1f} %" if paper else "-", f"{m['final_M_hat']:.4f}"]))
+                    f"{paper['distance_vs_limit']:.1f} %" if paper else "-", f"{m['start_M_hat']:.4f}"]))
     print(f"\n{len(cases)} runs in {elapsed:.0f} s ({args.workers} workers)")
     return 0
 

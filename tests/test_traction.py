@@ -16,12 +16,32 @@ from antislip_fmu.physics.plant import Plant, PlantParameters
 SURFACES = ("paper_snow", "dry_asphalt", "wet_asphalt", "snow", "ice")
 
 
-@pytest.mark.parametrize("surface, u_r", [("paper_snow", 0.3), ("ice", 1.0)])
-def test_no_command_sequence_beats_the_limit(surface, u_r):
-    """Brute force over controllers with u <= u_r: open loop, constant and random piecewise-constant
-    commands, and the traction mode all stay below the limit; the traction mode comes within 5 % in 1 s."""
+def oracle(params: PlantParameters, u_r: float, stop_time: float, slip_target: float, h: float = 1e-4) -> Plant:
+    """An oracle controller: the traction regulator with a fixed slip target, fed the true wheel and
+    body speeds every ``h`` [s] (no observer, no noise, no delay); returns the plant at the end."""
+    plant = Plant(dataclasses.replace(params, noise_enabled=False))
+    p = ControllerParameters(mode="traction", T=h, T2=h, T3=h, slip_target0=slip_target, slip_target_min=slip_target,
+                             slip_target_max=slip_target, slip_target_max_braking=slip_target, K_slip=10.0,
+                             Ti_slip=0.01, v_eps=params.v_eps)
+    regulator = TractionRegulator(p)
+    for k in range(int(round(stop_time / h))):
+        u, target, limiting = regulator.command(u_r, plant.v_w, plant.v, 0.0, params.M)
+        regulator.advance(u_r, target, plant.v_w, 0.0, limiting)
+        plant.step(u, h, k * h)
+    return plant
+
+
+@pytest.mark.parametrize("surface, u_r", [("paper_snow", 0.3), ("ice", 1.0), ("dry_asphalt", 1.0), ("wet_asphalt", 1.0)])
+def test_an_oracle_reaches_the_limit_and_no_command_sequence_beats_it(surface, u_r):
+    """The oracle holding the true slip at the peak reaches the limit within 0.5 %; brute force over
+    controllers with u <= u_r (oracles at other slips, constant and random piecewise-constant commands)
+    finds none more than 0.2 % above it."""
     params = PlantParameters(surface=surface, noise_enabled=False)
     limit = traction_limit(params, lambda _t: u_r, 1.0)
+    slip_peak = Plant(params).slip_peak
+    assert oracle(params, u_r, 1.0, slip_peak).x == pytest.approx(limit.distance, rel=0.005)
+    for other in (slip_peak - 0.04, slip_peak + 0.04):
+        assert oracle(params, u_r, 1.0, other).x <= limit.distance * 1.002
     rng = np.random.default_rng(3)
     sequences = [np.full(10, u_r), np.full(10, 0.7 * u_r)] + [u_r * rng.uniform(0.2, 1.0, 10) for _ in range(6)]
     for levels in sequences:
@@ -29,10 +49,6 @@ def test_no_command_sequence_beats_the_limit(surface, u_r):
         for k in range(1000):
             plant.step(float(levels[k // 100]), 1e-3, k * 1e-3)
         assert plant.x <= limit.distance * 1.002
-    from antislip_fmu.inprocess import run_closed_loop
-
-    res = run_closed_loop(params, ControllerParameters(mode="traction"), u_r, 1.0)
-    assert 0.95 * limit.distance <= res["plant.x"][-1] <= limit.distance * 1.002
 
 
 def test_the_limit_is_the_open_loop_plant_where_the_motor_always_binds():
@@ -89,7 +105,7 @@ def test_after_identification_other_masses_reach_95_percent(M, surface, u_r):
     """With the mass identified in a grip phase first, -50 %/+50 % vehicles reach >= 95 % of the limit
     (the M = 0.03 kg vehicle on ice at 1 V does not: docs/results.md)."""
     m = run_case(Case(surface, u_r, "traction", M=M, identify=True))
-    assert abs(m["final_M_hat"] - M) / M < 0.1
+    assert abs(m["start_M_hat"] - M) / M < 0.05 and m["start_speed"] < 1e-3
     assert m["distance_vs_limit"] >= 95.0
 
 
@@ -101,7 +117,7 @@ def test_the_regulator_does_not_wind_up():
     for _ in range(2000):  # the wheel runs 1 m/s ahead of the body
         u, target, limiting = reg.command(1.0, 2.0, 1.0, 0.05, 0.06)
         reg.advance(1.0, target, 2.0, 0.05, limiting)
-    assert reg.u_int == -p.u_reverse_max
+    assert reg.u_int == 0.0  # driving: the lower bound is zero
     for k in range(200):  # now it grips (wheel at the body speed)
         u, target, limiting = reg.command(1.0, 1.0, 1.0, 0.05, 0.06)
         reg.advance(1.0, target, 1.0, 0.05, limiting)

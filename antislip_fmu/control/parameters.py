@@ -41,7 +41,7 @@ class ControllerParameters:
     K_slip: float = parameter(3.0, "V.s/m", "traction mode: gain on the wheel-speed error to the slip target",
                               "positive")
     Ti_slip: float = parameter(0.03, "s", "traction mode: integral time of the slip regulator", "positive")
-    slip_target: float = parameter(0.16, "1", "traction mode: initial slip target of the peak seeking", "positive")
+    slip_target0: float = parameter(0.16, "1", "traction mode: initial slip target of the peak seeking", "positive")
     slip_target_min: float = parameter(0.06, "1", "traction mode: smallest slip target", "positive")
     slip_target_max: float = parameter(0.28, "1", "traction mode: largest slip target", "positive")
     slip_target_max_braking: float = parameter(0.25, "1", "traction mode: largest slip target while braking (ABS)",
@@ -51,14 +51,14 @@ class ControllerParameters:
     u_reverse_max: float = parameter(0.5, "V", "traction mode: largest command against the driver's direction "
                                      "(keeps a braked wheel turning against its own friction)", "nonnegative")
     release_ratio: float = parameter(0.3, "1", "traction mode: pass the command on when the tyre force falls "
-                                     "below this fraction of the episode's largest", "fraction")
-    release_time: float = parameter(0.1, "s", "traction mode: how long the command is passed on after a release",
-                                    "nonnegative")
+                                     "below this fraction of the episode's largest (until the command changes direction)", "fraction")
     # initial guesses
     J0: float = parameter(4.00e-5, "kg.m2", "initial guess of the wheel and rotor inertia J", "positive")
     B0: float = parameter(2.48e-5, "N.m.s/rad", "viscous friction B (used by the observer, initial guess)",
                           "nonnegative")
     M0: float = parameter(0.06, "kg", "initial guess of the vehicle mass M", "positive")
+    w_average: int = parameter(1, "1", "moving average of the measured wheel speed over this many samples "
+                               "before everything else (1: none; e.g. 10 for a coarse encoder)", "positive")
     v0: float = parameter(0.0, "m/s", "initial vehicle speed, the wheel rolling with it (0: at rest)", "finite")
     # known constants
     Kt: float = parameter(0.07154, "N.m/A", "torque constant of the motor", "positive")
@@ -97,7 +97,7 @@ class ControllerParameters:
         _order(self, "J_min", "J0", "J_max")
         _order(self, "M_min", "M0", "M_max")
         _order(self, "slip_grip", "slip_off", "slip_on")
-        _order(self, "slip_target_min", "slip_target", "slip_target_max")
+        _order(self, "slip_target_min", "slip_target0", "slip_target_max")
         if self.slip_target_max_braking < self.slip_target_min:
             raise ParameterError(f"controller parameter slip_target_max_braking = {self.slip_target_max_braking!r} "
                                  f"must be >= slip_target_min = {self.slip_target_min!r}")
@@ -111,6 +111,8 @@ class ControllerParameters:
                                  f"T = {self.T!r} (a filter faster than the sampling cannot be realised)")
         if self.w_stop >= self.w_min:
             raise ParameterError(f"controller parameter w_stop = {self.w_stop!r} must be < w_min = {self.w_min!r}")
+        if int(self.w_average) != self.w_average:
+            raise ParameterError(f"controller parameter w_average = {self.w_average!r} must be an integer")
         if int(self.noslip_samples) != self.noslip_samples:
             raise ParameterError(f"controller parameter noslip_samples = {self.noslip_samples!r} must be an integer")
 

@@ -15,10 +15,12 @@ Law, per sample T, with ``s = sign(u_r)`` (+1 driving, -1 braking):
    slip-ratio floor near standstill).
 3. PI on the wheel-speed error, in the direction of the command: ``e = s (v_w* - r w)`` [m/s]
    (negative when the wheel runs ahead of the target, i.e. spins or locks),
-   ``s u = clip(u_I + K_slip e, -u_reverse_max, |u_r|)``. The integral ``u_I`` grows by
-   ``K_slip T / Ti_slip e`` per sample and is clipped to the same range: it cannot wind up past the
-   command (then ``u = u_r`` exactly, the command untouched) nor past the reverse bound. A command
-   against the driver's direction is needed while braking: the wheel's own Coulomb and viscous
+   ``s u = clip(u_I + K_slip e, low, |u_r|)`` with ``low = 0`` driving and ``-u_reverse_max`` braking.
+   The integral ``u_I`` grows by ``K_slip T / Ti_slip e`` per sample and is clipped to the same
+   range: it cannot wind up past the command (then ``u = u_r`` exactly, the command untouched) nor
+   past the lower bound. While driving the motor never reverses: a reversed current would make the
+   speed estimator read a braking tyre (its sign test) although a spinning tyre still drives. A
+   command against the driver's direction is needed while braking: the wheel's own Coulomb and viscous
    friction (and the back-EMF current of a turning motor) brake the wheel harder than a low-grip tyre
    can brake the body, so without drive torque the wheel locks even at ``u = 0``. A plant whose amplifier
    saturates simply delivers less slip, so the error turns positive and the integral returns to the
@@ -29,10 +31,12 @@ Law, per sample T, with ``s = sign(u_r)`` (+1 driving, -1 braking):
    the opposite one otherwise, within ``[slip_target_min, slip_target_max]`` (braking:
    ``slip_target_max_braking``). The force estimate does
    not depend on the mass, so this finds the slip of the largest force even where ``v_hat`` is biased.
-5. Graceful release: if, while the regulator cuts torque, ``s F_hat`` falls below ``release_ratio``
-   times the largest ``s F_hat`` of the episode, cutting torque is losing grip instead of gaining it
+5. Graceful release: if, while the regulator cuts torque, a period's mean ``s F_hat`` falls below
+   ``release_ratio`` times the largest period mean of the episode, cutting torque is losing grip instead of gaining it
    (the premise "the wheel spins" is false, e.g. ``v_hat`` is too low because ``M_hat`` is too large):
-   the command is passed on untouched for ``release_time``.
+   the command is passed on untouched until it changes direction or returns to zero (the mode then
+   behaves as open loop: never worse than passing the command on, apart from the time before the
+   release).
 
 A change of the command's direction (or a zero command) restarts the regulator at the command.
 Plain floats, no FMI.
@@ -46,8 +50,8 @@ class TractionRegulator:
 
     Args:
         p: a :class:`~.parameters.ControllerParameters` (``K_slip`` [V s/m], ``Ti_slip`` [s],
-            ``slip_target`` and its bounds [-], ``seek_step`` [-], ``seek_period`` [s],
-            ``release_ratio`` [-], ``release_time`` [s], ``u_reverse_max`` [V], ``T``, ``T2``, ``T3`` [s], ``r`` [m],
+            ``slip_target0`` and its bounds [-], ``seek_step`` [-], ``seek_period`` [s],
+            ``release_ratio`` [-], ``u_reverse_max`` [V], ``T``, ``T2``, ``T3`` [s], ``r`` [m],
             ``v_eps`` [m/s]).
     """
 
@@ -56,21 +60,19 @@ class TractionRegulator:
         self._lead = p.T2 + p.T3
         self._ki = p.K_slip * p.T / p.Ti_slip
         self._period = max(2, int(round(p.seek_period / p.T)))
-        self._release = int(round(p.release_time / p.T))
         self.reset()
 
     def reset(self) -> None:
         """Back to the initial state: command passed on, slip target at its start value."""
         self.direction = 0.0
         self.u_int = 0.0  # integral part of |u| [V]
-        self.target = self.p.slip_target
+        self.target = self.p.slip_target0
         self._seek_dir = 1.0
         self._count = 0
         self._sum = 0.0
         self._last_mean = None
         self._f_max = 0.0
-        self._hold = 0  # samples left in which the command is passed on (release)
-        self._limiting_run = 0
+        self.released = False  # the command is passed on until it changes direction
 
     def command(self, u_r: float, v_w: float, v_hat: float, F_hat: float, M_hat: float) -> tuple[float, float, bool]:
         """``(u [V], target wheel speed v_w* [m/s], limiting)`` for this sample; no state change.
@@ -92,68 +94,74 @@ class TractionRegulator:
         error = s * (target - v_w)
         magnitude = abs(u_r)
         integral = self.u_int if s == self.direction else magnitude
-        if self._hold > 0 and s == self.direction:
-            return u_r, target, False
+        if self.released and s == self.direction:
+            return s * level, target, level < magnitude
         level = integral + p.K_slip * error
-        low = -p.u_reverse_max
+        low = self._lowest(s)
         level = low if level < low else magnitude if level > magnitude else level
         return s * level, target, level < magnitude
+
+    def _lowest(self, s: float) -> float:
+        """Lower bound of ``s u`` [V]: 0 while driving (the motor never brakes a spinning wheel, which
+        would also tell the speed estimator that the tyre brakes), ``-u_reverse_max`` while braking."""
+        return 0.0 if s > 0.0 else -self.p.u_reverse_max
 
     def advance(self, u_r: float, target: float, v_w: float, F_hat: float, limiting: bool) -> None:
         """Advance one sample with this sample's command [V], target and wheel speed [m/s], F_hat [N]."""
         s = 1.0 if u_r > 0.0 else -1.0 if u_r < 0.0 else 0.0
         magnitude = abs(u_r)
         if s != self.direction:  # new direction or no command: restart at the command
-            self.direction, self.u_int = s, magnitude
+            self.direction, self.u_int, self.released = s, magnitude, False
             self._reset_episode()
             return
         if s == 0.0:
             return
-        if self._hold > 0:
-            self._hold -= 1
+        if self.released:
             self.u_int = magnitude
             return
         error = s * (target - v_w)
         u_int = self.u_int + self._ki * error
-        low = -self.p.u_reverse_max
+        low = self._lowest(s)
         self.u_int = low if u_int < low else magnitude if u_int > magnitude else u_int
-        force = s * F_hat
         if not limiting:
-            self._limiting_run = 0
             self._count, self._sum = 0, 0.0
-            if force > self._f_max:
-                self._f_max = force
             return
-        self._limiting_run += 1
-        if force > self._f_max:
-            self._f_max = force
-        if self._f_max > 0.0 and force < self.p.release_ratio * self._f_max and self._limiting_run > self._period:
-            self._hold = self._release  # cutting torque loses grip: pass the command on for a while
+        mean = self._window(s * F_hat)
+        if mean is None:
+            return
+        if mean > self._f_max:
+            self._f_max = mean
+        elif mean < self.p.release_ratio * self._f_max:
+            self.released = True  # cutting torque loses grip: the premise is false, pass the command on
             self.u_int = magnitude
             self._reset_episode()
             return
-        self._seek(force)
+        self._seek(mean)
 
-    def _seek(self, force: float) -> None:
-        """Perturb-and-observe step of the slip target on the tyre force ``force`` [N]."""
-        p = self.p
+    def _window(self, force: float) -> float | None:
+        """Collect ``force`` [N]; at the end of a seek period return the mean of its second half."""
         self._count += 1
         if self._count > self._period // 2:
             self._sum += force
         if self._count < self._period:
-            return
+            return None
         mean = self._sum / (self._period - self._period // 2)
+        self._count, self._sum = 0, 0.0
+        return mean
+
+    def _seek(self, mean: float) -> None:
+        """Perturb-and-observe step of the slip target on this period's mean tyre force ``mean`` [N]."""
+        p = self.p
         if self._last_mean is not None and mean < self._last_mean:
             self._seek_dir = -self._seek_dir
         self._last_mean = mean
         target = self.target + self._seek_dir * p.seek_step
         top = p.slip_target_max if self.direction > 0.0 else p.slip_target_max_braking
         self.target = min(max(target, p.slip_target_min), top)
-        self._count, self._sum = 0, 0.0
 
     def _reset_episode(self) -> None:
+        """Forget the force history of the last limiting episode."""
         self._f_max = 0.0
         self._count, self._sum = 0, 0.0
         self._last_mean = None
-        self._limiting_run = 0
 
