@@ -95,7 +95,7 @@ class TractionRegulator:
         magnitude = abs(u_r)
         integral = self.u_int if s == self.direction else magnitude
         if self.released and s == self.direction:
-            return s * level, target, level < magnitude
+            return u_r, target, False
         level = integral + p.K_slip * error
         low = self._lowest(s)
         level = low if level < low else magnitude if level > magnitude else level
