@@ -27,6 +27,9 @@ from .scenario import RoadChange
 SURFACE_CHANGE_ROAD = (RoadChange("ice", at_time=0.6), RoadChange("dry_asphalt", at_distance=1.2))
 #: Initial speed of the braking cases [m/s].
 BRAKING_SPEED = 2.0
+#: Traction-mode settings for the 2000 pulse/rev encoder (docs/controller.md): the wheel-speed observer
+#: at 300 rad/s, a higher gain, and a dead band against its quantisation noise in the peak seeking.
+ENCODER_TUNING = (("w_observer", 300.0), ("K_slip", 4.0), ("seek_deadband", 0.003))
 #: Identification phase before a run: 0.3 V pulses on dry asphalt (grip), 1 s on, 1.5 s off, 3 times [s].
 IDENTIFICATION_TIME = 7.5
 

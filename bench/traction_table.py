@@ -19,11 +19,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from antislip_fmu.evaluation import Case, run_case  # noqa: E402
+from antislip_fmu.evaluation import ENCODER_TUNING, Case, run_case  # noqa: E402
 
 #: Traction-mode settings for the 2000 pulse/rev encoder (docs/controller.md): a 10-sample moving
 #: average of the wheel speed and a lower gain for the delay it adds.
-ENCODER_TUNING = (("w_average", 10), ("K_slip", 1.5))
+ENCODER_TUNING = (("w_observer", 150.0),)
 SURFACES = ("paper_snow", "dry_asphalt", "wet_asphalt", "snow", "ice", "surface_change")
 MODES = (("open_loop", "open loop"), ("adaptive", "paper K_fb=1"), ("traction", "traction"))
 
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
         m = results[case]
         ol = results[Case(case.surface, case.u_r, "open_loop", M=case.M, encoder_ppr=case.encoder_ppr)]
         paper = results.get(Case(case.surface, case.u_r, "adaptive", M=case.M, encoder_ppr=case.encoder_ppr))
-        what = (f"encoder {case.encoder_ppr} ppr, w_average 10, K_slip 1.5" if case.encoder_ppr else
+        what = (f"encoder {case.encoder_ppr} ppr, encoder tuning" if case.encoder_ppr else
                 f"M = {case.M:g} kg, " + ("identified first" if case.identify else "M0 = 0.06 kg"))
         print(_row([what, case.surface, f"{case.u_r:g}",
                     f"{m['distance_vs_limit']:.1f} % / {m['peak_slip_after_0.1s']:.3f}",

@@ -9,7 +9,8 @@ import pytest
 
 from antislip_fmu.control.parameters import ControllerParameters
 from antislip_fmu.control.traction import TractionRegulator
-from antislip_fmu.evaluation import Case, run_case
+from antislip_fmu.control.speed_observer import WheelSpeedObserver
+from antislip_fmu.evaluation import ENCODER_TUNING, Case, run_case
 from antislip_fmu.physics.limit import traction_limit
 from antislip_fmu.physics.plant import Plant, PlantParameters
 
@@ -79,6 +80,46 @@ def test_traction_mode_reaches_97_percent_of_the_limit(surface, u_r):
     assert m["distance_vs_limit"] >= 97.0
     if u_r == 1.0:
         assert m["peak_slip_after_0.1s"] <= 0.3
+
+
+@pytest.mark.parametrize("u_r", [0.3, 1.0])
+@pytest.mark.parametrize("surface", SURFACES)
+def test_with_the_encoder_and_the_speed_observer_95_percent(surface, u_r):
+    """2000 pulse/rev encoder instead of the noisy speed, with the encoder tuning: >= 95 % of the limit,
+    and at 1 V still slip <= 0.3 after 0.1 s."""
+    m = run_case(Case(surface, u_r, "traction", encoder_ppr=2000, controller=ENCODER_TUNING))
+    assert m["distance_vs_limit"] >= 95.0
+    if u_r == 1.0:
+        assert m["peak_slip_after_0.1s"] <= 0.3
+
+
+def test_the_speed_observer_resolves_far_below_one_encoder_count():
+    """A wheel accelerating at 200 rad/s^2 under a known torque, read by a 2000 pulse/rev encoder every
+    1 ms (one count: 3.1 rad/s): after 50 ms the observer's speed is within a quarter count, the raw
+    reading is off by more than half a count."""
+    import math
+
+    J, B, Kt, T, ppr = 4e-5, 2.48e-5, 0.07154, 1e-3, 2000
+    load = 0.005  # unknown load torque [N m]
+    i = (J * 200.0 + load) / Kt  # current for 200 rad/s^2 at w = 0 (B w is small and included below)
+    obs = WheelSpeedObserver(300.0, T, J, B, Kt)
+    w = theta = 0.0
+    count_prev = 0
+    errors, raw_errors = [], []
+    for k in range(300):
+        count = math.floor(theta * ppr / (2 * math.pi))
+        w_meas = (count - count_prev) * 2 * math.pi / (ppr * T) if k else 0.0
+        count_prev = count
+        if k * T >= 0.05:
+            errors.append(abs(obs.estimate(w_meas) - w))
+            raw_errors.append(abs(w_meas - w))
+        obs.advance(w_meas, i)
+        for _ in range(100):  # exact enough wheel: 10 us Euler steps
+            acc = (Kt * i - B * w - load) / J
+            theta += w * 1e-5 + 0.5 * acc * 1e-10
+            w += acc * 1e-5
+    count_speed = 2 * math.pi / (ppr * T)
+    assert max(errors) < 0.25 * count_speed < 0.5 * count_speed < max(raw_errors)
 
 
 @pytest.mark.parametrize("surface", ["paper_snow", "snow", "ice"])

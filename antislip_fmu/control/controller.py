@@ -56,6 +56,7 @@ from .filters import Biquad, Lag, g0_coefficients, g1_coefficients, lag_coeffici
 from .observer import DisturbanceObserver
 from .parameters import ControllerParameters
 from .rls import RLS2, RLS3
+from .speed_observer import WheelSpeedObserver
 from .traction import TractionRegulator
 
 #: Values of :attr:`ControllerOutputs.phase`: which model the last update fed.
@@ -235,15 +236,14 @@ class AntiSlipController:
         self._index = 0
         self._cache_key = None
         self._cache = None
-        self._w_history = [p.v0 / p.r] * (p.w_average - 1)  # earlier raw speeds of the moving average
-        self._w_index = 0
+        self._speed_observer = (WheelSpeedObserver(p.w_observer, p.T, p.J0, p.B0, p.Kt, p.v0 / p.r)
+                                if p.w_observer > 0.0 else None)
         self.k = 0  # samples advanced since reset
 
-    def _averaged(self, w: float) -> float:
-        """The wheel speed the controller works with [rad/s]: the mean of this and the last
-        ``w_average - 1`` measured speeds (``w`` itself for ``w_average = 1``)."""
-        history = self._w_history
-        return (sum(history) + w) / (len(history) + 1) if history else w
+    def _wheel_speed(self, w: float) -> float:
+        """The wheel speed the controller works with [rad/s]: the measured ``w``, or with
+        ``w_observer > 0`` the speed observer's estimate from it (:mod:`.speed_observer`)."""
+        return w if self._speed_observer is None else self._speed_observer.estimate(w)
 
     @property
     def noslip_identified(self) -> bool:
@@ -316,7 +316,7 @@ class AntiSlipController:
         if key == self._cache_key:
             s = self._cache
         else:
-            s = self._signals(i, self._averaged(w), u_r)
+            s = self._signals(i, self._wheel_speed(w), u_r)
             self._cache_key, self._cache = key, s
         out = ControllerOutputs()
         out.u, out.tau_f_hat, out.F_hat, out.v_hat, out.slip_hat, out.slip_detect = s[:6]
@@ -336,12 +336,11 @@ class AntiSlipController:
             ValueError: an input is not finite.
         """
         key = (i, w, u_r)
-        s = self._cache if key == self._cache_key else self._signals(i, self._averaged(w), u_r)
+        s = self._cache if key == self._cache_key else self._signals(i, self._wheel_speed(w), u_r)
         self._cache_key = self._cache = None
-        if self._w_history:  # the rest of the update works on the averaged speed of this sample
-            w_raw, w = w, self._averaged(w)
-            self._w_history[self._w_index] = w_raw
-            self._w_index = (self._w_index + 1) % len(self._w_history)
+        if self._speed_observer is not None:  # the rest of the update works on the estimated speed
+            w_measured, w = w, self._speed_observer.estimate(w)
+            self._speed_observer.advance(w_measured, i)
         (u, tau, F, v_hat, slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1, px, moving, v_wf,
          v_raw, target, limiting) = s
         p = self.params

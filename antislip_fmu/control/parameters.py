@@ -47,6 +47,8 @@ class ControllerParameters:
     slip_target_max_braking: float = parameter(0.25, "1", "traction mode: largest slip target while braking (ABS)",
                                                "positive")
     seek_step: float = parameter(0.02, "1", "traction mode: step of the slip target per seek period", "positive")
+    seek_deadband: float = parameter(0.0, "1", "traction mode: relative drop of the mean force that reverses the "
+                                     "peak seeking (smaller drops count as noise)", "nonnegative")
     seek_period: float = parameter(0.04, "s", "traction mode: period of the peak seeking", "positive")
     u_reverse_max: float = parameter(0.5, "V", "traction mode: largest command against the driver's direction "
                                      "(keeps a braked wheel turning against its own friction)", "nonnegative")
@@ -57,8 +59,8 @@ class ControllerParameters:
     B0: float = parameter(2.48e-5, "N.m.s/rad", "viscous friction B (used by the observer, initial guess)",
                           "nonnegative")
     M0: float = parameter(0.06, "kg", "initial guess of the vehicle mass M", "positive")
-    w_average: int = parameter(1, "1", "moving average of the measured wheel speed over this many samples "
-                               "before everything else (1: none; e.g. 10 for a coarse encoder)", "positive")
+    w_observer: float = parameter(0.0, "rad/s", "bandwidth of the wheel-speed observer that replaces the measured "
+                                  "speed (0: the measured speed is used; e.g. 150 for an encoder)", "nonnegative")
     v0: float = parameter(0.0, "m/s", "initial vehicle speed, the wheel rolling with it (0: at rest)", "finite")
     # known constants
     Kt: float = parameter(0.07154, "N.m/A", "torque constant of the motor", "positive")
@@ -111,8 +113,6 @@ class ControllerParameters:
                                  f"T = {self.T!r} (a filter faster than the sampling cannot be realised)")
         if self.w_stop >= self.w_min:
             raise ParameterError(f"controller parameter w_stop = {self.w_stop!r} must be < w_min = {self.w_min!r}")
-        if int(self.w_average) != self.w_average:
-            raise ParameterError(f"controller parameter w_average = {self.w_average!r} must be an integer")
         if int(self.noslip_samples) != self.noslip_samples:
             raise ParameterError(f"controller parameter noslip_samples = {self.noslip_samples!r} must be an integer")
 

@@ -152,7 +152,7 @@ class TractionRegulator:
     def _seek(self, mean: float) -> None:
         """Perturb-and-observe step of the slip target on this period's mean tyre force ``mean`` [N]."""
         p = self.p
-        if self._last_mean is not None and mean < self._last_mean:
+        if self._last_mean is not None and mean < self._last_mean * (1.0 - p.seek_deadband):
             self._seek_dir = -self._seek_dir
         self._last_mean = mean
         target = self.target + self._seek_dir * p.seek_step
