@@ -34,7 +34,9 @@ Law, per sample T, with ``s = sign(u_r)`` (+1 driving, -1 braking):
 5. Graceful release: if, while the regulator cuts torque, a period's mean ``s F_hat`` falls below
    ``release_ratio`` times the largest period mean of the episode, cutting torque is losing grip instead of gaining it
    (the premise "the wheel spins" is false, e.g. ``v_hat`` is too low because ``M_hat`` is too large):
-   the command is passed on untouched until it changes direction or returns to zero (the mode then
+   the command is passed on untouched until it changes direction or returns to zero. The same
+   happens at once when the estimated tyre force opposes the command for a quarter seek period (the
+   wheel is held slower than the body while driving, or faster while braking) (the mode then
    behaves as open loop: never worse than passing the command on, apart from the time before the
    release).
 
@@ -124,7 +126,13 @@ class TractionRegulator:
         low = self._lowest(s)
         self.u_int = low if u_int < low else magnitude if u_int > magnitude else u_int
         if not limiting:
-            self._count, self._sum = 0, 0.0
+            self._count, self._sum, self._braking_run = 0, 0.0, 0
+            return
+        self._braking_run = self._braking_run + 1 if s * F_hat < 0.0 else 0
+        if self._braking_run >= self._period // 4:
+            self.released = True  # the tyre brakes against the command: the wheel is held too slow
+            self.u_int = magnitude
+            self._reset_episode()
             return
         mean = self._window(s * F_hat)
         if mean is None:
@@ -162,6 +170,7 @@ class TractionRegulator:
     def _reset_episode(self) -> None:
         """Forget the force history of the last limiting episode."""
         self._f_max = 0.0
+        self._braking_run = 0
         self._count, self._sum = 0, 0.0
         self._last_mean = None
 
