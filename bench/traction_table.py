@@ -12,6 +12,7 @@ or stopping distance, in percent of the limit; "slip" is the largest |slip| afte
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -21,9 +22,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from antislip_fmu.evaluation import ENCODER_TUNING, Case, run_case  # noqa: E402
 
-#: Traction-mode settings for the 2000 pulse/rev encoder (docs/controller.md): a 10-sample moving
-#: average of the wheel speed and a lower gain for the delay it adds.
-ENCODER_TUNING = (("w_observer", 150.0),)
 SURFACES = ("paper_snow", "dry_asphalt", "wet_asphalt", "snow", "ice", "surface_change")
 MODES = (("open_loop", "open loop"), ("adaptive", "paper K_fb=1"), ("traction", "traction"))
 
@@ -58,6 +56,19 @@ def _row(cells) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
+def _mode_table(title: str, cases: list[Case], results: dict, limit_key: str, ratio_key: str, slip_key: str) -> None:
+    """Print one table: a row per surface and command, a column per mode (ratio % / slip)."""
+    print(title)
+    print(_row(["surface", "u_r [V]", "limit [m]"] + [label for _m, label in MODES]))
+    print(_row(["---"] * (3 + len(MODES))))
+    for first in cases[::len(MODES)]:
+        row = [first.surface, f"{first.u_r:g}", f"{results[first][limit_key]:.3f}"]
+        for mode, _label in MODES:
+            m = results[dataclasses.replace(first, mode=mode)]
+            row.append(f"{m[ratio_key]:.1f} % / {m[slip_key]:.3f}")
+        print(_row(row))
+
+
 def main(argv=None) -> int:
     """Print the tables; return 0."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -69,25 +80,10 @@ def main(argv=None) -> int:
         results = dict(zip(cases, pool.map(run_case, cases)))
     elapsed = time.perf_counter() - start
 
-    print("Driving: distance in % of the traction limit / largest |slip| after 0.1 s")
-    print(_row(["surface", "u_r [V]", "limit [m]"] + [label for _m, label in MODES]))
-    print(_row(["---"] * (3 + len(MODES))))
-    for case in driving_cases()[::len(MODES)]:
-        row = [case.surface, f"{case.u_r:g}", f"{results[case]['limit_distance']:.3f}"]
-        for mode, _label in MODES:
-            m = results[Case(case.surface, case.u_r, mode, stop_time=case.stop_time)]
-            row.append(f"{m['distance_vs_limit']:.1f} % / {m['peak_slip_after_0.1s']:.3f}")
-        print(_row(row))
-
-    print("\nBraking from 2 m/s: stopping distance in % of the limit / largest |slip| while braking")
-    print(_row(["surface", "u_r [V]", "limit [m]"] + [label for _m, label in MODES]))
-    print(_row(["---"] * (3 + len(MODES))))
-    for case in braking_cases()[::len(MODES)]:
-        row = [case.surface, f"{case.u_r:g}", f"{results[case]['limit_stopping_distance']:.3f}"]
-        for mode, _label in MODES:
-            m = results[Case(case.surface, case.u_r, mode)]
-            row.append(f"{m['stopping_distance_vs_limit']:.1f} % / {m['peak_slip_braking']:.3f}")
-        print(_row(row))
+    _mode_table("Driving: distance in % of the traction limit / largest |slip| after 0.1 s", driving_cases(),
+                results, "limit_distance", "distance_vs_limit", "peak_slip_after_0.1s")
+    _mode_table("\nBraking from 2 m/s: stopping distance in % of the limit / largest |slip| while braking",
+                braking_cases(), results, "limit_stopping_distance", "stopping_distance_vs_limit", "peak_slip_braking")
 
     print("\nVariants: distance in % of the limit (traction mode: / largest |slip| after 0.1 s)")
     print(_row(["vehicle / sensor", "surface", "u_r [V]", "traction", "open loop", "paper K_fb=1", "M_hat start [kg]"]))

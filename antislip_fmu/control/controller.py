@@ -1,7 +1,7 @@
 """The adaptive anti-slip controller of the paper (Figs. 2, 3), sampled at T, as a plain Python object.
 
-Per sample k, with inputs ``i`` [A] (current detector), ``w`` [rad/s] (measured wheel speed) and ``u_r``
-[V] (command):
+Per sample k, with inputs ``i`` [A] (current detector), ``w`` [rad/s] (measured wheel speed, or with
+``w_observer > 0`` the estimate of :mod:`.speed_observer` from it) and ``u_r`` [V] (command):
 
 1. disturbance observer, eq. (7): ``tau_f_hat`` [N m] with the current ``J_hat``
    (:mod:`.observer`, Tustin);
@@ -11,7 +11,7 @@ Per sample k, with inputs ``i`` [A] (current detector), ``w`` [rad/s] (measured 
    giving ``v_hat`` [m/s]; at a standing wheel the body keeps the last decelerating force until it
    stops;
 3. feedback, eq. (12): ``u = u_r - K_fb (r w - v_hat)`` [V], the correction saturated at ``u_fb_max``
-   (``u = u_r`` in ``open_loop`` mode);
+   (``u = u_r`` in ``open_loop`` mode; in ``traction`` mode the slip regulator of :mod:`.traction`);
 4. estimation (modes ``open_loop`` and ``adaptive``): the filters G0, G1 of eqs. (20)-(21), the
    no-slip RLS of eqs. (15)-(17) and the slip RLS of eqs. (18)-(19) or its variant, each run only
    while its model applies; ``J_hat`` (slip model), ``M_hat = (theta1_noslip - J_hat) / r^2``.
@@ -44,7 +44,11 @@ the observer and the speed estimator only see plausible parameters and the comma
 ``u_fb_max`` of ``u_r``.
 
 Switching ``mode`` to ``fixed`` while running freezes the estimates where they are (``fixed`` from the
-start uses the initial guesses).
+start uses the initial guesses). ``v0`` starts the observer and the speed estimator rolling at that
+speed (for runs that start moving).
+
+The module is longer than 400 lines on purpose: it is the per-sample data flow of one object, whose
+steps share the sample's intermediate values; the blocks it uses live in their own modules.
 """
 
 from __future__ import annotations
