@@ -91,7 +91,7 @@ def run_case(case: Case) -> dict[str, float]:
     """
     plant_params = case.plant_parameters()
     controller = AntiSlipController(case.controller_parameters())
-    plant = Plant(dataclasses.replace(plant_params, surface="dry_asphalt") if case.identify else plant_params)
+    plant = Plant(dataclasses.replace(plant_params, surface="dry_asphalt" if case.identify else plant_params.surface))
     if case.identify:
         run_closed_loop(None, None, pulse_train(0.3, 2.5, 1.0), IDENTIFICATION_TIME, plant=plant,
                         controller=controller)

@@ -14,6 +14,7 @@ The result is a numpy structured array with a ``time`` column and ``plant.<name>
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Callable, Sequence
 
@@ -60,7 +61,8 @@ def run_closed_loop(plant_params: PlantParameters | None, controller_params: Con
         ValueError: ``T`` differs from the controller's sampling period, or the times are not positive.
     """
     ctrl = controller if controller is not None else AntiSlipController(controller_params or ControllerParameters())
-    plant = plant if plant is not None else Plant(plant_params or PlantParameters())
+    # a copy: road changes set the plant's surface, and must not change the caller's parameters
+    plant = plant if plant is not None else Plant(dataclasses.replace(plant_params or PlantParameters()))
     T = ctrl.params.T if T is None else T
     if not (T > 0.0 and math.isfinite(T)):
         raise ValueError(f"communication step T = {T!r} must be a positive number")

@@ -205,3 +205,19 @@ def test_traction_scenario_through_the_fmus_equals_the_in_process_loop(built_fmu
     metrics = json.loads((tmp_path / "metrics.json").read_text())["metrics"]
     assert metrics["distance_vs_limit"] >= 97.0
     assert metrics["limit_distance"] == pytest.approx(traction_limit(PlantParameters(), lambda _t: 0.3, 2.0).distance)
+
+
+def test_road_changes_leave_the_callers_parameters_alone():
+    """The in-process loop applies the road to its own copy of the plant parameters, so the limit
+    computed afterwards from the same object starts on the right surface (a bug found by comparing
+    the evaluation table with the FMU run of the same scenario)."""
+    from antislip_fmu.evaluation import SURFACE_CHANGE_ROAD
+    from antislip_fmu.inprocess import run_closed_loop
+
+    params = PlantParameters()
+    res = run_closed_loop(params, ControllerParameters(mode="traction"), 1.0, 3.0, road=SURFACE_CHANGE_ROAD)
+    assert params.surface == "paper_snow" and res["plant.mu_peak"][-1] == pytest.approx(1.0)  # on dry asphalt
+    m = run_case(Case("surface_change", 1.0, "traction", stop_time=3.0))
+    limit = traction_limit(PlantParameters(), lambda _t: 1.0, 3.0, road=SURFACE_CHANGE_ROAD)
+    assert m["limit_distance"] == pytest.approx(limit.distance, rel=1e-12)
+    assert m["distance_vs_limit"] >= 97.0
