@@ -26,19 +26,18 @@ Law, per sample T, with ``s = sign(u_r)`` (+1 driving, -1 braking):
    saturates simply delivers less slip, so the error turns positive and the integral returns to the
    command: nothing winds up.
 4. Peak seeking (perturb and observe): while the regulator holds the torque below the command, every
-   ``seek_period`` the mean ``|F_hat|`` of the second half of the period is compared with that of the
-   previous period; ``lambda*`` moves by ``seek_step`` in the same direction if the force grew, in
-   the opposite one otherwise, within ``[slip_target_min, slip_target_max]`` (braking:
-   ``slip_target_max_braking``). The force estimate does
-   not depend on the mass, so this finds the slip of the largest force even where ``v_hat`` is biased.
+   ``seek_period`` the mean ``s F_hat`` of the second half of the period is compared with that of the
+   previous period; ``lambda*`` moves by ``seek_step`` in the same direction unless the force fell by
+   more than ``seek_deadband`` (relative), else in the opposite one, within
+   ``[slip_target_min, slip_target_max]`` (braking: ``slip_target_max_braking``). The force estimate
+   does not depend on the mass, so this finds the slip of the largest force even where ``v_hat`` is
+   biased.
 5. Graceful release: if, while the regulator cuts torque, a period's mean ``s F_hat`` falls below
-   ``release_ratio`` times the largest period mean of the episode, cutting torque is losing grip instead of gaining it
-   (the premise "the wheel spins" is false, e.g. ``v_hat`` is too low because ``M_hat`` is too large):
-   the command is passed on untouched until it changes direction or returns to zero. The same
-   happens at once when the estimated tyre force opposes the command for a quarter seek period (the
-   wheel is held slower than the body while driving, or faster while braking) (the mode then
-   behaves as open loop: never worse than passing the command on, apart from the time before the
-   release).
+   ``release_ratio`` times the largest period mean of the episode, or ``s F_hat`` opposes the command
+   for a quarter period, cutting torque is losing grip instead of gaining it: the premise "the wheel
+   spins" is false (e.g. ``v_hat`` is too low because ``M_hat`` is too large, so the wheel is held
+   slower than the body). The command is then passed on untouched until it changes direction or
+   returns to zero: the mode behaves as open loop from there.
 
 A change of the command's direction (or a zero command) restarts the regulator at the command.
 Plain floats, no FMI.
@@ -52,7 +51,7 @@ class TractionRegulator:
 
     Args:
         p: a :class:`~.parameters.ControllerParameters` (``K_slip`` [V s/m], ``Ti_slip`` [s],
-            ``slip_target0`` and its bounds [-], ``seek_step`` [-], ``seek_period`` [s],
+            ``slip_target0`` and its bounds [-], ``seek_step``, ``seek_deadband`` [-], ``seek_period`` [s],
             ``release_ratio`` [-], ``u_reverse_max`` [V], ``T``, ``T2``, ``T3`` [s], ``r`` [m],
             ``v_eps`` [m/s]).
     """
@@ -72,9 +71,8 @@ class TractionRegulator:
         self._seek_dir = 1.0
         self._count = 0
         self._sum = 0.0
-        self._last_mean = None
-        self._f_max = 0.0
         self.released = False  # the command is passed on until it changes direction
+        self._reset_episode()
 
     def command(self, u_r: float, v_w: float, v_hat: float, F_hat: float, M_hat: float) -> tuple[float, float, bool]:
         """``(u [V], target wheel speed v_w* [m/s], limiting)`` for this sample; no state change.
@@ -129,22 +127,24 @@ class TractionRegulator:
             self._count, self._sum, self._braking_run = 0, 0.0, 0
             return
         self._braking_run = self._braking_run + 1 if s * F_hat < 0.0 else 0
-        if self._braking_run >= self._period // 4:
-            self.released = True  # the tyre brakes against the command: the wheel is held too slow
-            self.u_int = magnitude
-            self._reset_episode()
+        if self._braking_run >= self._period // 4:  # the tyre brakes against the command
+            self._release(magnitude)
             return
         mean = self._window(s * F_hat)
         if mean is None:
             return
         if mean > self._f_max:
             self._f_max = mean
-        elif mean < self.p.release_ratio * self._f_max:
-            self.released = True  # cutting torque loses grip: the premise is false, pass the command on
-            self.u_int = magnitude
-            self._reset_episode()
+        elif mean < self.p.release_ratio * self._f_max:  # cutting torque loses grip
+            self._release(magnitude)
             return
         self._seek(mean)
+
+    def _release(self, magnitude: float) -> None:
+        """Pass the command (of size ``magnitude`` [V]) on until it changes direction."""
+        self.released = True
+        self.u_int = magnitude
+        self._reset_episode()
 
     def _window(self, force: float) -> float | None:
         """Collect ``force`` [N]; at the end of a seek period return the mean of its second half."""
