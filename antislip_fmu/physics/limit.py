@@ -23,6 +23,13 @@ Idealisations (each favours the limit, so that it is an upper bound of what a co
 it, the current and the wheel speed are put onto the tyre-limited path at once (the command may go
 arbitrarily far below ``u_r`` for an instant); the slip is held exactly at the peak.
 
+Scope: this is an upper bound for a command that is held (the evaluation's cases; a brute-force search
+over commands ``u <= u_r`` found none more than 0.06 % above it). It is the greedy policy, without
+foresight: when the command drops to zero while a wheel spins, the spinning wheel's kinetic energy
+keeps driving the body through the tyre after the command has ended, which the wheel held at the peak
+slip does not store. With pulsed commands open loop can therefore exceed it (the ``identification``
+scenario's 0.6 V pulses on snow: open loop covers 134 % of it).
+
 Why "traction efficiency" (mean F / mean(mu_peak N)) cannot reach 1: in the motor-limited phases even
 this ideal controller has ``|F| < mu_peak N``, because the motor (its current falls with the back-EMF
 ``K_e w`` as the wheel speeds up, and part of its torque accelerates the wheel's own inertia J) cannot
