@@ -221,3 +221,28 @@ def test_road_changes_leave_the_callers_parameters_alone():
     limit = traction_limit(PlantParameters(), lambda _t: 1.0, 3.0, road=SURFACE_CHANGE_ROAD)
     assert m["limit_distance"] == pytest.approx(limit.distance, rel=1e-12)
     assert m["distance_vs_limit"] >= 97.0
+
+
+def test_a_road_with_less_grip_later_in_an_episode_is_followed_not_released():
+    """Dry asphalt, then ice from 0.3 s at 1 V: the force drop restarts the peak seeking instead of
+    releasing the regulator, so the slip stays below 0.3 from 0.1 s after the change."""
+    from antislip_fmu.inprocess import run_closed_loop
+    from antislip_fmu.scenario import RoadChange
+
+    road = (RoadChange("ice", at_time=0.3),)
+    res = run_closed_loop(PlantParameters(surface="dry_asphalt"), ControllerParameters(mode="traction"), 1.0, 2.0,
+                          road=road)
+    late = res["time"] >= 0.4
+    assert np.max(np.abs(res["plant.slip"][late])) <= 0.3
+    assert np.min(res["controller.u"][late]) < 0.5  # still regulating on ice
+
+
+@pytest.mark.parametrize("surface, u_r", [("paper_snow", 1.0), ("ice", 0.3)])
+def test_a_wrong_mass_guess_fails_gracefully(surface, u_r):
+    """Light vehicle (M = 0.03 kg) with the nominal guess M0 = 0.06 kg: v_hat runs low and the mode
+    first believes the wheel spins; the release passes the command on, so it ends within 8 points
+    of open loop and far above the paper's controller (docs/results.md: not fully "never worse")."""
+    traction = run_case(Case(surface, u_r, "traction", M=0.03))["distance_vs_limit"]
+    open_loop = run_case(Case(surface, u_r, "open_loop", M=0.03))["distance_vs_limit"]
+    paper = run_case(Case(surface, u_r, "adaptive", M=0.03))["distance_vs_limit"]
+    assert open_loop - 8.0 <= traction and traction > paper + 30.0

@@ -50,8 +50,15 @@ class ControllerParameters:
     seek_deadband: float = parameter(0.0, "1", "traction mode: relative drop of the mean force that reverses the "
                                      "peak seeking (smaller drops count as noise)", "nonnegative")
     seek_period: float = parameter(0.04, "s", "traction mode: period of the peak seeking", "positive")
+    seek_fast_steps: int = parameter(6, "1", "traction mode: steps of the peak seeking at seek_period at the start "
+                                     "of an episode", "nonnegative")
+    seek_period_settled: float = parameter(0.08, "s", "traction mode: period of the peak seeking after the fast "
+                                           "steps", "positive")
     u_reverse_max: float = parameter(0.5, "V", "traction mode: largest command against the driver's direction "
                                      "(keeps a braked wheel turning against its own friction)", "nonnegative")
+    new_road_ratio: float = parameter(0.7, "1", "traction mode: after the fast seeking, a drop of the mean tyre "
+                                      "force below this fraction of the episode's largest restarts the fast "
+                                      "seeking (a road with less grip)", "fraction")
     release_ratio: float = parameter(0.3, "1", "traction mode: pass the command on when the tyre force falls "
                                      "below this fraction of the episode's largest (until the command changes direction)", "fraction")
     # initial guesses
@@ -113,6 +120,8 @@ class ControllerParameters:
                                  f"T = {self.T!r} (a filter faster than the sampling cannot be realised)")
         if self.w_stop >= self.w_min:
             raise ParameterError(f"controller parameter w_stop = {self.w_stop!r} must be < w_min = {self.w_min!r}")
+        if int(self.seek_fast_steps) != self.seek_fast_steps:
+            raise ParameterError(f"controller parameter seek_fast_steps = {self.seek_fast_steps!r} must be an integer")
         if int(self.noslip_samples) != self.noslip_samples:
             raise ParameterError(f"controller parameter noslip_samples = {self.noslip_samples!r} must be an integer")
 

@@ -26,18 +26,22 @@ Law, per sample T, with ``s = sign(u_r)`` (+1 driving, -1 braking):
    saturates simply delivers less slip, so the error turns positive and the integral returns to the
    command: nothing winds up.
 4. Peak seeking (perturb and observe): while the regulator holds the torque below the command, every
-   ``seek_period`` the mean ``s F_hat`` of the second half of the period is compared with that of the
+   ``seek_period`` (after the first ``seek_fast_steps`` steps of an episode every
+   ``seek_period_settled``, which averages longer against noise near the peak) the mean ``s F_hat`` of the second half of the period is compared with that of the
    previous period; ``lambda*`` moves by ``seek_step`` in the same direction unless the force fell by
    more than ``seek_deadband`` (relative), else in the opposite one, within
    ``[slip_target_min, slip_target_max]`` (braking: ``slip_target_max_braking``). The force estimate
    does not depend on the mass, so this finds the slip of the largest force even where ``v_hat`` is
    biased.
-5. Graceful release: if, while the regulator cuts torque, a period's mean ``s F_hat`` falls below
-   ``release_ratio`` times the largest period mean of the episode, or ``s F_hat`` opposes the command
-   for a quarter period, cutting torque is losing grip instead of gaining it: the premise "the wheel
-   spins" is false (e.g. ``v_hat`` is too low because ``M_hat`` is too large, so the wheel is held
-   slower than the body). The command is then passed on untouched until it changes direction or
-   returns to zero: the mode behaves as open loop from there.
+5. Graceful release: if, during the fast seeking at the start of a limiting episode, a period's
+   mean ``s F_hat`` falls below ``release_ratio`` times the largest period mean of the episode, or at
+   any time ``s F_hat`` opposes the command for a quarter period, cutting torque is losing grip
+   instead of gaining it: the premise "the wheel spins" is false (e.g. ``v_hat`` is too low because
+   ``M_hat`` is too large, so the wheel is held slower than the body). The command is then passed on
+   untouched until it changes direction or returns to zero: the mode behaves as open loop from there.
+   Later in an episode a drop below ``new_road_ratio`` times the largest mean is taken for what it
+   then usually is, a road with less grip (the regulator keeps the wheel at its target, so the two
+   cannot be told apart by the wheel's motion): the seeking restarts fast from the new force level.
 
 A change of the command's direction (or a zero command) restarts the regulator at the command.
 Plain floats, no FMI.
@@ -51,8 +55,9 @@ class TractionRegulator:
 
     Args:
         p: a :class:`~.parameters.ControllerParameters` (``K_slip`` [V s/m], ``Ti_slip`` [s],
-            ``slip_target0`` and its bounds [-], ``seek_step``, ``seek_deadband`` [-], ``seek_period`` [s],
-            ``release_ratio`` [-], ``u_reverse_max`` [V], ``T``, ``T2``, ``T3`` [s], ``r`` [m],
+            ``slip_target0`` and its bounds [-], ``seek_step``, ``seek_deadband`` [-], ``seek_period``, ``seek_period_settled`` [s],
+            ``seek_fast_steps``,
+            ``release_ratio``, ``new_road_ratio`` [-], ``u_reverse_max`` [V], ``T``, ``T2``, ``T3`` [s], ``r`` [m],
             ``v_eps`` [m/s]).
     """
 
@@ -60,7 +65,8 @@ class TractionRegulator:
         self.p = p
         self._lead = p.T2 + p.T3
         self._ki = p.K_slip * p.T / p.Ti_slip
-        self._period = max(2, int(round(p.seek_period / p.T)))
+        self._fast_period = max(2, int(round(p.seek_period / p.T)))
+        self._settled_period = max(2, int(round(p.seek_period_settled / p.T)))
         self.reset()
 
     def reset(self) -> None:
@@ -135,9 +141,13 @@ class TractionRegulator:
             return
         if mean > self._f_max:
             self._f_max = mean
-        elif mean < self.p.release_ratio * self._f_max:  # cutting torque loses grip
-            self._release(magnitude)
-            return
+        elif self._steps < self.p.seek_fast_steps:
+            if mean < self.p.release_ratio * self._f_max:
+                self._release(magnitude)  # early in the episode: cutting torque loses grip, the premise is false
+                return
+        elif mean < self.p.new_road_ratio * self._f_max:
+            # later: a road with less grip; seek its peak from this level, fast again
+            self._f_max, self._steps, self._period = mean, 0, self._fast_period
         self._seek(mean)
 
     def _release(self, magnitude: float) -> None:
@@ -166,9 +176,14 @@ class TractionRegulator:
         target = self.target + self._seek_dir * p.seek_step
         top = p.slip_target_max if self.direction > 0.0 else p.slip_target_max_braking
         self.target = min(max(target, p.slip_target_min), top)
+        self._steps += 1
+        if self._steps >= p.seek_fast_steps:  # near the peak: average longer against noise
+            self._period = self._settled_period
 
     def _reset_episode(self) -> None:
-        """Forget the force history of the last limiting episode."""
+        """Forget the force history of the last limiting episode; the seeking starts fast again."""
+        self._period = self._fast_period
+        self._steps = 0
         self._f_max = 0.0
         self._braking_run = 0
         self._count, self._sum = 0, 0.0
