@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import importlib.util
 import inspect
+import json
 import os
 import sys
 import tempfile
@@ -50,6 +51,8 @@ ENTRY_SOURCE = PACKAGE_DIR / "native" / "fmu_entry.py"
 #: its known defects (docs/native.md), entered through ``resources/slavemodule.txt`` and a one-line
 #: module that imports the model class from the private package.
 WINDOWS_BINARY = Path(pythonfmu.__file__).resolve().parent / "resources" / "binaries" / "win64" / "pythonfmu-export.dll"
+#: Archive path of the record of the Python runtime an FMU was built for (:func:`build_record`).
+BUILD_RECORD = "resources/antislip_build.json"
 #: Capability flags written into the model description (all others as pythonfmu declares them).
 MODEL_OPTIONS = {"needsExecutionTool": True, "canHandleVariableCommunicationStepSize": True,
                  "canInterpolateInputs": False, "canBeInstantiatedOnlyOncePerProcess": False,
@@ -69,13 +72,15 @@ def _load_adapter(script: Path):
 
 
 def complete_model_description(xml_text: bytes, units: dict[str, str],
-                               output_dependencies: dict[str, list[str]]) -> bytes:
+                               output_dependencies: dict[str, list[str]] | None) -> bytes:
     """Add units, unit definitions, output dependencies and initial unknowns to a model description.
 
     Args:
         xml_text: ``modelDescription.xml`` as written by PythonFMU.
         units: variable name -> unit symbol.
-        output_dependencies: output name -> names of the inputs it depends on directly.
+        output_dependencies: output name -> names of the inputs it depends on directly; ``None``
+            when not declared (a plain pythonfmu slave): the ``dependencies`` attribute is left
+            out, which in FMI means "may depend on every input".
 
     Returns:
         the completed XML document (UTF-8).
@@ -104,8 +109,9 @@ def complete_model_description(xml_text: bytes, units: dict[str, str],
     if outputs:
         outputs_node = ET.SubElement(structure, "Outputs")
         for name in outputs:
-            deps = " ".join(str(index[d]) for d in output_dependencies.get(name, []))
-            ET.SubElement(outputs_node, "Unknown", index=str(index[name]), dependencies=deps)
+            unknown = ET.SubElement(outputs_node, "Unknown", index=str(index[name]))
+            if output_dependencies is not None:
+                unknown.set("dependencies", " ".join(str(index[d]) for d in output_dependencies.get(name, [])))
         initial = ET.SubElement(structure, "InitialUnknowns")
         for name in outputs:
             ET.SubElement(initial, "Unknown", index=str(index[name]))
@@ -114,11 +120,16 @@ def complete_model_description(xml_text: bytes, units: dict[str, str],
 
 
 def model_description(slave) -> bytes:
-    """The complete ``modelDescription.xml`` of an adapter instance (see :func:`complete_model_description`)."""
+    """The complete ``modelDescription.xml`` of a slave instance (see :func:`complete_model_description`).
+
+    Units and output dependencies come from the adapter's :class:`~antislip_fmu.fmi_support.AdapterVariables`
+    (``slave.variables``); a plain pythonfmu slave without it gets neither.
+    """
     root = slave.to_xml(MODEL_OPTIONS)
     root.set("generationTool", f"antislip-fmu {__version__} (variables declared with PythonFMU {PYTHONFMU_VERSION})")
-    return complete_model_description(ET.tostring(root, encoding="utf-8"), slave.variables.units,
-                                      slave.variables.output_dependencies)
+    declared = getattr(slave, "variables", None)
+    return complete_model_description(ET.tostring(root, encoding="utf-8"), declared.units if declared else {},
+                                      declared.output_dependencies if declared else None)
 
 
 def build_fmu(script: str | os.PathLike, dest_dir: str | os.PathLike) -> Path:
@@ -138,9 +149,10 @@ def build_fmu(script: str | os.PathLike, dest_dir: str | os.PathLike) -> Path:
     description = model_description(slave)
     guid = ET.fromstring(description).get("guid")
     bundle = make_bundle(script, model, ENTRY_SOURCE.read_text(encoding="utf-8"))
+    runtime = compiler.build_runtime()
     with tempfile.TemporaryDirectory(prefix="antislip_build_") as work:
         library = compiler.compile_layer(Path(work) / f"{model}.so", model_identifier=model, module=bundle.module,
-                                         package=bundle.package, guid=guid)
+                                         package=bundle.package, guid=guid, runtime=runtime)
         target = dest_dir / f"{model}.fmu"
         with atomic_write(target, "wb") as handle, zipfile.ZipFile(handle, "w", zipfile.ZIP_DEFLATED) as fmu:
             fmu.writestr("modelDescription.xml", description)
@@ -148,9 +160,21 @@ def build_fmu(script: str | os.PathLike, dest_dir: str | os.PathLike) -> Path:
             for path, text in sorted(bundle.files.items()):
                 fmu.writestr(f"resources/{bundle.package}/{path}", text)
             for path, data in {**windows_entry(bundle, model),
-                               **documentation_files(model, script.parent, description)}.items():
+                               **documentation_files(model, script.parent, description),
+                               BUILD_RECORD: build_record(runtime)}.items():
                 fmu.writestr(path, data)
     return target
+
+
+def build_record(runtime: compiler.PythonRuntime) -> str:
+    """The JSON text of :data:`BUILD_RECORD`: the Python runtime the native layer starts and links.
+
+    Keys: ``python_home`` (prefix holding ``lib/pythonX.Y``), ``python_version`` (``"X.Y"``),
+    ``libpython`` (soname) and ``libpython_dir`` (the RUNPATH the layer finds it through), and
+    the project's version; read by ``antislip doctor``.
+    """
+    return json.dumps({"python_home": runtime.home, "python_version": runtime.version, "libpython": runtime.soname,
+                       "libpython_dir": runtime.library_dir, "antislip_fmu": __version__}, indent=2) + "\n"
 
 
 def windows_entry(bundle, model: str) -> dict[str, bytes | str]:

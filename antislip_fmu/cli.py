@@ -1,6 +1,7 @@
 """The ``antislip`` command line: thin subcommands over the library.
 
-Exit codes: 0 success, 1 a simulation or build failed, 2 bad input (scenario, parameter, path).
+Exit codes: 0 success, 1 a simulation or build failed, 2 bad input (scenario, parameter, output
+folder; found before any FMU is stepped), 130 interrupted by Ctrl-C (the partial result is written).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from pathlib import Path
 
 from . import __version__
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
@@ -35,77 +36,72 @@ def scenario_file(argument: str) -> Path:
     return shipped if not path.exists() and path.suffix == "" and shipped.is_file() else path
 
 
-def _run_one(path, fmu_dir, quiet: bool = False):
-    """Run one scenario with a progress bar; returns the result (raises on failure)."""
-    from .progress import ProgressBar
-    from .runner import run_scenario
-    from .scenario import load_scenario
-
-    scenario = load_scenario(path)
-    bar = None if quiet else ProgressBar(scenario.name)
-    return run_scenario(scenario, fmu_dir=fmu_dir, progress=bar)
-
-
 def _known_failures() -> tuple[type, ...]:
     """Exceptions that end a command with one line and an exit code instead of a traceback."""
     from .build import BuildError
-    from .cosim import ConfigurationError, SimulationError
-    from .scenario import ScenarioError
+    from .errors import AntislipError
 
-    return ScenarioError, ConfigurationError, BuildError, SimulationError
+    return AntislipError, BuildError
 
 
 def _report(verb: str, exc: BaseException) -> int:
-    """Print one line for a known failure and return its exit code (2 bad input, 1 failed run)."""
-    from .cosim import ConfigurationError, SimulationError
-    from .scenario import ScenarioError
+    """Print one line for a known failure and return its exit code (2 bad input, 1 failed run, 130)."""
+    from .errors import InputError, RunInterrupted, SimulationError
 
-    if isinstance(exc, (ScenarioError, ConfigurationError)):
+    if isinstance(exc, InputError):
         print(f"antislip {verb}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    if isinstance(exc, RunInterrupted):
+        print(f"antislip {verb}: {exc}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     prefix = "simulation failed: " if isinstance(exc, SimulationError) else ""
     print(f"antislip {verb}: {prefix}{exc}", file=sys.stderr)
     return EXIT_FAILED
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .cosim import SimulationError
-    from .runner import write_run
+    from .cosim.interrupts import deferred_interrupts
+    from .errors import RunError
+    from .outputs import claimed_output_folder
+    from .progress import ProgressBar
+    from .runner import run_scenario, write_run
+    from .scenario import load_scenario
 
     out_dir = args.output if args.output is not None else Path("out") / Path(args.scenario).stem
     try:
-        result = _run_one(scenario_file(args.scenario), args.fmu_dir, args.quiet)
+        scenario = load_scenario(scenario_file(args.scenario))
+        with claimed_output_folder(out_dir), deferred_interrupts() as interrupt:
+            try:
+                result = run_scenario(scenario, fmu_dir=args.fmu_dir,
+                                      progress=None if args.quiet else ProgressBar(scenario.name))
+            except RunError as exc:
+                code = _report("run", exc)
+                if exc.result is not None and len(exc.result):
+                    written = write_run(exc.result, out_dir)
+                    print(f"antislip run: partial result ({exc.result.metadata.end_reason}) in {written[0]}",
+                          file=sys.stderr)
+                return code
+            written = write_run(result, out_dir)
+            if args.record_boundaries:
+                written += _write_boundaries(result, scenario, out_dir, args.fmu_dir)
+            if interrupt.requested:  # Ctrl-C while writing: the result was finished first
+                print("antislip run: interrupted after the run; its results are complete", file=sys.stderr)
     except _known_failures() as exc:
-        code = _report("run", exc)
-        if isinstance(exc, SimulationError) and exc.result is not None and len(exc.result):
-            written = write_run(exc.result, out_dir)
-            print(f"antislip run: partial result (incomplete) in {written[0]}", file=sys.stderr)
-        return code
-    written = write_run(result, out_dir)
-    if args.record_boundaries:
-        from .boundaries import write_boundaries
-        from .runner import MODELS, ensure_fmus
-
-        scenario = result.scenario
-        fmu_paths = {**(ensure_fmus(args.fmu_dir) if set(MODELS) - set(scenario.fmus) else {}), **scenario.fmus}
-        try:
-            written += write_boundaries(result, scenario, out_dir, fmu_paths)
-        except ValueError as exc:
-            print(f"antislip run: --record-boundaries: {exc}", file=sys.stderr)
-            return EXIT_BAD_INPUT
+        return _report("run", exc)
     for path in written:
         print(path)
-    return EXIT_OK
+    return EXIT_INTERRUPTED if interrupt.requested else EXIT_OK
 
 
-def _cmd_demo(args: argparse.Namespace) -> int:
-    from .demo import run_demo
+def _write_boundaries(result, scenario, out_dir: Path, fmu_dir: Path | None) -> list[Path]:
+    """``--record-boundaries``: each FMU's inputs as FMPy input files and the commands that replay them."""
+    from .boundaries import write_boundaries
+    from .errors import InputError
 
     try:
-        run_demo(args.output, fmu_dir=args.fmu_dir, scenario_dir=args.scenarios, stream=sys.stdout)
-    except _known_failures() as exc:
-        return _report("demo", exc)
-    return EXIT_OK
+        return write_boundaries(result, scenario, out_dir, fmu_dir)
+    except ValueError as exc:
+        raise InputError(f"--record-boundaries: {exc}") from exc
 
 
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
@@ -119,6 +115,27 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
         print(f"antislip export-ssp: warning: {part}", file=sys.stderr)
     print(export.path)
     return EXIT_OK
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from .demo import run_demo
+
+    try:
+        run_demo(args.output, fmu_dir=args.fmu_dir, scenario_dir=args.scenarios, stream=sys.stdout)
+    except _known_failures() as exc:
+        return _report("demo", exc)
+    return EXIT_OK
+
+
+def _cmd_doctor(args: argparse.Namespace) -> int:
+    from .doctor import diagnose, failed, format_table
+
+    try:
+        checks = diagnose(args.fmu_dir)
+    except _known_failures() as exc:
+        return _report("doctor", exc)
+    print(format_table(checks))
+    return EXIT_FAILED if failed(checks) else EXIT_OK
 
 
 def make_parser() -> argparse.ArgumentParser:
@@ -146,6 +163,11 @@ def make_parser() -> argparse.ArgumentParser:
     ssp.add_argument("-o", "--output", type=Path, required=True, help="the .ssp file to write")
     ssp.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
     ssp.set_defaults(handler=_cmd_export_ssp)
+
+    doctor = commands.add_parser("doctor", help="which Python the FMUs start, whether libpython resolves, and "
+                                                "which installed hosts load and step them")
+    doctor.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
+    doctor.set_defaults(handler=_cmd_doctor)
 
     demo = commands.add_parser("demo", help="build the FMUs, run the paper's open-loop and adaptive scenarios, "
                                             "compare them")

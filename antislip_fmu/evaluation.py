@@ -98,7 +98,7 @@ def run_case(case: Case) -> dict[str, float]:
         plant.set_parameter("surface", plant_params.surface)
     result = run_closed_loop(None, None, case.u_r, case.stop_time, plant=plant, controller=controller,
                              road=case.road)
-    result = result.copy()
+    result = result.data.copy()  # the structured array; distances from the start of this run
     result["plant.x"] -= result["plant.x"][0]
     limit = traction_limit(plant_params, lambda _t: case.u_r, case.stop_time, road=case.road)
     true = dataclasses.asdict(plant_params)

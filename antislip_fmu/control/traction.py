@@ -11,8 +11,8 @@ Law, per sample T, with ``s = sign(u_r)`` (+1 driving, -1 braking):
    truth by about the observer and low-pass time constants ``T2 + T3``; ``v_pred`` extrapolates over
    that lag with the estimated acceleration.
 2. Wheel-speed target for the slip target ``lambda*``: ``v_w* = v_pred / (1 - lambda*)`` driving,
-   ``v_w* = v_pred (1 - lambda*)`` braking, and at least ``lambda* v_eps`` away from ``v_pred`` (the
-   slip-ratio floor near standstill).
+   ``v_w* = v_pred (1 - lambda*)`` braking, and at least ``lambda* slip_speed_min`` away from
+   ``v_pred`` (near standstill the target slip velocity does not vanish).
 3. PI on the wheel-speed error, in the direction of the command: ``e = s (v_w* - r w)`` [m/s]
    (negative when the wheel runs ahead of the target, i.e. spins or locks),
    ``s u = clip(u_I + K_slip e, low, |u_r|)`` with ``low = 0`` driving and ``-u_reverse_max`` braking.
@@ -58,7 +58,7 @@ class TractionRegulator:
             ``slip_target0`` and its bounds [-], ``seek_step``, ``seek_deadband`` [-], ``seek_period``, ``seek_period_settled`` [s],
             ``seek_fast_steps``,
             ``release_ratio``, ``new_road_ratio`` [-], ``u_reverse_max`` [V], ``T``, ``T2``, ``T3`` [s], ``r`` [m],
-            ``v_eps`` [m/s]).
+            ``slip_speed_min`` [m/s]).
     """
 
     def __init__(self, p):
@@ -94,9 +94,9 @@ class TractionRegulator:
         v_pred = v_hat + self._lead * F_hat / M_hat
         lam = self.target
         if s > 0.0:
-            target = max(v_pred / (1.0 - lam), v_pred + lam * p.v_eps)
+            target = max(v_pred / (1.0 - lam), v_pred + lam * p.slip_speed_min)
         else:
-            target = min(v_pred * (1.0 - lam), v_pred - lam * p.v_eps)
+            target = min(v_pred * (1.0 - lam), v_pred - lam * p.slip_speed_min)
         error = s * (target - v_w)
         magnitude = abs(u_r)
         integral = self.u_int if s == self.direction else magnitude

@@ -91,7 +91,7 @@ class TractionLimit:
 
     @property
     def stopping_distance(self) -> float:
-        """Distance [m] until the vehicle first stands still (v <= 0), NaN if it never does."""
+        """Distance [m] until the vehicle first stands still (:func:`stopping_distance`), NaN if never."""
         return stopping_distance(self.time, self.x, self.v)
 
     @property
@@ -100,19 +100,22 @@ class TractionLimit:
         return float(np.mean(np.abs(self.F)) / (np.mean(self.mu_peak) * self.N))
 
 
-def stopping_distance(time: np.ndarray, x: np.ndarray, v: np.ndarray) -> float:
-    """Distance [m] travelled until the speed first reaches zero from a positive start, else NaN.
+#: Speed [m/s] at or below which a braked vehicle counts as standing (a wheel that sticks at the end
+#: can leave the body creeping at a few um/s).
+STOP_SPEED = 1e-3
 
-    Interpolated linearly between the two communication points around the stop; ``time`` [s],
-    ``x`` [m], ``v`` [m/s].
-    """
-    if len(v) == 0 or not v[0] > 0.0:
+
+def stopping_distance(time: np.ndarray, x: np.ndarray, v: np.ndarray) -> float:
+    """Distance [m] travelled until the speed first falls to :data:`STOP_SPEED` from a faster start,
+    else NaN. Interpolated linearly between the two communication points around the stop; ``time``
+    [s], ``x`` [m], ``v`` [m/s]."""
+    if len(v) == 0 or not v[0] > STOP_SPEED:
         return math.nan
-    stopped = np.nonzero(v <= 0.0)[0]
+    stopped = np.nonzero(v <= STOP_SPEED)[0]
     if len(stopped) == 0:
         return math.nan
     k = int(stopped[0])
-    fraction = v[k - 1] / (v[k - 1] - v[k]) if v[k - 1] != v[k] else 1.0
+    fraction = (v[k - 1] - STOP_SPEED) / (v[k - 1] - v[k]) if v[k - 1] != v[k] else 1.0
     return float(x[k - 1] + fraction * (x[k] - x[k - 1]))
 
 
