@@ -16,9 +16,10 @@ plant then controller).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -38,7 +39,8 @@ COLUMNS = tuple(f"plant.{n}" for n in PLANT_NAMES) + ("controller.u_r",) + tuple
 
 def run_closed_loop(plant_params: PlantParameters | None, controller_params: ControllerParameters | None,
                     u_r_of_t: Callable[[float], float] | float, stop_time: float, T: float | None = None,
-                    *, plant: Plant | None = None, controller: AntiSlipController | None = None) -> Result:
+                    *, plant: Plant | None = None, controller: AntiSlipController | None = None,
+                    road: Sequence = ()) -> Result:
     """Simulate the closed loop in-process and return every communication point.
 
     Args:
@@ -49,6 +51,10 @@ def run_closed_loop(plant_params: PlantParameters | None, controller_params: Con
         T: communication step = controller sampling period [s] (default: the controller's ``T``).
         plant, controller: existing objects to continue from their current state instead of fresh ones
             (time in the result then starts at 0 again; the objects are not reset).
+        road: surface changes, each applied once, in order: objects with ``surface`` and ``at_time`` [s]
+            or ``at_distance`` [m] (the scenario's road). As in the FMU master, a change at a time
+            applies before the outputs of that point are read; a change at a distance fires on the
+            recorded ``x`` of a point and acts from the step after it.
 
     Returns:
         the :class:`~antislip_fmu.cosim.Result` of ``N + 1`` rows (columns :data:`COLUMNS`).
@@ -57,7 +63,8 @@ def run_closed_loop(plant_params: PlantParameters | None, controller_params: Con
         ValueError: ``T`` differs from the controller's sampling period, or the times are not positive.
     """
     ctrl = controller if controller is not None else AntiSlipController(controller_params or ControllerParameters())
-    plant = plant if plant is not None else Plant(plant_params or PlantParameters())
+    # a copy: road changes set the plant's surface, and must not change the caller's parameters
+    plant = plant if plant is not None else Plant(dataclasses.replace(plant_params or PlantParameters()))
     T = ctrl.params.T if T is None else T
     if not (T > 0.0 and math.isfinite(T)):
         raise ValueError(f"communication step T = {T!r} must be a positive number")
@@ -71,12 +78,18 @@ def run_closed_loop(plant_params: PlantParameters | None, controller_params: Con
     started = time.perf_counter()
     recorder = Recorder(COLUMNS, np.arange(n + 1) * T)
     rows = recorder.buffer
+    timed = [c for c in road if getattr(c, "at_time", None) is not None]
+    by_distance = [c for c in road if getattr(c, "at_time", None) is None]
     for k in range(n + 1):
         t = k * T
+        while timed and t >= timed[0].at_time - TIME_TOLERANCE * T:
+            plant.set_parameter("surface", timed.pop(0).surface)
         u_r = float(command(t))
         out = ctrl.output(plant.i, plant.w_meas, u_r)
         row = rows[k]
         row[1:] = [getattr(plant, name) for name in PLANT_NAMES] + [u_r] + [getattr(out, name) for name in OUTPUT_NAMES]
+        while by_distance and plant.x >= by_distance[0].at_distance:
+            plant.set_parameter("surface", by_distance.pop(0).surface)
         if k < n:
             ctrl.update(plant.i, plant.w_meas, u_r)
             plant.step(out.u, T)

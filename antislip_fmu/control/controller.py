@@ -1,7 +1,7 @@
 """The adaptive anti-slip controller of the paper (Figs. 2, 3), sampled at T, as a plain Python object.
 
-Per sample k, with inputs ``i`` [A] (current detector), ``w`` [rad/s] (measured wheel speed) and ``u_r``
-[V] (command):
+Per sample k, with inputs ``i`` [A] (current detector), ``w`` [rad/s] (measured wheel speed, or with
+``w_observer > 0`` the estimate of :mod:`.speed_observer` from it) and ``u_r`` [V] (command):
 
 1. disturbance observer, eq. (7): ``tau_f_hat`` [N m] with the current ``J_hat``
    (:mod:`.observer`, Tustin);
@@ -11,7 +11,7 @@ Per sample k, with inputs ``i`` [A] (current detector), ``w`` [rad/s] (measured 
    giving ``v_hat`` [m/s]; at a standing wheel the body keeps the last decelerating force until it
    stops;
 3. feedback, eq. (12): ``u = u_r - K_fb (r w - v_hat)`` [V], the correction saturated at ``u_fb_max``
-   (``u = u_r`` in ``open_loop`` mode);
+   (``u = u_r`` in ``open_loop`` mode; in ``traction`` mode the slip regulator of :mod:`.traction`);
 4. estimation (modes ``open_loop`` and ``adaptive``): the filters G0, G1 of eqs. (20)-(21), the
    no-slip RLS of eqs. (15)-(17) and the slip RLS of eqs. (18)-(19) or its variant, each run only
    while its model applies; ``J_hat`` (slip model), ``M_hat = (theta1_noslip - J_hat) / r^2``.
@@ -44,11 +44,13 @@ the observer and the speed estimator only see plausible parameters and the comma
 ``u_fb_max`` of ``u_r``.
 
 Switching ``mode`` to ``fixed`` while running freezes the estimates where they are (``fixed`` from the
-start uses the initial guesses).
+start uses the initial guesses). ``v0`` starts the observer and the speed estimator rolling at that
+speed (for runs that start moving).
 
 This module is longer than the project's guide of about 400 lines on purpose: the per-sample algorithm
 (signals, update, estimation step) shares one state and stays in one class, in the order described
-above, and the output declarations beside it are the single table the FMU adapter registers.
+above, and the output declarations beside it are the single table the FMU adapter registers; the
+blocks it uses (observer, filters, RLS, traction regulator, speed observer) live in their own modules.
 """
 
 from __future__ import annotations
@@ -63,6 +65,8 @@ from .filters import Biquad, Lag, g0_coefficients, g1_coefficients, lag_coeffici
 from .observer import DisturbanceObserver
 from .parameters import ControllerParameters
 from .rls import RLS2, RLS3
+from .speed_observer import WheelSpeedObserver
+from .traction import TractionRegulator
 
 #: Values of :attr:`ControllerOutputs.phase`: which model the last update fed.
 PHASE_NONE, PHASE_NOSLIP, PHASE_SLIP = 0, 1, 2
@@ -73,7 +77,8 @@ PHASE_NONE, PHASE_NOSLIP, PHASE_SLIP = 0, 1, 2
 #: them (float as Real, bool as Boolean, int as Integer) and the in-process loop records them.
 _FEEDTHROUGH = ("i", "w", "u_r")
 OUTPUTS = (
-    ("u", float, "V", "voltage command to the current amplifier, u_r - K_fb (r w - v_hat)", _FEEDTHROUGH),
+    ("u", float, "V", "voltage command to the amplifier: u_r - K_fb (r w - v_hat), or the traction mode's slip "
+     "regulator", _FEEDTHROUGH),
     ("tau_f_hat", float, "N.m", "observed disturbance torque (eq. 7)", ("i", "w")),
     ("F_hat", float, "N", "estimated tyre drive force after the T3 low-pass", ("i", "w")),
     ("v_hat", float, "m/s", "estimated vehicle speed (eq. 9)", ("i", "w")),
@@ -88,6 +93,7 @@ OUTPUTS = (
     ("tau_c_hat", float, "N.m", "friction torque parameter of the friction_offset slip model (0 for paper)", ()),
     ("lambda_f", float, "1", "forgetting factor of the slip-model RLS", ()),
     ("lambda_f_noslip", float, "1", "forgetting factor of the no-slip RLS", ()),
+    ("slip_target", float, "1", "slip target of the traction mode's peak seeking (0 in other modes)", ()),
     ("slip_detected", bool, "", "deep slip detected at the last step (slip model active)", ()),
     ("phase", int, "", "model fed at the last step: 0 none, 1 no-slip, 2 slip", ()),
 )
@@ -137,6 +143,8 @@ class _Sample(NamedTuple):
     moving: bool  #: the wheel turns (|w| >= w_stop)
     v_wf: float  #: wheel speed lagged like v_hat [m/s]
     v_raw: float  #: v_hat before it is taken as the estimate [m/s]
+    target: float  #: traction mode: the regulator's wheel-speed target [m/s] (r w in other modes)
+    limiting: bool  #: traction mode: the regulator holds the slip this sample
 
 
 class AntiSlipController:
@@ -209,7 +217,8 @@ class AntiSlipController:
         self._beta_q, self._gamma_q = lag_coefficients(p.T2, T)
         self._g0 = g0_coefficients(p.T1, T)
         self._g1 = g1_coefficients(p.T1, T)
-        self._feedback = 0.0 if p.mode == "open_loop" else p.K_fb
+        self._feedback = 0.0 if p.mode in ("open_loop", "traction") else p.K_fb
+        self._traction = TractionRegulator(p) if p.mode == "traction" else None
         self._estimate = p.mode != "fixed"
         self._paper = p.slip_model == "paper"
         self._n_pre = int(math.ceil(4.0 * p.T1 / T - TIME_TOLERANCE))
@@ -241,6 +250,9 @@ class AntiSlipController:
         self._lag_f = Lag(p.T3, p.T)  # T3 low-pass of the J-independent part of F_hat
         self._lag_x = Lag(p.T3, p.T)  # T3 low-pass of the part of F_hat per unit J_hat
         self._lag_vw = Lag(p.T3, p.T)  # T3 low-pass of r Q[w] (lag-matched wheel speed)
+        if p.v0:  # start rolling at v0: observer and lag-matched wheel speed in steady state
+            self._obs.reset(0.0, p.v0 / p.r)
+            self._lag_vw.reset(p.v0)
         self._f_tau = Biquad(*self._g0)
         self._f_w = Biquad(*self._g0)
         self._f_wdot = Biquad(*self._g1)
@@ -253,9 +265,10 @@ class AntiSlipController:
         self._c_x = 0.0
         # body model as momenta: v_hat = (p1 - J_hat px) / M_hat, so that v_hat is always the estimate
         # that the current J_hat and M_hat give (no memory of earlier wrong guesses)
-        self._p1 = self._px = 0.0  # [N s], [N s / (kg m^2)]
+        self._p1 = p.M0 * p.v0  # [N s]
+        self._px = 0.0  # [N s / (kg m^2)]
         self._f1 = self._x = 0.0  # low-passed inputs of the previous sample
-        self._v = 0.0  # v_hat of the previous sample [m/s]
+        self._v = p.v0  # v_hat of the previous sample [m/s]
         self._F_hold = 0.0  # estimated tyre force held while the wheel stands still [N]
         self.J_hat = p.J0
         self.M_hat = p.M0
@@ -271,7 +284,14 @@ class AntiSlipController:
         self._buffer = [None] * n
         self._index = 0
         self._sample = self._outputs = None  # of the current inputs and state, computed when asked for
+        self._speed_observer = (WheelSpeedObserver(p.w_observer, p.T, p.J0, p.B0, p.Kt, p.v0 / p.r)
+                                if p.w_observer > 0.0 else None)
         self.k = 0  # samples advanced since reset
+
+    def _wheel_speed(self, w: float) -> float:
+        """The wheel speed the controller works with [rad/s]: the measured ``w``, or with
+        ``w_observer > 0`` the speed observer's estimate from it (:mod:`.speed_observer`)."""
+        return w if self._speed_observer is None else self._speed_observer.estimate(w)
 
     @property
     def noslip_identified(self) -> bool:
@@ -306,6 +326,7 @@ class AntiSlipController:
     def _compute_sample(self, i: float, w: float, u_r: float) -> _Sample:
         """Everything at the current sample that depends on the inputs; no state change."""
         p = self.params
+        w = self._wheel_speed(w)
         J_hat, M_hat = self.J_hat, self.M_hat
         q1, q2 = self._obs.filtered(i, w)
         xi = self._a * (w - q2)  # Q s w [rad/s^2]
@@ -346,11 +367,15 @@ class AntiSlipController:
         v_hat = v_raw
         v_w = p.r * w
         slip_hat = (v_w - v_hat) / max(abs(v_w), abs(v_hat), p.v_eps)
-        correction = self._feedback * (v_w - v_hat)
-        lim = p.u_fb_max
-        u = u_r - (lim if correction > lim else -lim if correction < -lim else correction)
+        if self._traction is not None:
+            u, target, limiting = self._traction.command(u_r, v_w, v_hat, F, M_hat)
+        else:
+            correction = self._feedback * (v_w - v_hat)
+            lim = p.u_fb_max
+            u = u_r - (lim if correction > lim else -lim if correction < -lim else correction)
+            target, limiting = v_w, False
         return _new_sample(_Sample, (u, tau, F, v_hat, slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1,
-                                     px, moving, v_wf, v_raw))
+                                     px, moving, v_wf, v_raw, target, limiting))
 
     def outputs(self) -> ControllerOutputs:
         """Outputs at the current sample for the inputs set (computed once per inputs and state;
@@ -369,6 +394,7 @@ class AntiSlipController:
         out.theta1_noslip, out.theta2_noslip, out.theta3_noslip = ns.t1, ns.t2, ns.t3
         out.tau_c_hat = 0.0 if self._paper else self._rls_sl.t2
         out.lambda_f, out.lambda_f_noslip = self._rls_sl.lam, ns.lam
+        out.slip_target = self._traction.target if self._traction is not None else 0.0
         out.slip_detected, out.phase = self._slip, self._phase
         return out
 
@@ -399,11 +425,16 @@ class AntiSlipController:
         if s is None:
             s = self._compute_sample(*self._inputs)
         self._sample = self._outputs = None
-        i, w, _u_r = self._inputs
+        i, w, u_r = self._inputs
+        if self._speed_observer is not None:  # the rest of the update works on the estimated speed
+            w_measured, w = w, self._speed_observer.estimate(w)
+            self._speed_observer.advance(w_measured, i)
         # the fields of _Sample, in its declared order
         (_u, tau, F, _v_hat, _slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1, px, moving, v_wf,
-         v_raw) = s
+         v_raw, target, limiting) = s
         p = self.params
+        if self._traction is not None:
+            self._traction.advance(u_r, target, p.r * w, F, limiting)
         # observer, Coulomb lag, force low-passes, body momenta, lag-matched wheel speed
         self._obs.advance(i, w, q1, q2)
         self._c_y, self._c_x = c, x_c
