@@ -27,8 +27,8 @@ from .outputs import replaced_folder
 from .preparation import make_master
 from .scenario import Scenario, load_scenario
 
-__all__ = ["ensure_fmus", "true_plant_parameters", "scenario_limit", "make_master", "run_scenario", "run_metadata",
-           "write_run"]
+__all__ = ["ensure_fmus", "true_plant_parameters", "run_metrics", "scenario_limit", "make_master", "run_scenario",
+           "run_metadata", "write_run"]
 
 
 def ensure_fmus(fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
@@ -61,6 +61,16 @@ def true_plant_parameters(scenario: Scenario) -> dict[str, Any]:
     values = asdict(params)
     values["slip_peak"], values["mu_peak"] = peak(params.magic_formula(), params.mf_form)
     return values
+
+
+def run_metrics(result: Result) -> dict[str, Any]:
+    """The metrics of a complete run (:func:`~antislip_fmu.metrics.compute_metrics`), measured against
+    its scenario's true plant parameters and its physical traction limit (what ``metrics.json`` holds
+    and what a study row holds)."""
+    scenario = result.scenario
+    if scenario is None:
+        return compute_metrics(result, {})
+    return compute_metrics(result, true_plant_parameters(scenario), limit=scenario_limit(scenario))
 
 
 def scenario_limit(scenario: Scenario):
@@ -142,9 +152,7 @@ def write_run(result: Result, out_dir: str | os.PathLike, figures: bool = True) 
             names = ["result.csv", "metrics.json"]
             write_csv(result, folder / names[0])
             true = true_plant_parameters(result.scenario) if result.scenario is not None else {}
-            limit = scenario_limit(result.scenario) if result.scenario is not None else None
-            _write_json(folder / names[1], {"metrics": compute_metrics(result, true, limit=limit),
-                                            "metadata": metadata})
+            _write_json(folder / names[1], {"metrics": run_metrics(result), "metadata": metadata})
             if figures:
                 from .plots import save_figures, scenario_figures
 

@@ -95,8 +95,7 @@ class RunOutcome:
 def execute_run(task: RunTask, payload: FmuPayload) -> RunOutcome:
     """Run one study run on this worker; any failure becomes a failed outcome with its message."""
     from ..cosim import ConfigurationError, SimulationError
-    from ..metrics import compute_metrics
-    from ..runner import run_scenario, true_plant_parameters
+    from ..runner import run_metrics, run_scenario
     from ..scenario import ScenarioError, load_scenario
     from .expand import scenario_message
 
@@ -111,7 +110,7 @@ def execute_run(task: RunTask, payload: FmuPayload) -> RunOutcome:
             if task.keep_result and exc.result is not None and len(exc.result):
                 files = _result_files(exc.result)
             raise
-        metrics = compute_metrics(result, true_plant_parameters(scenario))
+        metrics = run_metrics(result)
         if task.keep_result:
             files = _result_files(result)
         return RunOutcome(task.run_id, OK, "", time.perf_counter() - start, metrics, files)
