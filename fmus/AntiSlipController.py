@@ -4,13 +4,13 @@ Thin by design: it registers the controller's parameters, its inputs ``i``, ``w`
 outputs, and calls the controller. Build with ``antislip build`` (which also writes units and the
 model structure: ``u`` and the observer-based outputs depend directly on the inputs).
 
-Sampled-data semantics: the output getters compute the outputs lazily from the inputs currently set
-(the controller's ``output()``, cached until an input changes or a step is taken); ``do_step`` advances
-the controller by one sampling period with those inputs (``update()``). The communication step should
+Sampled-data semantics: the inputs are the controller's own (``set_input``); the output getters read
+the controller's ``outputs()``, which it computes once for the inputs set and its state (its one cache,
+cleared when an input or a parameter changes or a step is taken); ``do_step`` advances the controller
+by one sampling period with those inputs (``advance()``). The communication step should
 equal the sampling period ``T``; an integer multiple n T runs n samples with the inputs held.
 """
 
-import math
 from functools import partial
 from operator import attrgetter
 
@@ -51,47 +51,38 @@ class AntiSlipController(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.ctrl = Controller(ControllerParameters())
-        self.inputs = {name: start for name, _u, _d, start in INPUTS}
-        self._out = None  # output and input values (_values); None when they must be recomputed
+        self.ctrl.set_inputs(*(start for _name, _u, _d, start in INPUTS))
         self._initialised = False
-        self._step_size = self._samples = None  # last communication step [s] and its samples per step
         self.variables = AdapterVariables(self)
         self.variables.parameters(ControllerParameters, lambda name: getattr(self.ctrl.params, name),
                                   self._set_parameter)
-        for name, unit, text, _start in INPUTS:
-            self.variables.real_input(name, unit, text, partial(self.inputs.__getitem__, name),
-                                      partial(self._set_input, name))
+        self._step_size = self._samples = None  # last communication step [s] and its samples per step
+        self._outputs = self._values_of = None  # the controller's outputs object and _values() of it
+        for k, (name, unit, text, _start) in enumerate(INPUTS):
+            self.variables.real_input(name, unit, text, lambda k=k: self.ctrl.inputs[k],
+                                      partial(self.ctrl.set_input, name))
         for k, (name, python_type, unit, text, depends) in enumerate(OUTPUTS):
             self.variables.output(name, unit, text, partial(self._value, k), depends_on=depends,
                                   kind=FMI_TYPES[python_type])
         self.variables.snapshot(OUTPUT_NAMES + INPUT_NAMES, self._values)
 
-    def _set_parameter(self, name, value) -> None:
-        # during initialisation values are staged (checked one by one) and applied together at its end;
-        # afterwards only tunable parameters can change, checked against the whole set
-        self.ctrl.set_parameter(name, value, apply=self._initialised)
-        self._out = None
-        self._step_size = None  # the sampling period may have changed
-
-    def _set_input(self, name: str, value: float) -> None:
-        value = float(value)
-        if not math.isfinite(value):
-            raise ValueError(f"controller input {name} = {value!r} must be finite")
-        self.inputs[name] = value
-        self._out = None
-
     def _values(self) -> tuple:
-        """The outputs (in the order of ``OUTPUTS``), then the inputs: one tuple, computed once per step
-        and input set from the inputs currently set."""
-        if self._out is None:
-            inputs = self.inputs
-            out = self.ctrl.output(inputs["i"], inputs["w"], inputs["u_r"])
-            self._out = _output_values(out) + (inputs["i"], inputs["w"], inputs["u_r"])
-        return self._out
+        """The outputs (in the order of ``OUTPUTS``), then the inputs: one tuple, made once per
+        outputs object of the controller (which computes them once per inputs and state)."""
+        outputs = self.ctrl.outputs()
+        if outputs is not self._outputs:  # the old object is kept alive, so identity is unique
+            self._outputs, self._values_of = outputs, _output_values(outputs) + self.ctrl.inputs
+        return self._values_of
 
     def _value(self, k: int):
         """Entry ``k`` of :meth:`_values`."""
         return self._values()[k]
+
+    def _set_parameter(self, name, value) -> None:
+        # during initialisation values are staged (checked one by one) and applied together at its end;
+        # afterwards only tunable parameters can change, checked against the whole set
+        self.ctrl.set_parameter(name, value, apply=self._initialised)
+        self._step_size = None  # the sampling period may have changed
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         # sampled at T without numerical integration: a host's tolerance has nothing to act on
@@ -99,15 +90,11 @@ class AntiSlipController(Fmi2Slave):
 
     def exit_initialization_mode(self):
         self.ctrl.apply_parameters()  # validates the whole set: an invalid one is an FMI error
-        self._out = None
         self._initialised = True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if step_size != self._step_size:  # checked once per step size, not every step
             self._samples, self._step_size = self.ctrl.params.samples_per_step(step_size), step_size
-        n = self._samples
-        i, w, u_r = self.inputs["i"], self.inputs["w"], self.inputs["u_r"]
-        for _ in range(n):  # n samples per step: the inputs are held over the step
-            self.ctrl.update(i, w, u_r)
-        self._out = None
+        for _ in range(self._samples):  # n samples per step: the inputs are held over the step
+            self.ctrl.advance()
         return True

@@ -14,6 +14,7 @@ interval is subtracted from the FMI times and counted as the master's.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from typing import Any, Callable
 
 from .plan import ExchangePlan, FmiCall, Stage, Stepper
@@ -62,7 +63,7 @@ class RunProfile:
         """Replace the FMI functions of ``plan``'s stepping loop by timed wrappers (initialization
         is not timed)."""
         def timed_call(call: FmiCall, category: str) -> FmiCall:
-            return call._replace(function=_timed(call.function, self.slots[call.instance.name][category]))
+            return replace(call, function=_timed(call.function, self.slots[call.instance.name][category]))
 
         plan.stages = [Stage(stage.gathers, [timed_call(c, "set") for c in stage.sets],
                              [timed_call(c, "get") for c in stage.gets]) for stage in plan.stages]

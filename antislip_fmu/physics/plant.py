@@ -49,6 +49,8 @@ class PlantParameters:
     KiRi: float = tunable(TABLE_I.KiRi, "V/A", "current feedback gain K_i R_i of the amplifier", "nonnegative")
     K1: float = tunable(TABLE_I.K1, "1", "amplifier gain G_i K_p", "positive")
     Ta: float = tunable(TABLE_I.Ta, "s", "amplifier time constant", "positive")
+    e_max: float = tunable(0.0, "V", "amplifier output voltage limit |e_i| <= e_max (0: no limit)", "nonnegative")
+    i_max: float = tunable(0.0, "A", "current limit of the amplifier's current loop (0: no limit)", "nonnegative")
     N: float = tunable(TABLE_I.N, "N", "vertical force on the wheel", "positive")
     C: float = tunable(TABLE_I.C, "N.s/m", "viscous friction of the vehicle body", "nonnegative")
     surface: str = tunable(DEFAULT_SURFACE, "", "road surface (Magic Formula set)", SURFACE_CHOICES)
@@ -223,6 +225,20 @@ class Plant:
         self.stuck, direction = self._mode(y)
         applied = applied_wheel_torque(self.i, self.w, self.F, p.Kt, p.B, p.r)
         self.tau_f = self.F * p.r + coulomb_friction(direction, applied, p.D, self.stuck)
+
+    def state(self) -> tuple:
+        """The state vector (e_i [V], i [A], w [rad/s], v [m/s], theta [rad], x [m])."""
+        return self._y
+
+    def set_state(self, state) -> None:
+        """Put the plant into state ``(e_i [V], i [A], w [rad/s], v [m/s], theta [rad], x [m])`` at its
+        current time (for computations that move along a prescribed path, such as the traction limit).
+
+        Raises:
+            FloatingPointError: a value is not finite.
+        """
+        self._y = tuple(float(value) for value in state)
+        self._update_outputs()
 
 
 def _wheel_speed(y) -> float:

@@ -11,12 +11,10 @@ class CosimIntegrator(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.x0 = 0.0
-        self.u = 0.0
-        self.x = 0.0
+        self.x0 = self.u = self.x = 0.0
         self.register_variable(Real("x0", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
-        self.register_variable(Real("u", causality=Fmi2Causality.input))
-        self.register_variable(Real("x", causality=Fmi2Causality.output))
+        for name, causality in (("u", Fmi2Causality.input), ("x", Fmi2Causality.output)):
+            self.register_variable(Real(name, causality=causality))
 
     def enter_initialization_mode(self):
         self.x = self.x0
