@@ -99,9 +99,10 @@ PLANT_OUTPUTS = (
 #: Absolute tolerances of the controlled states (e_i [V], i [A], w [rad/s], v [m/s]) per unit rtol.
 #: The electrical states get looser ones: at the mechanical states' tolerances the step size was set
 #: by the amplifier's transient after every change of u (its local error 50 times that of w), while
-#: w, v and slip need far less of it; these keep i within 1e-5 and w, v, slip within 3e-5 of a tight
-#: reference in closed loop and halve the internal steps (docs/plant.md).
-_STATE_SCALE = (1000.0, 100.0, 10.0, 1.0)
+#: w, v and slip need far less of it; these keep i within 1e-5 and w, v, slip within 2e-5 of a tight
+#: reference in closed loop, e_i within 1e-4 of an amplifier limit e_max (which is not located as an
+#: event), and take about half the internal steps (docs/plant.md).
+_STATE_SCALE = (100.0, 100.0, 10.0, 1.0)
 
 
 class Plant:
