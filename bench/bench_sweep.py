@@ -108,13 +108,16 @@ def main() -> int:
                 measure("short_dask", short_study, repeat, scheduler=cluster.scheduler_address)
     (t1, rows1), (tn, rowsn), (td, rowsd) = best["w1"], best["wn"], best["dask"]
     (t_short_local, rows_short), (t_short_dask, rows_short_dask) = best["short_local"], best["short_dask"]
-    per_run = sum(r["wall_time"] for r in rows1) / len(rows1)
     print(f"study: {args.runs} runs of {args.stop_time:g} s simulated (adaptive, paper's snow, 1 ms steps); "
-          f"one run takes {per_run:.3f} s in a worker; best of {args.repeat}")
-    print(f"{'executor':<34}{'wall time [s]':>14}{'vs 1 worker':>13}")
-    print(f"{'local pool, 1 worker':<34}{t1:>14.2f}{1.0:>12.2f}x")
-    print(f"{f'local pool, {args.workers} workers':<34}{tn:>14.2f}{t1 / tn:>12.2f}x   <- speed-up")
-    print(f"{f'Dask LocalCluster, {args.workers} workers':<34}{td:>14.2f}{t1 / td:>12.2f}x")
+          f"best of {args.repeat}")
+    def mean_run(rows: list[dict]) -> float:
+        return sum(r["wall_time"] for r in rows) / len(rows)
+
+    print(f"{'executor':<34}{'wall time [s]':>14}{'vs 1 worker':>13}{'one run in its worker [s]':>28}")
+    print(f"{'local pool, 1 worker':<34}{t1:>14.2f}{1.0:>12.2f}x{mean_run(rows1):>28.3f}")
+    print(f"{f'local pool, {args.workers} workers':<34}{tn:>14.2f}{t1 / tn:>12.2f}x{mean_run(rowsn):>28.3f}"
+          f"   <- speed-up")
+    print(f"{f'Dask LocalCluster, {args.workers} workers':<34}{td:>14.2f}{t1 / td:>12.2f}x{mean_run(rowsd):>28.3f}")
     print(f"Dask cluster start (not in the times above): {cluster_start:.2f} s")
     print(f"Dask overhead per run vs the local pool, {args.stop_time:g} s runs: {1e3 * (td - tn) / args.runs:+.1f} ms")
     print(f"Dask overhead per run vs the local pool, 10 ms runs: "
