@@ -1,4 +1,4 @@
-"""The antislip command line, run as a real subprocess (issue 4 items 4 and 5)."""
+"""The antislip command line, run as a real subprocess: bad scenarios, a run's files, the demo."""
 
 from __future__ import annotations
 
@@ -34,9 +34,11 @@ def antislip(*args, cwd=None, timeout=600):
     ("[scenario]\nstop_time = -1.0\nstep_size = 1e-3\n", "scenario.stop_time", "must be > 0"),
     (GOOD + "[plant]\nsurface = 'gravel'\n", "plant.surface", "is not allowed; allowed values"),
     (GOOD + "[[connections]]\nfrom = 'plant.w'\nto = 'controller.omega'\n", "connections[0].to",
-     "'controller.omega' is not an input of controller"),
+     "'controller.omega' is not an input of controller; inputs of controller: i, w, u_r"),
     (GOOD + "[[connections]]\nfrom = 'plant.wheel'\nto = 'controller.w'\n", "connections[0].from",
      "'plant.wheel' is not an output of plant"),
+    (GOOD + "[output]\nvariables = ['plant.sllip']\n", "output.variables[0]",
+     "'plant.sllip' is not an output of plant (did you mean 'slip'?)"),
 ])
 def test_bad_scenarios_exit_2_with_one_clear_message(tmp_path, built_fmus, change, field, text):
     if change.startswith("[scenario]"):
@@ -68,13 +70,16 @@ def test_run_writes_result_metrics_and_figures(tmp_path, built_fmus):
     header = (out / "result.csv").read_text().splitlines()[0].split(",")
     assert header[0] == "time"
     assert all(h.startswith(("plant.", "controller.")) for h in header[1:])
-    assert {"plant.w", "plant.slip", "controller.u", "controller.v_hat"} <= set(header)
+    assert {"plant.w", "plant.slip", "controller.u", "controller.v_hat", "controller.u_r"} <= set(header)
     data = np.genfromtxt(out / "result.csv", delimiter=",", names=True)
     np.testing.assert_array_equal(data["time"], np.arange(51) * 1e-3)
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["metadata"]["algorithm"] == "gauss-seidel" and metrics["metadata"]["complete"]
+    assert set(metrics) == {"metrics", "metadata"}  # each fact once: no second scenario name or version key
+    assert {"fmpy_version", "master_version"} <= set(metrics["metadata"])
+    assert not {"fmpy", "antislip_fmu"} & set(metrics["metadata"])
     assert metrics["metrics"]["distance"] > 0
-    for stem in ("speeds", "slip", "torque", "disturbance", "estimates", "overview"):
+    for stem in ("speeds", "slip", "voltages", "torque", "disturbance", "estimates", "overview"):
         assert (out / f"{stem}.png").stat().st_size > 10_000
 
 
@@ -85,8 +90,9 @@ def test_demo_writes_the_comparison_and_prints_the_metrics_table(tmp_path, built
     assert run.returncode == 0, run.stderr
     lines = run.stdout.splitlines()
     assert lines[0].split()[:3] == ["scenario", "peak", "slip"]
-    rows = {line.split()[0]: line.split() for line in lines[2:4]}
-    assert set(rows) == {"paper_open_loop", "paper_adaptive"}
+    rows = {line.split()[0]: line.split() for line in lines[2:5]}
+    assert set(rows) == {"paper_open_loop", "paper_adaptive", "traction_snow"}
+    assert float(rows["traction_snow"][6]) >= 97.0  # traction mode: distance vs the limit [%]
     assert float(rows["paper_open_loop"][1]) > 0.3  # open loop: the wheel slips
     assert float(rows["paper_adaptive"][2]) <= 0.1  # adaptive: slip after 0.1 s stays small
     assert (out / "comparison.png").stat().st_size > 50_000

@@ -1,4 +1,4 @@
-"""Each block of the plant against analytic results (issue 2, item 4)."""
+"""Each block of the plant against analytic results."""
 
 import math
 
@@ -148,7 +148,7 @@ def test_parameters_that_make_no_sense_are_rejected():
         plant = Plant()
         with pytest.raises(ParameterError, match=text):
             plant.set_parameter(name, value)
-    with pytest.raises(AttributeError, match="no parameter 'mass'"):
+    with pytest.raises(ParameterError, match="no parameter 'mass'"):
         Plant().set_parameter("mass", 1.0)
     with pytest.raises(ValueError, match="finite input"):
         Plant().step(float("nan"), T)

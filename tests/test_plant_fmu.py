@@ -1,7 +1,8 @@
-"""The AntiSlipPlant FMU: validity, standalone run, accuracy, errors, instances, reset, memory (issue 2)."""
+"""The AntiSlipPlant FMU: validity, standalone run, accuracy, errors, instances, reset, memory ."""
 
 from __future__ import annotations
 
+import gc
 import os
 import shutil
 import subprocess
@@ -58,7 +59,7 @@ def test_fmpy_simulate_with_no_options_spins_the_wheel_up(plant_fmu, tmp_path):
 
 @pytest.mark.parametrize("step", [1e-3])
 def test_fmu_matches_reference_integration(plant_fmu, step):
-    """Issue 2 item 3: w, v, slip of the FMU vs. solve_ivp(DOP853, rtol 1e-11) within 1e-4.
+    """w, v, slip of the FMU vs. solve_ivp(DOP853, rtol 1e-11) within 1e-4.
 
     Error measure: max |FMU - reference| over the run divided by max |reference|.
     """
@@ -142,11 +143,13 @@ def test_hundred_instantiate_simulate_free_cycles_do_not_grow_memory(plant_fmu):
                 _run(fmu, 50)
                 fmu.fmu.terminate()
 
-        for _ in range(10):  # warm up: imports, allocator pools
+        for _ in range(100):  # warm up: imports, allocator pools (about 150 cycles until the object count is flat)
             cycle()
+        gc.collect()  # retained memory only: each freed instance leaves its modules as cyclic garbage
         before = _rss_bytes()
         for _ in range(100):
             cycle()
+        gc.collect()
         growth = _rss_bytes() - before
         assert growth < 4 * 2**20, f"RSS grew by {growth / 2**20:.1f} MiB over 100 cycles"
     finally:

@@ -1,7 +1,7 @@
 """The adaptive anti-slip controller of the paper (Figs. 2, 3), sampled at T, as a plain Python object.
 
-Per sample k, with inputs ``i`` [A] (current detector), ``w`` [rad/s] (measured wheel speed) and ``u_r``
-[V] (command):
+Per sample k, with inputs ``i`` [A] (current detector), ``w`` [rad/s] (measured wheel speed, or with
+``w_observer > 0`` the estimate of :mod:`.speed_observer` from it) and ``u_r`` [V] (command):
 
 1. disturbance observer, eq. (7): ``tau_f_hat`` [N m] with the current ``J_hat``
    (:mod:`.observer`, Tustin);
@@ -11,7 +11,7 @@ Per sample k, with inputs ``i`` [A] (current detector), ``w`` [rad/s] (measured 
    giving ``v_hat`` [m/s]; at a standing wheel the body keeps the last decelerating force until it
    stops;
 3. feedback, eq. (12): ``u = u_r - K_fb (r w - v_hat)`` [V], the correction saturated at ``u_fb_max``
-   (``u = u_r`` in ``open_loop`` mode);
+   (``u = u_r`` in ``open_loop`` mode; in ``traction`` mode the slip regulator of :mod:`.traction`);
 4. estimation (modes ``open_loop`` and ``adaptive``): the filters G0, G1 of eqs. (20)-(21), the
    no-slip RLS of eqs. (15)-(17) and the slip RLS of eqs. (18)-(19) or its variant, each run only
    while its model applies; ``J_hat`` (slip model), ``M_hat = (theta1_noslip - J_hat) / r^2``.
@@ -44,57 +44,107 @@ the observer and the speed estimator only see plausible parameters and the comma
 ``u_fb_max`` of ``u_r``.
 
 Switching ``mode`` to ``fixed`` while running freezes the estimates where they are (``fixed`` from the
-start uses the initial guesses).
+start uses the initial guesses). ``v0`` starts the observer and the speed estimator rolling at that
+speed (for runs that start moving).
+
+This module is longer than the project's guide of about 400 lines on purpose: the per-sample algorithm
+(signals, update, estimation step) shares one state and stays in one class, in the order described
+above, and the output declarations beside it are the single table the FMU adapter registers; the
+blocks it uses (observer, filters, RLS, traction regulator, speed observer) live in their own modules.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
-from ..parameters import ParameterError, check_value, describe
+from ..errors import ParameterError
+from ..parameters import check_value, describe, tunable_names
+from ..timegrid import TIME_TOLERANCE
 from .filters import Biquad, Lag, g0_coefficients, g1_coefficients, lag_coefficients
 from .observer import DisturbanceObserver
 from .parameters import ControllerParameters
 from .rls import RLS2, RLS3
+from .speed_observer import WheelSpeedObserver
+from .traction import TractionRegulator
 
 #: Values of :attr:`ControllerOutputs.phase`: which model the last update fed.
 PHASE_NONE, PHASE_NOSLIP, PHASE_SLIP = 0, 1, 2
 
 
+#: Outputs of the controller at one sample: (name, Python type, unit, description, inputs it depends on at
+#: the same instant). :class:`ControllerOutputs` has one attribute per entry; the FMU adapter registers
+#: them (float as Real, bool as Boolean, int as Integer) and the in-process loop records them.
+_FEEDTHROUGH = ("i", "w", "u_r")
+OUTPUTS = (
+    ("u", float, "V", "voltage command to the amplifier: u_r - K_fb (r w - v_hat), or the traction mode's slip "
+     "regulator", _FEEDTHROUGH),
+    ("tau_f_hat", float, "N.m", "observed disturbance torque (eq. 7)", ("i", "w")),
+    ("F_hat", float, "N", "estimated tyre drive force after the T3 low-pass", ("i", "w")),
+    ("v_hat", float, "m/s", "estimated vehicle speed (eq. 9)", ("i", "w")),
+    ("slip_hat", float, "1", "estimated slip ratio (r w - v_hat) / max(|r w|, |v_hat|, v_eps)", ("i", "w")),
+    ("slip_detect", float, "1", "slip ratio used for detection (wheel speed lagged like v_hat)", ("i", "w")),
+    ("J_hat", float, "kg.m2", "inertia estimate used by the observer", ()),
+    ("B_hat", float, "N.m.s/rad", "viscous friction estimate", ()),
+    ("M_hat", float, "kg", "vehicle mass estimate, (theta1_noslip - J_hat) / r^2", ()),
+    ("theta1_noslip", float, "kg.m2", "no-slip estimate of J + M r^2", ()),
+    ("theta2_noslip", float, "N.m.s/rad", "no-slip estimate of B + C r^2", ()),
+    ("theta3_noslip", float, "N.m", "no-slip estimate of D", ()),
+    ("tau_c_hat", float, "N.m", "friction torque parameter of the friction_offset slip model (0 for paper)", ()),
+    ("lambda_f", float, "1", "forgetting factor of the slip-model RLS", ()),
+    ("lambda_f_noslip", float, "1", "forgetting factor of the no-slip RLS", ()),
+    ("slip_target", float, "1", "slip target of the traction mode's peak seeking (0 in other modes)", ()),
+    ("slip_detected", bool, "", "deep slip detected at the last step (slip model active)", ()),
+    ("phase", int, "", "model fed at the last step: 0 none, 1 no-slip, 2 slip", ()),
+)
+
+
 class ControllerOutputs:
-    """Outputs of the controller at one sample (SI units).
+    """Outputs of the controller at one sample: one attribute per entry of :data:`OUTPUTS` (SI units)."""
 
-    Attributes:
-        u: voltage command to the amplifier [V].
-        tau_f_hat: observed disturbance torque [N m].
-        F_hat: estimated drive force after the T3 low-pass [N].
-        v_hat: estimated vehicle speed [m/s].
-        slip_hat: estimated slip ratio (r w - v_hat) / max(|r w|, |v_hat|, v_eps) [-].
-        slip_detect: slip ratio used for detection, with the wheel speed lagged like v_hat [-].
-        J_hat: inertia estimate used by the observer [kg m^2].
-        B_hat: viscous friction estimate [N m s/rad].
-        M_hat: vehicle mass estimate used by the speed estimator [kg].
-        theta1_noslip: no-slip estimate of J + M r^2 [kg m^2].
-        theta2_noslip: no-slip estimate of B + C r^2 [N m s/rad].
-        theta3_noslip: no-slip estimate of D [N m].
-        tau_c_hat: friction-torque parameter of the slip model variant [N m] (0 for ``paper``).
-        lambda_f: forgetting factor of the slip RLS [-].
-        lambda_f_noslip: forgetting factor of the no-slip RLS [-].
-        slip_detected: deep slip detected at the last update [bool].
-        phase: model fed at the last update: 0 none, 1 no-slip, 2 slip.
-    """
-
-    __slots__ = ("u", "tau_f_hat", "F_hat", "v_hat", "slip_hat", "slip_detect", "J_hat", "B_hat", "M_hat",
-                 "theta1_noslip", "theta2_noslip", "theta3_noslip", "tau_c_hat", "lambda_f", "lambda_f_noslip",
-                 "slip_detected", "phase")
+    __slots__ = tuple(name for name, *_rest in OUTPUTS)
 
     def as_dict(self) -> dict:
         """All outputs as a name -> value dict."""
         return {name: getattr(self, name) for name in self.__slots__}
 
 
-#: Names of the real-valued outputs, in the order of :class:`ControllerOutputs`.
+#: Names of the outputs, in the order of :data:`OUTPUTS`.
 OUTPUT_NAMES = ControllerOutputs.__slots__
+
+#: Names of the inputs, in the order of :attr:`AntiSlipController.inputs`.
+INPUT_NAMES = ("i", "w", "u_r")
+
+_new_sample = tuple.__new__
+
+
+class _Sample(NamedTuple):
+    """Everything at one sample that depends on the inputs, computed once for the outputs and the update.
+
+    Built with ``tuple.__new__`` (a third of the cost of a slots object) and read by field name.
+    """
+
+    u: float  #: voltage command [V]
+    tau: float  #: observed disturbance torque tau_f_hat [N m]
+    F: float  #: estimated tyre force after the T3 low-pass [N]
+    v_hat: float  #: estimated vehicle speed [m/s]
+    slip_hat: float  #: estimated slip ratio [-]
+    slip_det: float  #: slip ratio for detection, wheel speed lagged like v_hat [-]
+    q1: float  #: observer's filtered drive torque Q[K_t i] [N m]
+    q2: float  #: observer's filtered wheel speed Q[w] [rad/s]
+    x_c: float  #: Coulomb friction input of the Q lag this sample [N m]
+    c: float  #: Q-lagged Coulomb friction [N m]
+    f1_raw: float  #: drive force without the inertial term, before the T3 low-pass [N]
+    x_raw: float  #: drive force per unit J_hat, before the T3 low-pass [N/(kg m^2)]
+    f1: float  #: f1_raw after the T3 low-pass [N]
+    x: float  #: x_raw after the T3 low-pass [N/(kg m^2)]
+    p1: float  #: body momentum part independent of J_hat [N s]
+    px: float  #: body momentum part per unit J_hat [N s/(kg m^2)]
+    moving: bool  #: the wheel turns (|w| >= w_stop)
+    v_wf: float  #: wheel speed lagged like v_hat [m/s]
+    v_raw: float  #: v_hat before it is taken as the estimate [m/s]
+    target: float  #: traction mode: the regulator's wheel-speed target [m/s] (r w in other modes)
+    limiting: bool  #: traction mode: the regulator holds the slip this sample
 
 
 class AntiSlipController:
@@ -107,12 +157,13 @@ class AntiSlipController:
     def __init__(self, params: ControllerParameters | None = None):
         self.params = params if params is not None else ControllerParameters()
         self.params.validate()
+        self._inputs = (0.0, 0.0, 0.0)
         self._configure()
         self.reset()
 
     # -- configuration ----------------------------------------------------------------------------
     #: Parameters that may change while running (they hold no state); all others need :meth:`reset`.
-    TUNABLE = ("K_fb", "u_fb_max", "mode")
+    TUNABLE = tunable_names(ControllerParameters)
 
     def set_parameter(self, name: str, value, apply: bool = True) -> None:
         """Set one parameter [its SI unit].
@@ -157,7 +208,8 @@ class AntiSlipController:
         self.reset()
 
     def _configure(self) -> None:
-        """Precompute every coefficient from the parameters."""
+        """Precompute every coefficient from the parameters (the outputs are computed afresh)."""
+        self._sample = self._outputs = None
         p = self.params
         T = p.T
         self._half_T = 0.5 * T
@@ -165,11 +217,12 @@ class AntiSlipController:
         self._beta_q, self._gamma_q = lag_coefficients(p.T2, T)
         self._g0 = g0_coefficients(p.T1, T)
         self._g1 = g1_coefficients(p.T1, T)
-        self._feedback = 0.0 if p.mode == "open_loop" else p.K_fb
+        self._feedback = 0.0 if p.mode in ("open_loop", "traction") else p.K_fb
+        self._traction = TractionRegulator(p) if p.mode == "traction" else None
         self._estimate = p.mode != "fixed"
         self._paper = p.slip_model == "paper"
-        self._n_pre = int(math.ceil(4.0 * p.T1 / T - 1e-9))
-        self._n_post = max(1, int(math.ceil((p.T2 + p.T3) / T - 1e-9)))
+        self._n_pre = int(math.ceil(4.0 * p.T1 / T - TIME_TOLERANCE))
+        self._n_post = max(1, int(math.ceil((p.T2 + p.T3) / T - TIME_TOLERANCE)))
         self._need = self._n_pre + self._n_post + 1
         r2 = p.r * p.r
         self._r2 = r2
@@ -197,6 +250,9 @@ class AntiSlipController:
         self._lag_f = Lag(p.T3, p.T)  # T3 low-pass of the J-independent part of F_hat
         self._lag_x = Lag(p.T3, p.T)  # T3 low-pass of the part of F_hat per unit J_hat
         self._lag_vw = Lag(p.T3, p.T)  # T3 low-pass of r Q[w] (lag-matched wheel speed)
+        if p.v0:  # start rolling at v0: observer and lag-matched wheel speed in steady state
+            self._obs.reset(0.0, p.v0 / p.r)
+            self._lag_vw.reset(p.v0)
         self._f_tau = Biquad(*self._g0)
         self._f_w = Biquad(*self._g0)
         self._f_wdot = Biquad(*self._g1)
@@ -209,9 +265,10 @@ class AntiSlipController:
         self._c_x = 0.0
         # body model as momenta: v_hat = (p1 - J_hat px) / M_hat, so that v_hat is always the estimate
         # that the current J_hat and M_hat give (no memory of earlier wrong guesses)
-        self._p1 = self._px = 0.0  # [N s], [N s / (kg m^2)]
+        self._p1 = p.M0 * p.v0  # [N s]
+        self._px = 0.0  # [N s / (kg m^2)]
         self._f1 = self._x = 0.0  # low-passed inputs of the previous sample
-        self._v = 0.0  # v_hat of the previous sample [m/s]
+        self._v = p.v0  # v_hat of the previous sample [m/s]
         self._F_hold = 0.0  # estimated tyre force held while the wheel stands still [N]
         self.J_hat = p.J0
         self.M_hat = p.M0
@@ -226,9 +283,15 @@ class AntiSlipController:
         n = self._n_post
         self._buffer = [None] * n
         self._index = 0
-        self._cache_key = None
-        self._cache = None
+        self._sample = self._outputs = None  # of the current inputs and state, computed when asked for
+        self._speed_observer = (WheelSpeedObserver(p.w_observer, p.T, p.J0, p.B0, p.Kt, p.v0 / p.r)
+                                if p.w_observer > 0.0 else None)
         self.k = 0  # samples advanced since reset
+
+    def _wheel_speed(self, w: float) -> float:
+        """The wheel speed the controller works with [rad/s]: the measured ``w``, or with
+        ``w_observer > 0`` the speed observer's estimate from it (:mod:`.speed_observer`)."""
+        return w if self._speed_observer is None else self._speed_observer.estimate(w)
 
     @property
     def noslip_identified(self) -> bool:
@@ -236,11 +299,34 @@ class AntiSlipController:
         return self._trusted
 
     # -- per sample -------------------------------------------------------------------------------
-    def _signals(self, i: float, w: float, u_r: float) -> tuple:
-        """Everything at the current sample that depends on the inputs; no state change."""
+    def set_inputs(self, i: float, w: float, u_r: float) -> None:
+        """Set the inputs of the current sample: ``i`` [A], ``w`` [rad/s], ``u_r`` [V].
+
+        Raises:
+            ValueError: an input is not finite.
+        """
         if not (math.isfinite(i) and math.isfinite(w) and math.isfinite(u_r)):
             raise ValueError(f"controller inputs must be finite, got i={i!r}, w={w!r}, u_r={u_r!r}")
+        inputs = (i, w, u_r)
+        if inputs != self._inputs:
+            self._inputs = inputs
+            self._sample = self._outputs = None
+
+    def set_input(self, name: str, value: float) -> None:
+        """Set one input by name (one of :data:`INPUT_NAMES`) [its unit]."""
+        inputs = list(self._inputs)
+        inputs[INPUT_NAMES.index(name)] = float(value)
+        self.set_inputs(*inputs)
+
+    @property
+    def inputs(self) -> tuple[float, float, float]:
+        """The inputs of the current sample ``(i [A], w [rad/s], u_r [V])``."""
+        return self._inputs
+
+    def _compute_sample(self, i: float, w: float, u_r: float) -> _Sample:
+        """Everything at the current sample that depends on the inputs; no state change."""
         p = self.params
+        w = self._wheel_speed(w)
         J_hat, M_hat = self.J_hat, self.M_hat
         q1, q2 = self._obs.filtered(i, w)
         xi = self._a * (w - q2)  # Q s w [rad/s^2]
@@ -281,11 +367,36 @@ class AntiSlipController:
         v_hat = v_raw
         v_w = p.r * w
         slip_hat = (v_w - v_hat) / max(abs(v_w), abs(v_hat), p.v_eps)
-        correction = self._feedback * (v_w - v_hat)
-        lim = p.u_fb_max
-        u = u_r - (lim if correction > lim else -lim if correction < -lim else correction)
-        return (u, tau, F, v_hat, slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1, px, moving, v_wf,
-                v_raw)
+        if self._traction is not None:
+            u, target, limiting = self._traction.command(u_r, v_w, v_hat, F, M_hat)
+        else:
+            correction = self._feedback * (v_w - v_hat)
+            lim = p.u_fb_max
+            u = u_r - (lim if correction > lim else -lim if correction < -lim else correction)
+            target, limiting = v_w, False
+        return _new_sample(_Sample, (u, tau, F, v_hat, slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1,
+                                     px, moving, v_wf, v_raw, target, limiting))
+
+    def outputs(self) -> ControllerOutputs:
+        """Outputs at the current sample for the inputs set (computed once per inputs and state;
+        treat the returned object as read-only)."""
+        out = self._outputs
+        if out is not None:
+            return out
+        s = self._sample
+        if s is None:
+            s = self._sample = self._compute_sample(*self._inputs)
+        out = self._outputs = ControllerOutputs()
+        out.u, out.tau_f_hat, out.F_hat, out.v_hat, out.slip_hat, out.slip_detect = (
+            s.u, s.tau, s.F, s.v_hat, s.slip_hat, s.slip_det)
+        out.J_hat, out.B_hat, out.M_hat = self.J_hat, self.B_hat, self.M_hat
+        ns = self._rls_ns
+        out.theta1_noslip, out.theta2_noslip, out.theta3_noslip = ns.t1, ns.t2, ns.t3
+        out.tau_c_hat = 0.0 if self._paper else self._rls_sl.t2
+        out.lambda_f, out.lambda_f_noslip = self._rls_sl.lam, ns.lam
+        out.slip_target = self._traction.target if self._traction is not None else 0.0
+        out.slip_detected, out.phase = self._slip, self._phase
+        return out
 
     def output(self, i: float, w: float, u_r: float) -> ControllerOutputs:
         """Outputs at the current sample for inputs ``i`` [A], ``w`` [rad/s], ``u_r`` [V]; no state change.
@@ -293,34 +404,37 @@ class AntiSlipController:
         Raises:
             ValueError: an input is not finite.
         """
-        key = (i, w, u_r)
-        if key == self._cache_key:
-            s = self._cache
-        else:
-            s = self._signals(i, w, u_r)
-            self._cache_key, self._cache = key, s
-        out = ControllerOutputs()
-        out.u, out.tau_f_hat, out.F_hat, out.v_hat, out.slip_hat, out.slip_detect = s[:6]
-        out.J_hat, out.B_hat, out.M_hat = self.J_hat, self.B_hat, self.M_hat
-        ns = self._rls_ns
-        out.theta1_noslip, out.theta2_noslip, out.theta3_noslip = ns.t1, ns.t2, ns.t3
-        out.tau_c_hat = 0.0 if self._paper else self._rls_sl.t2
-        out.lambda_f, out.lambda_f_noslip = self._rls_sl.lam, ns.lam
-        out.slip_detected, out.phase = self._slip, self._phase
-        return out
+        if (i, w, u_r) != self._inputs:
+            self.set_inputs(i, w, u_r)
+        out = self._outputs
+        return out if out is not None else self.outputs()
 
     def update(self, i: float, w: float, u_r: float) -> None:
-        """Advance the state by one period T with the inputs of the current sample.
+        """Advance the state by one period T with the inputs ``i`` [A], ``w`` [rad/s], ``u_r`` [V].
 
         Raises:
             ValueError: an input is not finite.
         """
-        key = (i, w, u_r)
-        s = self._cache if key == self._cache_key else self._signals(i, w, u_r)
-        self._cache_key = self._cache = None
-        (u, tau, F, v_hat, slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1, px, moving, v_wf,
-         v_raw) = s
+        if (i, w, u_r) != self._inputs:
+            self.set_inputs(i, w, u_r)
+        self.advance()
+
+    def advance(self) -> None:
+        """Advance the state by one period T with the inputs set (:meth:`set_inputs`)."""
+        s = self._sample
+        if s is None:
+            s = self._compute_sample(*self._inputs)
+        self._sample = self._outputs = None
+        i, w, u_r = self._inputs
+        if self._speed_observer is not None:  # the rest of the update works on the estimated speed
+            w_measured, w = w, self._speed_observer.estimate(w)
+            self._speed_observer.advance(w_measured, i)
+        # the fields of _Sample, in its declared order
+        (_u, tau, F, _v_hat, _slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1, px, moving, v_wf,
+         v_raw, target, limiting) = s
         p = self.params
+        if self._traction is not None:
+            self._traction.advance(u_r, target, p.r * w, F, limiting)
         # observer, Coulomb lag, force low-passes, body momenta, lag-matched wheel speed
         self._obs.advance(i, w, q1, q2)
         self._c_y, self._c_x = c, x_c

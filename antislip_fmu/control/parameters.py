@@ -1,18 +1,25 @@
 """Parameters of the adaptive anti-slip controller (field names are the FMU parameter names).
 
-Start values: the paper's Table I for the known constants, its sampling period and feedback gain, and
-the choices documented in docs/estimation.md for what the paper leaves open (T1, T2, T3, P0,
-lambda_f0, slip thresholds, bounds).
+Start values: the paper's Table I (:data:`antislip_fmu.paper.TABLE_I`) for the known constants,
+initial guesses and sampling period, its feedback gain, and the choices documented in
+docs/estimation.md for what the paper leaves open (T1, T2, T3, P0, lambda_f0, slip thresholds,
+bounds).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..parameters import ParameterError, parameter, validate as validate_fields
+from ..errors import ParameterError
+from ..paper import TABLE_I
+from ..physics.tyre import SLIP_SPEED_FLOOR
+from ..parameters import parameter, tunable, validate as validate_fields
+from ..timegrid import whole_multiple
 
 #: Controller modes: no feedback / feedback with the initial guesses / feedback with estimation.
-MODES = ("open_loop", "fixed", "adaptive")
+#: ``traction``: the command passed on while the tyre grips, slip held at a peak-seeking target when
+#: the wheel would spin or lock (traction control and ABS, :mod:`.traction`), with estimation.
+MODES = ("open_loop", "fixed", "adaptive", "traction")
 
 #: Slip-phase estimation models: eq. (24) as printed, or the variant that converges (docs/estimation.md).
 SLIP_MODELS = ("friction_offset", "paper")
@@ -23,27 +30,58 @@ class ControllerParameters:
     """Controller parameters in SI units (see docs/estimation.md and docs/controller.md)."""
 
     # sampling and dynamics
-    T: float = parameter(1.0e-3, "s", "sampling period of the controller", "positive")
+    T: float = parameter(TABLE_I.T, "s", "sampling period of the controller", "positive")
     T1: float = parameter(1.0e-2, "s", "time constant of the estimation filters G0, G1 (eq. 20)", "positive")
     T2: float = parameter(1.0e-2, "s", "disturbance observer time constant, pole a = 1/T2 (eq. 7)", "positive")
     T3: float = parameter(5.0e-3, "s", "low-pass of the estimated drive force before the body model (Fig. 3)",
                           "positive")
-    K_fb: float = parameter(1.0, "V.s/m", "feedback gain on r w - v_hat (eq. 12; 1 in the paper)", "nonnegative")
-    u_fb_max: float = parameter(1.0, "V", "bound of the feedback correction |K_fb (r w - v_hat)|", "positive")
-    mode: str = parameter("adaptive", "", "open_loop: u = u_r; fixed: feedback with J0, M0; "
-                          "adaptive: feedback with the estimates", MODES)
+    K_fb: float = tunable(1.0, "V.s/m", "feedback gain on r w - v_hat (eq. 12; 1 in the paper)", "nonnegative")
+    u_fb_max: float = tunable(1.0, "V", "bound of the feedback correction |K_fb (r w - v_hat)|", "positive")
+    mode: str = tunable("adaptive", "", "open_loop: u = u_r; fixed: feedback with J0, M0; "
+                        "adaptive: feedback with the estimates; traction: slip held near the friction peak "
+                        "only when the wheel would spin or lock", MODES)
     slip_model: str = parameter("friction_offset", "", "slip-phase estimator: friction_offset (converges) "
                                 "or paper (eq. 24 as printed)", SLIP_MODELS)
+    # traction mode (docs/controller.md)
+    K_slip: float = parameter(3.0, "V.s/m", "traction mode: gain on the wheel-speed error to the slip target",
+                              "positive")
+    Ti_slip: float = parameter(0.03, "s", "traction mode: integral time of the slip regulator", "positive")
+    slip_target0: float = parameter(0.16, "1", "traction mode: initial slip target of the peak seeking", "positive")
+    slip_target_min: float = parameter(0.06, "1", "traction mode: smallest slip target", "positive")
+    slip_target_max: float = parameter(0.28, "1", "traction mode: largest slip target", "positive")
+    slip_target_max_braking: float = parameter(0.25, "1", "traction mode: largest slip target while braking (ABS)",
+                                               "positive")
+    seek_step: float = parameter(0.02, "1", "traction mode: step of the slip target per seek period", "positive")
+    seek_deadband: float = parameter(0.0, "1", "traction mode: relative drop of the mean force that reverses the "
+                                     "peak seeking (smaller drops count as noise)", "nonnegative")
+    seek_period: float = parameter(0.04, "s", "traction mode: period of the peak seeking", "positive")
+    seek_fast_steps: int = parameter(6, "1", "traction mode: steps of the peak seeking at seek_period at the start "
+                                     "of an episode", "nonnegative")
+    seek_period_settled: float = parameter(0.08, "s", "traction mode: period of the peak seeking after the fast "
+                                           "steps", "positive")
+    slip_speed_min: float = parameter(0.05, "m/s", "traction mode: speed below which the target slip velocity "
+                                      "stays slip_target * slip_speed_min (the regulator's floor at standstill)",
+                                      "positive")
+    u_reverse_max: float = parameter(0.5, "V", "traction mode: largest command against the driver's direction "
+                                     "(keeps a braked wheel turning against its own friction)", "nonnegative")
+    new_road_ratio: float = parameter(0.7, "1", "traction mode: after the fast seeking, a drop of the mean tyre "
+                                      "force below this fraction of the episode's largest restarts the fast "
+                                      "seeking (a road with less grip)", "fraction")
+    release_ratio: float = parameter(0.3, "1", "traction mode: pass the command on when the tyre force falls "
+                                     "below this fraction of the episode's largest (until the command changes direction)", "fraction")
     # initial guesses
-    J0: float = parameter(4.00e-5, "kg.m2", "initial guess of the wheel and rotor inertia J", "positive")
-    B0: float = parameter(2.48e-5, "N.m.s/rad", "viscous friction B (used by the observer, initial guess)",
+    J0: float = parameter(TABLE_I.J, "kg.m2", "initial guess of the wheel and rotor inertia J", "positive")
+    B0: float = parameter(TABLE_I.B, "N.m.s/rad", "viscous friction B (used by the observer, initial guess)",
                           "nonnegative")
-    M0: float = parameter(0.06, "kg", "initial guess of the vehicle mass M", "positive")
+    M0: float = parameter(TABLE_I.M, "kg", "initial guess of the vehicle mass M", "positive")
+    w_observer: float = parameter(0.0, "rad/s", "bandwidth of the wheel-speed observer that replaces the measured "
+                                  "speed (0: the measured speed is used; e.g. 300 for an encoder)", "nonnegative")
+    v0: float = parameter(0.0, "m/s", "initial vehicle speed, the wheel rolling with it (0: at rest)", "finite")
     # known constants
-    Kt: float = parameter(0.07154, "N.m/A", "torque constant of the motor", "positive")
-    D: float = parameter(7.84e-3, "N.m", "Coulomb friction torque of the wheel", "nonnegative")
-    r: float = parameter(0.03, "m", "wheel radius", "positive")
-    C: float = parameter(0.0, "N.s/m", "viscous friction of the vehicle body", "nonnegative")
+    Kt: float = parameter(TABLE_I.Kt, "N.m/A", "torque constant of the motor", "positive")
+    D: float = parameter(TABLE_I.D, "N.m", "Coulomb friction torque of the wheel", "nonnegative")
+    r: float = parameter(TABLE_I.r, "m", "wheel radius", "positive")
+    C: float = parameter(TABLE_I.C, "N.s/m", "viscous friction of the vehicle body", "nonnegative")
     # recursive least squares
     P0: float = parameter(1.0e4, "1/(N.m)2", "initial RLS covariance, relative: P(0) = P0 diag(theta0^2)",
                           "positive")
@@ -58,7 +96,7 @@ class ControllerParameters:
     w_min: float = parameter(2.0, "rad/s", "wheel speed below which no model is updated", "positive")
     w_stop: float = parameter(0.3, "rad/s", "wheel speed below which the wheel counts as standing still",
                               "positive")
-    v_eps: float = parameter(0.05, "m/s", "floor of the slip-ratio denominator", "positive")
+    v_eps: float = parameter(SLIP_SPEED_FLOOR, "m/s", "floor of the slip-ratio denominator", "positive")
     # bounds of the estimates (projection)
     J_min: float = parameter(1.0e-5, "kg.m2", "lower bound of J_hat", "positive")
     J_max: float = parameter(4.0e-4, "kg.m2", "upper bound of J_hat", "positive")
@@ -76,6 +114,12 @@ class ControllerParameters:
         _order(self, "J_min", "J0", "J_max")
         _order(self, "M_min", "M0", "M_max")
         _order(self, "slip_grip", "slip_off", "slip_on")
+        _order(self, "slip_target_min", "slip_target0", "slip_target_max")
+        if self.slip_target_max_braking < self.slip_target_min:
+            raise ParameterError(f"controller parameter slip_target_max_braking = {self.slip_target_max_braking!r} "
+                                 f"must be >= slip_target_min = {self.slip_target_min!r}")
+        if max(self.slip_target_max, self.slip_target_max_braking) >= 1.0:
+            raise ParameterError("controller parameters slip_target_max and slip_target_max_braking must be < 1")
         if self.B0 > self.B_max:
             raise ParameterError(f"controller parameter B0 = {self.B0!r} must be <= B_max = {self.B_max!r}")
         if self.T1 < self.T or self.T2 < self.T or self.T3 < self.T:
@@ -84,8 +128,22 @@ class ControllerParameters:
                                  f"T = {self.T!r} (a filter faster than the sampling cannot be realised)")
         if self.w_stop >= self.w_min:
             raise ParameterError(f"controller parameter w_stop = {self.w_stop!r} must be < w_min = {self.w_min!r}")
+        if int(self.seek_fast_steps) != self.seek_fast_steps:
+            raise ParameterError(f"controller parameter seek_fast_steps = {self.seek_fast_steps!r} must be an integer")
         if int(self.noslip_samples) != self.noslip_samples:
             raise ParameterError(f"controller parameter noslip_samples = {self.noslip_samples!r} must be an integer")
+
+    def samples_per_step(self, step_size: float) -> int:
+        """How many sampling periods ``T`` make one communication step ``step_size`` [s].
+
+        Raises:
+            ParameterError: ``step_size`` is not a whole number (>= 1) of periods T.
+        """
+        n = whole_multiple(step_size, self.T)
+        if n is None:
+            raise ParameterError(f"the controller samples at T = {self.T!r} s: the communication step must be T "
+                                 f"or a whole multiple of it, got {step_size!r} s")
+        return n
 
 
 def _order(p: ControllerParameters, lo: str, mid: str, hi: str) -> None:
