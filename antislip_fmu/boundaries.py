@@ -83,11 +83,9 @@ def write_boundaries(result, scenario, out_dir: str | os.PathLike, fmu_dir: str 
     Returns:
         the files written.
     """
-    from .preparation import make_master
-    from .runner import ensure_fmus
+    from .runner import scenario_master
 
-    needs_built = any(instance.fmu is None for instance in scenario.instances)
-    config = make_master(scenario, ensure_fmus(fmu_dir) if needs_built else {}).config
+    config = scenario_master(scenario, fmu_dir).config
     folder = Path(out_dir) / FOLDER
     folder.mkdir(parents=True, exist_ok=True)
     times = np.asarray(result["time"], dtype=float)

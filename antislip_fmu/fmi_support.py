@@ -212,6 +212,7 @@ class AdapterVariables:
         positions = {by_name[name]: k for k, name in enumerate(names)}
         self.slave._snapshots = (*getattr(self.slave, "_snapshots", ()), (values, positions))
 
+
 def _describe(meta: dict) -> str:
     """Description text of a parameter, with its allowed range."""
     constraint = meta["constraint"]

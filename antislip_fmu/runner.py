@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from .build import MODEL_NAMES, build_all
-from .cosim import Result, write_csv
+from .cosim import Master, Result, write_csv
 from .cosim.recording import atomic_write
 from .locations import FMU_SOURCE_DIR, PACKAGE_DIR, default_fmu_dir
 from .metrics import compute_metrics
@@ -27,8 +27,8 @@ from .outputs import replaced_folder
 from .preparation import make_master
 from .scenario import Scenario, load_scenario
 
-__all__ = ["ensure_fmus", "true_plant_parameters", "run_metrics", "scenario_limit", "make_master", "run_scenario",
-           "run_metadata", "write_run"]
+__all__ = ["ensure_fmus", "true_plant_parameters", "run_metrics", "scenario_limit", "make_master", "scenario_master",
+           "run_scenario", "run_metadata", "write_run"]
 
 
 def ensure_fmus(fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
@@ -113,9 +113,15 @@ def run_scenario(source: str | os.PathLike | Mapping[str, Any] | Scenario, fmu_d
         RunInterrupted: Ctrl-C; ``error.result`` holds the partial result.
     """
     scenario = source if isinstance(source, Scenario) else load_scenario(source)
+    return scenario_master(scenario, fmu_dir, progress, profile, stream_to).run(scenario)
+
+
+def scenario_master(scenario: Scenario, fmu_dir: str | os.PathLike | None = None, *options: Any) -> Master:
+    """The configured master of ``scenario`` (:func:`~antislip_fmu.preparation.make_master`), with the
+    project's FMUs from ``fmu_dir`` (built there if missing or stale) for the instances that name no
+    FMU file. ``options`` are make_master's after the FMU paths (progress, profile, stream_to)."""
     needs_build = any(instance.fmu is None for instance in scenario.instances)
-    master = make_master(scenario, ensure_fmus(fmu_dir) if needs_build else {}, progress, profile, stream_to)
-    return master.run(scenario)
+    return make_master(scenario, ensure_fmus(fmu_dir) if needs_build else {}, *options)
 
 
 def run_metadata(result: Result) -> dict[str, Any]:

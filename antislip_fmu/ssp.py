@@ -171,13 +171,11 @@ def export_ssp(scenario, target: str | os.PathLike, fmu_dir: str | os.PathLike |
     Returns:
         the archive's path and the parts of the experiment SSP 1.0 cannot express.
     """
-    from .preparation import make_master
-    from .runner import ensure_fmus
+    from .runner import scenario_master
     from .scenario import Scenario, load_scenario
 
     scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    needs_built = any(instance.fmu is None for instance in scenario.instances)
-    config = make_master(scenario, ensure_fmus(fmu_dir) if needs_built else {}).config
+    config = scenario_master(scenario, fmu_dir).config
     system, grid = config.system, config.grid
     t0 = grid.times()[0]
     values: dict[str, dict[str, Any]] = {spec.name: dict(spec.parameters) for spec in system.fmus}

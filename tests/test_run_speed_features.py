@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from antislip_fmu.cosim import Master, System, write_csv
+from antislip_fmu.cosim import Master, write_csv
 from antislip_fmu.cosim.profiling import CATEGORIES
 from antislip_fmu.demo import SCENARIO_DIR
 from antislip_fmu.errors import ConfigurationError
