@@ -234,6 +234,12 @@ class FmuInstance:
             log=tuple(self.log),
         )
 
+    def note_warnings(self, count: int, function: str, time: float) -> None:
+        """Count and log ``count`` fmi2Warning statuses of ``function``, returned by ``time`` [s]
+        (the C stepping loop counts them and goes on, as :meth:`check` does for one)."""
+        self.warnings += count
+        FMU_LOGGER.warning("%s: %s returned fmi2Warning %d time(s) up to t=%r s", self.name, function, count, time)
+
     def termination_requested(self) -> bool:
         """True if the FMU asks to end the simulation: ``fmi2GetBooleanStatus(fmi2Terminated)``.
 

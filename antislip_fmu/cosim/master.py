@@ -56,7 +56,6 @@ from __future__ import annotations
 
 import os
 import shutil
-from ctypes import c_double, c_int
 import time as _time
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
@@ -67,9 +66,10 @@ from .. import __version__ as _MASTER_VERSION
 from ..errors import ConfigurationError, RunInterrupted, SimulationError
 from .config import ALGORITHMS, GAUSS_SEIDEL, JACOBI, RunConfig
 from .interrupts import InterruptFlag, deferred_interrupts
+from .kernel import DONE, FAILED, SteppingKernel
 from .loading import DISCARD, FmuInstance, extract_fmus
-from .plan import ExchangePlan, run_exchange
-from .profiling import RunProfile
+from .plan import ExchangePlan
+from .profiling import profile_report
 from .recording import Recorder, Result, ResultMetadata
 from .streaming import DEFAULT_CHUNK_ROWS, StreamingRecorder
 from .references import parse_reference
@@ -78,6 +78,8 @@ from .system import System
 __all__ = ["Master", "simulate", "ALGORITHMS", "GAUSS_SEIDEL", "JACOBI"]
 
 _PROGRESS_INTERVAL = 0.05  # seconds of wall time between progress calls (at most ~20 per second)
+_CHUNK_SECONDS = 0.02  # wall time the C loop runs before Python looks at progress and Ctrl-C
+_MAX_CHUNK = 4096  # communication points per call of the C loop, at most
 
 
 class Master:
@@ -217,7 +219,6 @@ class Master:
         root: str | None = None
         failure: BaseException | None = None
         plan: ExchangePlan | None = None
-        profiler: RunProfile | None = None
         with deferred_interrupts() as interrupt:
             try:
                 root, unzipdirs = extract_fmus(spec.path for spec in self.system.fmus)
@@ -227,19 +228,17 @@ class Master:
                 for instance in instances.values():
                     instance.instantiate(logging_on=self.fmu_logging)
                 plan = ExchangePlan(self.config, instances)
-                self._initialize(plan)
-                if self.profile:
-                    profiler = RunProfile(self.config.order)
-                    profiler.instrument(plan)
+                kernel = plan.kernel(recorder.buffer)
+                self._initialize(plan, kernel)
+                kernel.profile = self.profile  # the loop is timed, the initialization is not
                 loop_started = _time.perf_counter()
                 try:
-                    metadata.end_reason = self._step_all(plan, recorder, interrupt)
+                    metadata.end_reason = self._step_all(plan, kernel, recorder, interrupt)
                 finally:
                     metadata.loop_time = _time.perf_counter() - loop_started
-                    if profiler is not None:
-                        profiler.loop_seconds = metadata.loop_time
-                        profiler.steps = max(recorder.rows - 1, 0)
-                        metadata.profile = profiler.report()
+                    if self.profile:
+                        metadata.profile = profile_report(kernel, self.config.order, metadata.loop_time,
+                                                          max(recorder.rows - 1, 0))
             except BaseException as exc:  # noqa: BLE001 - cleanup and partial result on every path
                 failure = exc
             finally:
@@ -267,7 +266,7 @@ class Master:
             failure.result = result
         raise failure
 
-    def _initialize(self, plan: ExchangePlan) -> None:
+    def _initialize(self, plan: ExchangePlan, kernel: SteppingKernel) -> None:
         """Set up, set parameters, and exchange initial values in initialization mode."""
         grid, system, instances = self.config.grid, self.system, plan.instances
         t0 = grid.start
@@ -280,8 +279,9 @@ class Master:
             self._apply_event(plan, event, value, t0, "timed")
         for name in self.config.order:
             instances[name].enter_initialization_mode(t0)
-        self._apply_external_inputs(plan, 0, t0)
-        run_exchange(plan.init_stages, t0)
+        self._evaluate_external_functions(plan, t0)
+        self._check(kernel, kernel.set_externals(0), t0)
+        self._check(kernel, kernel.exchange(plan.init_exchange), t0)
         for name in self.config.order:
             instances[name].exit_initialization_mode(t0)
 
@@ -292,9 +292,9 @@ class Master:
                            "value": value})
 
     @staticmethod
-    def _apply_external_inputs(plan: ExchangePlan, k: int, t: float) -> None:
-        for values, j, table in plan.external_tables:
-            values[j] = table[k]
+    def _evaluate_external_functions(plan: ExchangePlan, t: float) -> None:
+        """Write the callable external inputs' values at ``t`` [s] into their arrays (the C loop or
+        :meth:`SteppingKernel.set_externals` sets them)."""
         for values, j, function, target, kind in plan.external_functions:
             try:
                 value = function(t)
@@ -302,65 +302,85 @@ class Master:
             except Exception as exc:
                 raise SimulationError(f"external input '{target}' failed at t = {t!r} s: {type(exc).__name__}: {exc}",
                                       time=t) from exc
-        for call in plan.external_sets:
-            status = call.function(call.component, call.value_references, call.count, call.values)
-            if status:
-                call.instance.check(status, call.label, t)
 
-    def _step_all(self, plan: ExchangePlan, recorder: Recorder, interrupt: InterruptFlag) -> str:
-        """The stepping loop over all communication points; returns how it ended (``end_reason``)."""
+    @staticmethod
+    def _check(kernel: SteppingKernel, outcome: Any, t: float) -> None:
+        """Count the warnings of the last kernel call; raise for a failed FMI call (at ``t`` [s])."""
+        for site, count in kernel.take_warnings():
+            site.instance.note_warnings(count, site.label, t)
+        if outcome.reason == FAILED:
+            site = kernel.sites[outcome.site]
+            site.instance.check(outcome.status, site.label, t)
+
+    def _step_all(self, plan: ExchangePlan, kernel: SteppingKernel, recorder: Recorder,
+                  interrupt: InterruptFlag) -> str:
+        """The stepping loop over all communication points; returns how it ended (``end_reason``).
+
+        The C loop runs the points in chunks; it returns to Python before a point with timed
+        events or callable external inputs, when the record buffer is full (streaming), when a
+        threshold fires, when a call fails, and after about ``_CHUNK_SECONDS`` of wall time, so
+        progress and a pending Ctrl-C are looked at between chunks.
+        """
         grid = self.config.grid
         t0, h, n = grid.start, grid.step, grid.n_steps
-        stages, steppers = plan.stages, plan.steppers
-        timed, thresholds = plan.timed, plan.thresholds
-        external_changes = plan.external_changes if (plan.external_tables or plan.external_functions) else ()
-        record_copies, rows = plan.record_copies, recorder.buffer
-        base, capacity = recorder.base, len(rows)  # a streaming recorder holds rows base .. base + capacity
+        timed = plan.timed
+        timed_steps = sorted(timed)
+        every_step = bool(plan.external_functions)
+        capacity = len(recorder.buffer)  # a streaming recorder holds rows base .. base + capacity
         progress = self.progress
         next_progress = 0.0
         perf_counter = _time.perf_counter
-        # fmi2DoStep's arguments as the C types the untyped functions of the plan expect
-        t_argument, h_argument, no_set_state_prior = c_double(), c_double(h), c_int(1)
-        for k in range(n + 1):
+        k, from_step, chunk, upcoming = 0, False, 1, 0  # point 0 alone: progress(0, n) comes first
+        while True:
             t = t0 + k * h  # the grid's t_k exactly (TimeGrid.times computes it the same way)
-            if k:
-                if timed and k in timed:
-                    for event, value in timed[k]:
-                        self._apply_event(plan, event, value, t, "timed")
-                if k in external_changes:  # an FMU holds its inputs: set only values that changed
-                    self._apply_external_inputs(plan, k, t)
-            run_exchange(stages, t)
-            row = rows[k - base]
-            for copy in record_copies:
-                row[copy.columns] = copy.source if copy.selection is None else copy.source[copy.selection]
-            recorder.rows = k + 1
-            if k + 1 - base == capacity and k < n:  # only a streaming recorder fills before the end
-                recorder.flush()
-                base = recorder.base
-            if thresholds:
-                for pending in list(thresholds):
-                    if pending.compare(pending.buffer[pending.index], pending.threshold):
-                        thresholds.remove(pending)
-                        self._apply_event(plan, pending.event, pending.value, t, "threshold")
+            if k and not from_step:
+                for event, value in timed.get(k, ()):
+                    self._apply_event(plan, event, value, t, "timed")
+                if every_step:
+                    self._evaluate_external_functions(plan, t)
+            while upcoming < len(timed_steps) and timed_steps[upcoming] <= k:
+                upcoming += 1
+            end = min(n + 1, recorder.base + capacity, k + (1 if every_step else chunk))
+            if upcoming < len(timed_steps):
+                end = min(end, timed_steps[upcoming])
+            started = perf_counter()
+            outcome = kernel.run(k, end, recorder.base, from_step)
+            elapsed = perf_counter() - started
+            k_stop, reason = outcome.k, outcome.reason
+            t_stop = t0 + k_stop * h
+            if reason == DONE:
+                recorder.rows = k_stop
+                done = max(k_stop - k, 1)  # the next chunk takes about _CHUNK_SECONDS of wall time
+                chunk = max(1, min(_MAX_CHUNK, int(done * _CHUNK_SECONDS / max(elapsed, 1e-9))))
+                k, from_step = k_stop, False
+                if k - recorder.base == capacity and k <= n:  # only a streaming recorder fills before the end
+                    recorder.flush()
+            elif reason == FAILED:
+                site = kernel.sites[outcome.site]
+                recorder.rows = k_stop + 1 if site.category == "doStep" else k_stop
+                if site.category == "doStep" and outcome.status == DISCARD and site.instance.termination_requested():
+                    outcome.reason = DONE  # an FMU ends the run: not a failure (its warnings still count)
+                    self._check(kernel, outcome, t_stop)
+                    site.instance.state = "step failed"
+                    return f"terminated by {site.instance.name}"
+            else:  # a threshold fired at k_stop (its row is recorded): its events, then its doStep
+                recorder.rows = k_stop + 1
+                for check, (event, value) in zip(kernel.thresholds, plan.thresholds):
+                    if check.fired:
+                        check.fired = 0
+                        self._apply_event(plan, event, value, t_stop, "threshold")
+                k, from_step = k_stop, True
+            self._check(kernel, outcome, t_stop)
+            last = recorder.rows - 1
             if progress is not None:
                 now = perf_counter()
-                if now >= next_progress or k == n:
-                    progress(k, n)
+                if now >= next_progress or last == n:
+                    progress(last, n)
                     next_progress = now + _PROGRESS_INTERVAL
             if interrupt.requested:
                 return "interrupted"
-            if k == n:
-                break
-            t_argument.value = t
-            for stepper in steppers:
-                status = stepper.do_step(stepper.component, t_argument, h_argument, no_set_state_prior)
-                if status:
-                    instance = stepper.instance
-                    if status == DISCARD and instance.termination_requested():
-                        instance.state = "step failed"
-                        return f"terminated by {instance.name}"
-                    instance.check(status, "fmi2DoStep", t)
-        return "stop time"
+            if k > n:
+                return "stop time"
 
     def _cleanup(self, instances: Mapping[str, FmuInstance], root: str | None) -> list[str]:
         """Terminate (where allowed) and free every instance, then remove the extracted files.

@@ -1,140 +1,57 @@
 """The exchange plan: every FMI call of a run's stepping loop, precomputed once after instantiation.
 
-An exchange is a list of :class:`Stage` objects, each executed in this order:
+An exchange is a list of operations, run in order by the C stepping loop
+(:mod:`antislip_fmu.cosim.kernel`):
 
-* ``gathers`` (:class:`Gather`): copy a value read from an output into the array of an input;
-* ``sets`` (:class:`FmiCall` of ``fmi2SetXxx``): set a group of inputs of one FMU and one kind;
-* ``gets`` (:class:`FmiCall` of ``fmi2GetXxx``): read a group of outputs of one FMU into the read
+* :class:`~antislip_fmu.cosim.kernel.Copy`: copy a value read from an output into the array of an
+  input (a gather);
+* :class:`~antislip_fmu.cosim.kernel.Call`: one ``fmi2SetXxx`` call setting a group of inputs of one
+  FMU and one kind, or one ``fmi2GetXxx`` call reading a group of outputs of one FMU into the read
   buffer of their kind (one contiguous block per FMU and kind).
 
-Which stages exist follows from the algorithm (see :mod:`antislip_fmu.cosim.master`):
-Gauss-Seidel has one stage per FMU in the order (forward connections, then its outputs) and a final
-stage re-setting the back edges; Jacobi reads everything first, then sets every input.
-
-The records are frozen slots dataclasses: the loop reads every field by name, at about the cost of
-unpacking a plain tuple (measured: 57 against 48 ns per FMI call; unpacking a NamedTuple took 84 ns,
-because CPython's fast path for unpacking is for exact tuples only).
+Which operations exist follows from the algorithm (see :mod:`antislip_fmu.cosim.master`):
+Gauss-Seidel has, per FMU in the order, the gathers and sets of its forward connections, then the
+gets of its outputs, and finally the gathers and sets of the back edges; Jacobi reads everything
+first, then sets every input. Every call is a :class:`~antislip_fmu.cosim.kernel.CallSite` (its
+instance and label, for status checks, warnings and the profile).
 """
 
 from __future__ import annotations
 
-from ctypes import CFUNCTYPE, POINTER, addressof, c_int, c_size_t, c_uint, c_void_p, cast, sizeof
-from dataclasses import dataclass
-from typing import Any, Callable, Container, Mapping, Sequence
+from ctypes import POINTER, addressof, c_uint, cast, sizeof
+from typing import Any, Container, Mapping, Sequence
 
 import numpy as np
 
 from .config import GAUSS_SEIDEL, RunConfig
 from .events import ThresholdEvent, TimedEvent
+from .kernel import Call, CallSite, Copy, SteppingKernel
 from .loading import CTYPES, FmuInstance
-from .references import OPERATORS, parse_reference
+from .references import parse_reference
 from .system import Connection
 from .variables import BOOLEAN, INTEGER, REAL, kind_of
 
-__all__ = ["ExchangePlan", "Stage", "FmiCall", "Gather", "run_exchange"]
+__all__ = ["ExchangePlan"]
 
 _EXCHANGED_KINDS = (REAL, INTEGER, BOOLEAN)
 
 
-@dataclass(frozen=True, slots=True)
-class FmiCall:
-    """One ``fmi2SetXxx``/``fmi2GetXxx`` call on a group of variables of one FMU."""
-
-    function: Callable[..., int]  #: the raw C function (ctypes, no argument conversion)
-    component: Any  #: the fmi2Component (c_void_p)
-    value_references: Any  #: ctypes array of value references
-    count: Any  #: number of variables (c_size_t)
-    values: Any  #: ctypes array (set) or pointer into the read buffer (get)
-    instance: FmuInstance  #: for status checks
-    label: str  #: function and variables, for error messages
-
-
-@dataclass(frozen=True, slots=True)
-class Gather:
-    """Copy ``source[source_index]`` (a read buffer) to ``target[target_index]`` (an input array)."""
-
-    target: Any
-    target_index: int
-    source: Any
-    source_index: int
-
-
-@dataclass(frozen=True, slots=True)
-class Stage:
-    """Gathers, then set calls, then get calls."""
-
-    gathers: list[Gather]
-    sets: list[FmiCall]
-    gets: list[FmiCall]
-
-
-@dataclass(frozen=True, slots=True)
-class RecordCopy:
-    """Copy read values of one kind into the record row: ``row[columns] = source[selection]``."""
-
-    columns: Any  #: slice or index array into the row
-    source: np.ndarray  #: numpy view of a read buffer
-    selection: Any  #: index array into ``source``, or None for all of it
-
-
-@dataclass(frozen=True, slots=True)
-class Threshold:
-    """A pending threshold event: fires when ``compare(buffer[index], threshold)``."""
-
-    buffer: Any
-    index: int
-    compare: Callable[[Any, Any], bool]
-    threshold: float
-    event: ThresholdEvent
-    value: Any
-
-
-@dataclass(frozen=True, slots=True)
-class Stepper:
-    """``fmi2DoStep`` of one instance, without argument conversion: call it with ``c_double`` time
-    and step and a ``c_int`` flag."""
-
-    do_step: Callable[..., int]
-    component: Any
-    instance: FmuInstance
-
-
-def _untyped(function: Callable[..., int]) -> Callable[..., int]:
-    """The same C function without ctypes argument conversion: a prototype without ``argtypes``.
-
-    The plan passes it only ctypes objects of the exact C types (``c_void_p`` component, a
-    ``c_uint`` array, ``c_size_t`` count, a typed value pointer), so nothing needs converting; each
-    call skips the per-argument ``from_param`` checks of FMPy's typed function (about 0.5 us).
-    """
-    return CFUNCTYPE(c_int)(cast(function, c_void_p).value)
-
-
-def run_exchange(stages: Sequence[Stage], t: float) -> None:
-    """Run one exchange at simulation time ``t`` [s]; a failing call raises SimulationError."""
-    for stage in stages:
-        for gather in stage.gathers:
-            gather.target[gather.target_index] = gather.source[gather.source_index]
-        for call in stage.sets:
-            status = call.function(call.component, call.value_references, call.count, call.values)
-            if status:
-                call.instance.check(status, call.label, t)
-        for call in stage.gets:
-            status = call.function(call.component, call.value_references, call.count, call.values)
-            if status:
-                call.instance.check(status, call.label, t)
-
-
 class ExchangePlan:
-    """Buffers, calls and stages of one run, for instantiated FMUs.
+    """Buffers, calls and operations of one run, for instantiated FMUs.
 
     Attributes:
-        init_stages, stages: the exchange in initialization mode and at every communication point.
-        record_copies: :class:`RecordCopy` per kind.
+        sites: every :class:`~antislip_fmu.cosim.kernel.CallSite` of the run.
+        init_exchange, exchange: the operations in initialization mode and at every communication
+            point.
+        columns: ``(read buffer, index, is_real, row column)`` per recorded column.
         timed: step index -> [(event, value)] of the timed events.
-        thresholds: pending :class:`Threshold` events.
-        external_tables, external_functions, external_sets: the external inputs.
+        thresholds: ``(event, value)`` per threshold event, in the order of ``threshold_checks``.
+        threshold_checks: ``(read buffer, index, is_real, operator, threshold)`` per threshold event.
+        external_tables: ``(values array, index, is_real, table)`` per sampled external input.
+        external_functions: ``(values array, index, function, target, kind)`` per callable one.
+        external_sets: the ``fmi2SetXxx`` calls of the external inputs.
         external_changes: the steps at which the external inputs must be set (values changed).
-        steppers: :class:`Stepper` per instance, in the order.
+        steppers: ``(fmi2DoStep, component, site)`` per instance, in the order.
     """
 
     def __init__(self, config: RunConfig, instances: Mapping[str, FmuInstance]) -> None:
@@ -143,6 +60,7 @@ class ExchangePlan:
         self.system = config.system
         self.instances = instances
         self.position = {name: i for i, name in enumerate(config.order)}
+        self.sites: list[CallSite] = []
         self._build_read_buffers()
         self._build_exchanges()
         self._build_recording()
@@ -150,12 +68,21 @@ class ExchangePlan:
         self.external_changes = self._external_changes()
         self._build_events()
         self.fired: list[dict[str, Any]] = []  # events applied so far: {"time", "kind", "event"}
-        self.steppers = [Stepper(_untyped(instances[n].do_step_function), c_void_p(instances[n].component), instances[n])
-                         for n in config.order]
+        self.steppers = [(instances[n].do_step_function, instances[n].component,
+                          self._site(instances[n], "doStep", "fmi2DoStep")) for n in config.order]
 
-    def _call(self, instance: FmuInstance, function: Callable[..., int], vrs: Any, n: int, values: Any,
-              label: str) -> FmiCall:
-        return FmiCall(_untyped(function), c_void_p(instance.component), vrs, c_size_t(n), values, instance, label)
+    def kernel(self, rows: np.ndarray, profile: bool = False) -> SteppingKernel:
+        """The C stepping loop of this plan, recording into ``rows`` (the recorder's buffer)."""
+        return SteppingKernel(self.sites, self.exchange, self.steppers, self.columns, self.threshold_checks,
+                              self.external_tables, self.external_sets, self.external_changes, self.config.grid,
+                              rows, profile)
+
+    def _site(self, instance: FmuInstance, category: str, label: str) -> int:
+        self.sites.append(CallSite(instance, category, label))
+        return len(self.sites) - 1
+
+    def _call(self, instance: FmuInstance, function: Any, vrs: Any, values: Any, category: str, label: str) -> Call:
+        return Call(self._site(instance, category, label), function, instance.component, vrs, values)
 
     def _build_read_buffers(self) -> None:
         """One ctypes array per kind; each FMU's outputs to read are one contiguous block."""
@@ -182,7 +109,7 @@ class ExchangePlan:
                 self.read_index[f"{name}.{var_name}"] = (kind, len(layout[kind]))
                 layout[kind].append((name, variable))
         self.buffers = {kind: (CTYPES[kind] * max(len(layout[kind]), 1))() for kind in _EXCHANGED_KINDS}
-        self.gets: dict[str, list[FmiCall]] = {name: [] for name in system.names}
+        self.gets: dict[str, list[Call]] = {name: [] for name in system.names}
         for kind in _EXCHANGED_KINDS:
             entries = layout[kind]
             element = sizeof(CTYPES[kind])
@@ -195,28 +122,28 @@ class ExchangePlan:
                 instance = self.instances[name]
                 vrs = (c_uint * (stop - start))(*[v.valueReference for _, v in entries[start:stop]])
                 pointer = cast(addressof(self.buffers[kind]) + start * element, POINTER(CTYPES[kind]))
-                self.gets[name].append(self._call(instance, instance.get_functions[kind], vrs, stop - start,
-                                                  pointer, f"fmi2Get{kind}"))
+                label = f"fmi2Get{kind}({', '.join(v.name for _, v in entries[start:stop])})"
+                self.gets[name].append(self._call(instance, instance.get_functions[kind], vrs, pointer, "get", label))
                 start = stop
 
-    def _set_stage(self, connections: Sequence[Connection], gets: list[FmiCall]) -> Stage:
-        """A stage setting ``connections`` (grouped per target FMU and kind), then calling ``gets``."""
+    def _sets(self, connections: Sequence[Connection]) -> list[Copy | Call]:
+        """Gathers and set calls for ``connections``, grouped per target FMU and kind."""
         groups: dict[tuple[str, str], list[Connection]] = {}
         for connection in connections:
             kind = kind_of(self.system.variable(connection.target))
             groups.setdefault((connection.target_fmu, kind), []).append(connection)
-        gathers: list[Gather] = []
-        sets: list[FmiCall] = []
+        gathers: list[Copy | Call] = []
+        sets: list[Copy | Call] = []
         for (name, kind), members in groups.items():
             instance = self.instances[name]
             values = (CTYPES[kind] * len(members))()
             vrs = (c_uint * len(members))(*[self.system.variable(c.target).valueReference for c in members])
             for j, connection in enumerate(members):
                 src_kind, i = self.read_index[connection.source]
-                gathers.append(Gather(values, j, self.buffers[src_kind], i))
+                gathers.append(Copy(values, j, self.buffers[src_kind], i, kind == REAL))
             label = f"fmi2Set{kind}({', '.join(c.target_variable for c in members)})"
-            sets.append(self._call(instance, instance.set_functions[kind], vrs, len(members), values, label))
-        return Stage(gathers, sets, gets)
+            sets.append(self._call(instance, instance.set_functions[kind], vrs, values, "set", label))
+        return gathers + sets
 
     def _build_exchanges(self) -> None:
         order, position = self.config.order, self.position
@@ -224,39 +151,29 @@ class ExchangePlan:
         back = [c for c in connections if position[c.source_fmu] >= position[c.target_fmu]]
         all_gets = [g for name in order for g in self.gets[name]]
         # initialization: read everything, then an ordered pass setting all inputs, then back edges
-        init_stages = [Stage([], [], all_gets)]
-        init_stages += [self._set_stage([c for c in connections if c.target_fmu == name], self.gets[name])
-                        for name in order]
-        init_stages.append(self._set_stage(back, []))
+        self.init_exchange = list(all_gets)
+        for name in order:
+            self.init_exchange += self._sets([c for c in connections if c.target_fmu == name]) + self.gets[name]
+        self.init_exchange += self._sets(back)
         if self.config.algorithm == GAUSS_SEIDEL:
-            stages = [self._set_stage([c for c in connections if c.target_fmu == name
-                                       and position[c.source_fmu] < position[name]], self.gets[name])
-                      for name in order]
-            stages.append(self._set_stage(back, []))
+            self.exchange = []
+            for name in order:
+                self.exchange += self._sets([c for c in connections if c.target_fmu == name
+                                             and position[c.source_fmu] < position[name]]) + self.gets[name]
+            self.exchange += self._sets(back)
         else:
-            stages = [Stage([], [], all_gets), self._set_stage(connections, [])]
-        self.stages = [s for s in stages if s.gathers or s.sets or s.gets]
-        self.init_stages = [s for s in init_stages if s.gathers or s.sets or s.gets]
+            self.exchange = all_gets + self._sets(connections)
 
     def _build_recording(self) -> None:
-        self.record_copies: list[RecordCopy] = []
-        for kind in _EXCHANGED_KINDS:
-            pairs = [(c + 1, self.read_index[ref][1]) for c, ref in enumerate(self.record_sources)
-                     if self.read_index[ref][0] == kind]
-            if not pairs:
-                continue
-            source = np.ctypeslib.as_array(self.buffers[kind])
-            cols = [c for c, _ in pairs]
-            idx = [i for _, i in pairs]
-            contiguous = cols == list(range(cols[0], cols[0] + len(cols)))
-            columns: Any = slice(cols[0], cols[0] + len(cols)) if contiguous else np.array(cols)
-            whole = idx == list(range(len(idx))) and len(idx) == len(source)
-            self.record_copies.append(RecordCopy(columns, source, None if whole else np.array(idx)))
+        self.columns: list[tuple[Any, int, bool, int]] = []
+        for column, reference in enumerate(self.record_sources, start=1):
+            kind, i = self.read_index[reference]
+            self.columns.append((self.buffers[kind], i, kind == REAL, column))
 
     def _build_external_inputs(self) -> None:
-        self.external_tables: list[tuple[Any, int, list[Any]]] = []
-        self.external_functions: list[tuple[Any, int, Callable[[float], Any], str, str]] = []
-        self.external_sets: list[FmiCall] = []
+        self.external_tables: list[tuple[Any, int, bool, Any]] = []
+        self.external_functions: list[tuple[Any, int, Any, str, str]] = []
+        self.external_sets: list[Call] = []
         groups: dict[tuple[str, str], list[tuple[str, Any]]] = {}
         for target, external in self.config.external_inputs.items():
             kind = kind_of(self.system.variable(target))
@@ -270,12 +187,11 @@ class ExchangePlan:
             for j, ((target, external), variable) in enumerate(zip(members, variables)):
                 if external.function is None:
                     held = variable.variability == "discrete"
-                    self.external_tables.append((values, j, external.sample(times, kind, hold=held)))
+                    self.external_tables.append((values, j, kind == REAL, external.sample(times, kind, hold=held)))
                 else:
                     self.external_functions.append((values, j, external.function, target, kind))
             label = f"fmi2Set{kind}({', '.join(parse_reference(t)[1] for t, _ in members)})"
-            self.external_sets.append(self._call(instance, instance.set_functions[kind], vrs, len(members), values,
-                                                 label))
+            self.external_sets.append(self._call(instance, instance.set_functions[kind], vrs, values, "set", label))
 
     def _external_changes(self) -> Container[int]:
         """Steps at which an external table changes value (step 0 always): an FMU holds its inputs,
@@ -284,14 +200,15 @@ class ExchangePlan:
         if self.external_functions:
             return range(n + 1)
         changes = {0}
-        for _values, _j, table in self.external_tables:
+        for _values, _j, _is_real, table in self.external_tables:
             values = np.asarray(table, dtype=np.float64)
             changes.update((np.flatnonzero(values[1:] != values[:-1]) + 1).tolist())
         return changes
 
     def _build_events(self) -> None:
         self.timed: dict[int, list[tuple[TimedEvent, Any]]] = {}
-        self.thresholds: list[Threshold] = []
+        self.thresholds: list[tuple[ThresholdEvent, Any]] = []
+        self.threshold_checks: list[tuple[Any, int, bool, str, float]] = []
         for scheduled in self.config.events:
             event = scheduled.event
             if isinstance(event, TimedEvent):
@@ -299,5 +216,6 @@ class ExchangePlan:
             else:
                 kind, i = self.read_index[event.variable]
                 condition = event.condition
-                self.thresholds.append(Threshold(self.buffers[kind], i, OPERATORS[condition.operator],
-                                                 condition.threshold, event, scheduled.value))
+                self.thresholds.append((event, scheduled.value))
+                self.threshold_checks.append((self.buffers[kind], i, kind == REAL, condition.operator,
+                                              float(condition.threshold)))

@@ -6,13 +6,15 @@
  * relative 1e-9 of the step) is refused with fmi2Discard, and fmi2GetBooleanStatus(fmi2Terminated)
  * then answers fmi2True -- the way an FMU requests the end of the simulation (FMI 2.0, 4.2.3).
  * Parameter request_end (Boolean, vr 3, fixed, start true): with false the step is refused with
- * fmi2Discard but no termination is requested (a plain failure of the step). */
+ * fmi2Discard but no termination is requested (a plain failure of the step).
+ * Parameter warn_until [s] (vr 4, fixed, start -1): while the FMU's time is before warn_until, every
+ * fmi2GetReal and fmi2DoStep does its work and returns fmi2Warning (a master counts and goes on). */
 #include <stdlib.h>
 #include <string.h>
 #include "fmi2Functions.h"
 
 typedef struct {
-    fmi2Real time, t_end, steps;
+    fmi2Real time, t_end, steps, warn_until;
     fmi2Boolean terminated, request_end, discarded;
     const fmi2CallbackFunctions *callbacks;
 } Model;
@@ -27,6 +29,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     Model *m = (Model *)calloc(1, sizeof(Model));
     if (!m) return NULL;
     m->t_end = 0.005;
+    m->warn_until = -1.0;
     m->request_end = fmi2True;
     m->callbacks = callbacks;
     return m;
@@ -48,14 +51,16 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
         if (vr[k] == 0) value[k] = m->steps;
         else if (vr[k] == 1) value[k] = m->time;
         else if (vr[k] == 2) value[k] = m->t_end;
+        else if (vr[k] == 4) value[k] = m->warn_until;
         else return fmi2Error;
     }
-    return fmi2OK;
+    return m->time < m->warn_until ? fmi2Warning : fmi2OK;
 }
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real value[]) {
     for (size_t k = 0; k < n; k++) {
-        if (vr[k] != 2) return fmi2Error;
-        ((Model *)c)->t_end = value[k];
+        if (vr[k] == 2) ((Model *)c)->t_end = value[k];
+        else if (vr[k] == 4) ((Model *)c)->warn_until = value[k];
+        else return fmi2Error;
     }
     return fmi2OK;
 }
@@ -103,7 +108,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_pr
     }
     m->time = t + h;
     m->steps += 1;
-    return fmi2OK;
+    return t < m->warn_until ? fmi2Warning : fmi2OK;
 }
 fmi2Status fmi2CancelStep(fmi2Component c) { return fmi2Error; }
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) { return fmi2Discard; }

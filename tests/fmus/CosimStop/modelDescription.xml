@@ -14,6 +14,8 @@
                     description="the simulation ends at this time"><Real unit="s" start="0.005"/></ScalarVariable>
     <ScalarVariable name="request_end" valueReference="3" causality="parameter" variability="fixed" initial="exact"
                     description="ask to end the simulation (true) or only refuse the step (false)"><Boolean start="true"/></ScalarVariable>
+    <ScalarVariable name="warn_until" valueReference="4" causality="parameter" variability="fixed" initial="exact"
+                    description="fmi2GetReal and fmi2DoStep return fmi2Warning while the time is before this"><Real unit="s" start="-1"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>

@@ -1,0 +1,301 @@
+"""The stepping loop in C: ctypes mirror of ``stepping.c`` and the object the master drives.
+
+:class:`SteppingKernel` packs a compiled :class:`~antislip_fmu.cosim.plan.ExchangePlan` (exchange
+operations, doStep calls, recorded columns, threshold events, external-input tables) into the C
+structures of ``stepping.c`` once per run; :meth:`SteppingKernel.run` then runs a range of
+communication points without returning to Python between two FMI calls. What it does at each
+point k, in order: the external inputs that change at k (k >= 1), the exchange, the row ``k`` of the
+record buffer, the threshold events (a firing one stops the range before its doStep), then
+``fmi2DoStep(t_k, h)`` of every FMU in the order, except at the last point. A status of
+``fmi2Warning`` is counted per call site and the run goes on; any other non-OK status stops the
+range and names the call site.
+
+The C functions are called with the GIL held (``ctypes.PYFUNCTYPE``): an FMU that runs Python code
+(as this project's do) then acquires a GIL its thread already holds, which costs next to nothing.
+The extension ``antislip_fmu.cosim._stepping`` is compiled when the package is installed
+(``setup.py``); its structure sizes are checked against the mirror here when it is loaded.
+
+Each call site (one ``fmi2SetXxx``/``fmi2GetXxx`` call of a group of variables, or one instance's
+``fmi2DoStep``) is a :class:`CallSite`; with ``profile`` on, the kernel adds up calls and seconds
+per site with ``clock_gettime`` (:mod:`~antislip_fmu.cosim.profiling` reports them).
+"""
+
+from __future__ import annotations
+
+from ctypes import (
+    POINTER,
+    PYFUNCTYPE,
+    Structure,
+    addressof,
+    c_double,
+    c_int,
+    c_long,
+    c_size_t,
+    c_ubyte,
+    c_uint,
+    c_void_p,
+    cast,
+    sizeof,
+)
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..errors import ConfigurationError
+
+__all__ = ["SteppingKernel", "CallSite", "Copy", "Call", "COMPARISONS", "DONE", "THRESHOLD", "FAILED"]
+
+#: How :meth:`SteppingKernel.run` ended: the range is done, a threshold fired, an FMI call failed.
+DONE, THRESHOLD, FAILED = 0, 1, 2
+#: Threshold comparisons in the order of ``stepping.c``'s ``CMP_*``.
+COMPARISONS = (">=", "<=", ">", "<")
+
+_OP_COPY_REAL, _OP_COPY_INTEGER, _OP_CALL = 0, 1, 2
+
+
+class _Op(Structure):
+    _fields_ = [("kind", c_int), ("site", c_int), ("function", c_void_p), ("component", c_void_p),
+                ("value_references", c_void_p), ("count", c_size_t), ("target", c_void_p), ("source", c_void_p)]
+
+
+class _Stepper(Structure):
+    _fields_ = [("do_step", c_void_p), ("component", c_void_p), ("site", c_int)]
+
+
+class _Column(Structure):
+    _fields_ = [("source", c_void_p), ("is_real", c_int), ("column", c_size_t)]
+
+
+class _Threshold(Structure):
+    _fields_ = [("source", c_void_p), ("is_real", c_int), ("comparison", c_int), ("threshold", c_double),
+                ("pending", c_int), ("fired", c_int)]
+
+
+class _External(Structure):
+    _fields_ = [("target", c_void_p), ("is_real", c_int), ("table", c_void_p)]
+
+
+class _Kernel(Structure):
+    _fields_ = [("exchange", POINTER(_Op)), ("n_exchange", c_size_t),
+                ("externals", POINTER(_External)), ("n_externals", c_size_t),
+                ("external_sets", POINTER(_Op)), ("n_external_sets", c_size_t),
+                ("external_changes", POINTER(c_ubyte)),
+                ("steppers", POINTER(_Stepper)), ("n_steppers", c_size_t),
+                ("columns", POINTER(_Column)), ("n_columns", c_size_t),
+                ("thresholds", POINTER(_Threshold)), ("n_thresholds", c_size_t),
+                ("rows", POINTER(c_double)), ("row_width", c_size_t), ("row_base", c_long),
+                ("start", c_double), ("step", c_double), ("n_steps", c_long),
+                ("profile", c_int), ("site_seconds", POINTER(c_double)), ("site_calls", POINTER(c_long)),
+                ("site_warnings", POINTER(c_long))]
+
+
+class _Outcome(Structure):
+    _fields_ = [("reason", c_int), ("k", c_long), ("site", c_int), ("status", c_int)]
+
+
+def _load() -> Any:
+    """The C functions, after checking the extension's structure sizes against this mirror."""
+    try:
+        from . import _stepping
+    except ImportError as exc:
+        raise ConfigurationError(
+            "the master's C stepping loop (antislip_fmu.cosim._stepping) is not built: install the package "
+            f"with pip (pip install -e . in a checkout), which compiles it ({exc})") from exc
+    layout = PYFUNCTYPE(None, POINTER(c_size_t))(_stepping.layout)
+    sizes = (c_size_t * 5)()
+    layout(sizes)
+    expected = [sizeof(s) for s in (_Op, _Stepper, _Column, _Threshold, _Kernel)]
+    if list(sizes) != expected:  # pragma: no cover - only a stale build of stepping.c gets here
+        raise ConfigurationError(f"antislip_fmu.cosim._stepping does not match its mirror (structure sizes "
+                                 f"{list(sizes)} against {expected}): reinstall the package")
+    kernel, outcome = POINTER(_Kernel), POINTER(_Outcome)
+    return {"run": PYFUNCTYPE(None, kernel, c_long, c_long, c_int, outcome)(_stepping.run),
+            "exchange": PYFUNCTYPE(None, kernel, POINTER(_Op), c_size_t, outcome)(_stepping.exchange),
+            "set_externals": PYFUNCTYPE(None, kernel, c_long, outcome)(_stepping.set_externals),
+            "timer_overhead": PYFUNCTYPE(c_double, c_long)(_stepping.timer_overhead)}
+
+
+_FUNCTIONS: dict[str, Any] | None = None
+
+
+def _functions() -> dict[str, Any]:
+    global _FUNCTIONS
+    if _FUNCTIONS is None:
+        _FUNCTIONS = _load()
+    return _FUNCTIONS
+
+
+def timer_overhead(repeats: int = 100000) -> float:
+    """Mean seconds of one empty timed interval of the kernel's profile (its own cost per call)."""
+    return float(_functions()["timer_overhead"](repeats))
+
+
+@dataclass(frozen=True)
+class CallSite:
+    """One FMI call of the loop: which instance, what for (``"get"``, ``"set"``, ``"doStep"``) and a
+    label for messages (the function and its variables)."""
+
+    instance: Any  #: the :class:`~antislip_fmu.cosim.loading.FmuInstance`
+    category: str
+    label: str
+
+
+@dataclass(frozen=True)
+class Copy:
+    """Copy ``source[source_index]`` to ``target[target_index]`` (ctypes arrays of one kind)."""
+
+    target: Any
+    target_index: int
+    source: Any
+    source_index: int
+    is_real: bool
+
+
+@dataclass(frozen=True)
+class Call:
+    """``function(component, value_references, count, values)`` at call site ``site``."""
+
+    site: int
+    function: Any  #: the FMU's ctypes function (its address is what the kernel calls)
+    component: int  #: the fmi2Component (its address)
+    value_references: Any  #: ctypes array of c_uint
+    values: Any  #: ctypes array or pointer of the kind's C type
+
+
+def _address(function: Any) -> int:
+    return cast(function, c_void_p).value
+
+
+def _element(array: Any, index: int) -> int:
+    """Address of ``array[index]`` (a ctypes array or a pointer to its first element)."""
+    base = addressof(array) if not hasattr(array, "contents") else cast(array, c_void_p).value
+    return base + index * sizeof(array._type_)
+
+
+def _ops(operations: Sequence[Copy | Call]) -> Any:
+    array = (_Op * max(len(operations), 1))()
+    for op, operation in zip(array, operations):
+        if isinstance(operation, Copy):
+            op.kind = _OP_COPY_REAL if operation.is_real else _OP_COPY_INTEGER
+            op.target = _element(operation.target, operation.target_index)
+            op.source = _element(operation.source, operation.source_index)
+        else:
+            op.kind, op.site = _OP_CALL, operation.site
+            op.function = _address(operation.function)
+            op.component = operation.component
+            op.value_references = addressof(operation.value_references)
+            op.count = len(operation.value_references)
+            op.target = _element(operation.values, 0)
+    return array
+
+
+class SteppingKernel:
+    """The C loop of one run, with every structure it reads.
+
+    Args:
+        sites: the call sites (indices used by :class:`Call` and ``steppers``).
+        exchange: the exchange at every communication point, in order.
+        steppers: ``(do_step function, component, site)`` per instance, in the order.
+        columns: ``(read buffer, index, is_real, column)`` per recorded column of the row.
+        thresholds: ``(read buffer, index, is_real, comparison, threshold)`` per threshold event.
+        externals: ``(values array, index, is_real, table)`` per sampled external input (``table``
+            has a value per communication point).
+        external_sets: the ``fmi2SetXxx`` calls of the external inputs.
+        external_changes: the points at which the external inputs must be set (k >= 1).
+        grid: the run's :class:`~antislip_fmu.timegrid.TimeGrid`.
+        rows: the record buffer (C-contiguous float64, one row per point from ``base``).
+        profile: time every FMI call per site.
+    """
+
+    def __init__(self, sites: Sequence[CallSite], exchange: Sequence[Copy | Call], steppers: Sequence[tuple],
+                 columns: Sequence[tuple], thresholds: Sequence[tuple], externals: Sequence[tuple],
+                 external_sets: Sequence[Call], external_changes: Any, grid: Any, rows: np.ndarray,
+                 profile: bool = False) -> None:
+        self._functions = _functions()
+        self.sites = tuple(sites)
+        count = max(len(self.sites), 1)
+        self.site_seconds = (c_double * count)()
+        self.site_calls = (c_long * count)()
+        self.site_warnings = (c_long * count)()
+        self._exchange = _ops(exchange)
+        self._external_sets = _ops(external_sets)
+        self._steppers = (_Stepper * max(len(steppers), 1))()
+        for entry, (do_step, component, site) in zip(self._steppers, steppers):
+            entry.do_step, entry.component, entry.site = _address(do_step), component, site
+        self._columns = (_Column * max(len(columns), 1))()
+        for entry, (buffer, index, is_real, column) in zip(self._columns, columns):
+            entry.source, entry.is_real, entry.column = _element(buffer, index), int(is_real), column
+        self.thresholds = (_Threshold * max(len(thresholds), 1))()
+        for entry, (buffer, index, is_real, comparison, threshold) in zip(self.thresholds, thresholds):
+            entry.source, entry.is_real = _element(buffer, index), int(is_real)
+            entry.comparison, entry.threshold, entry.pending = COMPARISONS.index(comparison), threshold, 1
+        self._tables = []  # kept alive: the kernel points into them
+        self._externals = (_External * max(len(externals), 1))()
+        for entry, (values, index, is_real, table) in zip(self._externals, externals):
+            data = np.ascontiguousarray(table, dtype=np.float64 if is_real else np.intc)
+            self._tables.append(data)
+            entry.target, entry.is_real, entry.table = _element(values, index), int(is_real), data.ctypes.data
+        changes = np.zeros(grid.n_steps + 1, dtype=np.uint8)
+        for k in external_changes:
+            changes[k] = 1
+        self._changes = changes
+        if not rows.flags.c_contiguous or rows.dtype != np.float64:
+            raise ValueError("the record buffer must be a C-contiguous float64 array")
+        self._rows = rows
+        kernel = self._kernel = _Kernel()
+        kernel.exchange, kernel.n_exchange = cast(self._exchange, POINTER(_Op)), len(exchange)
+        kernel.externals, kernel.n_externals = cast(self._externals, POINTER(_External)), len(externals)
+        kernel.external_sets = cast(self._external_sets, POINTER(_Op))
+        kernel.n_external_sets = len(external_sets)
+        kernel.external_changes = changes.ctypes.data_as(POINTER(c_ubyte)) if externals or external_sets else None
+        kernel.steppers, kernel.n_steppers = cast(self._steppers, POINTER(_Stepper)), len(steppers)
+        kernel.columns, kernel.n_columns = cast(self._columns, POINTER(_Column)), len(columns)
+        kernel.thresholds, kernel.n_thresholds = cast(self.thresholds, POINTER(_Threshold)), len(thresholds)
+        kernel.rows, kernel.row_width = rows.ctypes.data_as(POINTER(c_double)), rows.shape[1]
+        kernel.row_base = 0
+        kernel.start, kernel.step, kernel.n_steps = grid.start, grid.step, grid.n_steps
+        kernel.profile = int(bool(profile))
+        kernel.site_seconds = cast(self.site_seconds, POINTER(c_double))
+        kernel.site_calls = cast(self.site_calls, POINTER(c_long))
+        kernel.site_warnings = cast(self.site_warnings, POINTER(c_long))
+        self.outcome = _Outcome()
+
+    @property
+    def profile(self) -> bool:
+        """Whether the loop times every FMI call per site (it can be switched between calls)."""
+        return bool(self._kernel.profile)
+
+    @profile.setter
+    def profile(self, on: bool) -> None:
+        self._kernel.profile = int(bool(on))
+
+    def exchange(self, operations: Sequence[Copy | Call]) -> _Outcome:
+        """Run ``operations`` once (the initialization exchange); returns the outcome."""
+        ops = _ops(operations)
+        self._functions["exchange"](self._kernel, cast(ops, POINTER(_Op)), len(operations), self.outcome)
+        return self.outcome
+
+    def set_externals(self, k: int) -> _Outcome:
+        """Set the external inputs to their values at point ``k``; returns the outcome."""
+        self._functions["set_externals"](self._kernel, k, self.outcome)
+        return self.outcome
+
+    def run(self, k_begin: int, k_end: int, row_base: int, from_step: bool = False) -> _Outcome:
+        """Run the points ``k_begin .. k_end - 1`` (rows into the buffer from point ``row_base``).
+
+        Returns the outcome: ``reason`` (:data:`DONE`, :data:`THRESHOLD`, :data:`FAILED`), ``k``
+        (the next point to run if done, else the point where it stopped), ``site`` and ``status``
+        of a failed call. ``from_step``: start at the doStep of ``k_begin`` (after a threshold).
+        """
+        self._kernel.row_base = row_base
+        self._functions["run"](self._kernel, k_begin, k_end, int(from_step), self.outcome)
+        return self.outcome
+
+    def take_warnings(self) -> list[tuple[CallSite, int]]:
+        """The call sites that returned fmi2Warning since the last call, with their counts (reset)."""
+        found = [(self.sites[i], int(n)) for i, n in enumerate(self.site_warnings) if n]
+        for i, n in enumerate(self.site_warnings):
+            if n:
+                self.site_warnings[i] = 0
+        return found

@@ -1,0 +1,323 @@
+/*
+ * The co-simulation master's stepping loop in C.
+ *
+ * Between two FMI calls of a run there is nothing left for Python to decide: the exchange plan
+ * (which output goes to which input, in which order, read into which buffer) is fixed once the
+ * FMUs are instantiated. This file runs that plan for a range of communication points: per point
+ * the external inputs that change there, the exchange (copies between preallocated buffers and
+ * fmi2Set/Get calls), one recorded row, the threshold checks, then fmi2DoStep of every FMU. It
+ * returns to Python when the range is done, when a threshold fires, or when an FMI call fails;
+ * timed events, Python-callable inputs, progress, Ctrl-C, streaming and error messages stay in
+ * Python (antislip_fmu/cosim/kernel.py builds the structures below with ctypes and documents the
+ * semantics; antislip_fmu/cosim/master.py drives it).
+ *
+ * The functions are called through ctypes with the GIL held (ctypes.PYFUNCTYPE): an FMU whose code
+ * is Python (as this project's are) then takes the GIL it already has, which costs next to nothing.
+ * Nothing here calls Python or allocates memory; all arrays belong to the caller.
+ *
+ * FMI 2.0 types: fmi2Real is double, fmi2Integer and fmi2Boolean are int, fmi2Status is int.
+ */
+
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include <stddef.h>
+#include <time.h>
+
+/* fmi2SetReal/GetReal/... and fmi2DoStep, as untyped as the FMI headers allow. */
+typedef int (*values_function)(void *component, const unsigned int *value_references, size_t count,
+                               void *values);
+typedef int (*do_step_function)(void *component, double time, double step, int no_set_state_prior);
+
+enum { FMI_OK = 0, FMI_WARNING = 1 };
+
+/* What one exchange operation does. */
+enum { OP_COPY_REAL = 0, OP_COPY_INTEGER = 1, OP_CALL = 2 };
+
+/* What ended a call of ks_run. */
+enum { KS_DONE = 0, KS_THRESHOLD = 1, KS_FAILED = 2 };
+
+/* Threshold comparisons, in the order of antislip_fmu.cosim.kernel.COMPARISONS. */
+enum { CMP_GE = 0, CMP_LE = 1, CMP_GT = 2, CMP_LT = 3 };
+
+/* One exchange operation: copy one value (gather an output into an input array), or one call. */
+typedef struct {
+    int kind;                 /* OP_COPY_REAL, OP_COPY_INTEGER or OP_CALL */
+    int site;                 /* OP_CALL: index of the call site (status, warnings, profile) */
+    values_function function; /* OP_CALL: fmi2SetXxx or fmi2GetXxx */
+    void *component;          /* OP_CALL: the fmi2Component */
+    const unsigned int *value_references;
+    size_t count;
+    void *target;             /* OP_CALL: the values array; copies: the destination element */
+    const void *source;       /* copies: the source element */
+} ks_op;
+
+/* fmi2DoStep of one instance. */
+typedef struct {
+    do_step_function do_step;
+    void *component;
+    int site;
+} ks_stepper;
+
+/* One recorded column: row[column] = the value at source (an Integer or Boolean as a double). */
+typedef struct {
+    const void *source;
+    int is_real;
+    size_t column;
+} ks_column;
+
+/* A threshold event: fires (once) when `value <comparison> threshold`. */
+typedef struct {
+    const void *source;
+    int is_real;
+    int comparison;  /* CMP_* */
+    double threshold;
+    int pending;     /* 1 until it fires */
+    int fired;       /* set to 1 by the point where it fired; the caller clears it */
+} ks_threshold;
+
+/* An external input sampled on the grid: target = table[k] before the external sets at point k. */
+typedef struct {
+    void *target;
+    int is_real;
+    const void *table;  /* n_steps + 1 doubles or ints */
+} ks_external;
+
+/* Everything a run's loop needs; filled by the caller, read here (except the counters). */
+typedef struct {
+    const ks_op *exchange;
+    size_t n_exchange;
+    const ks_external *externals;
+    size_t n_externals;
+    const ks_op *external_sets;        /* the fmi2SetXxx calls of the external inputs */
+    size_t n_external_sets;
+    const unsigned char *external_changes;  /* n_steps + 1 flags: set the external inputs at k */
+    const ks_stepper *steppers;
+    size_t n_steppers;
+    const ks_column *columns;
+    size_t n_columns;
+    ks_threshold *thresholds;
+    size_t n_thresholds;
+    double *rows;          /* the record buffer, row_width doubles per row */
+    size_t row_width;
+    long row_base;         /* communication point of rows[0] */
+    double start;          /* t_0 [s] */
+    double step;           /* h [s] */
+    long n_steps;
+    int profile;           /* time every FMI call into site_seconds and site_calls */
+    double *site_seconds;  /* per call site */
+    long *site_calls;      /* per call site */
+    long *site_warnings;   /* per call site: fmi2Warning statuses */
+} ks_kernel;
+
+/* How ks_run, ks_exchange or ks_set_externals ended. */
+typedef struct {
+    int reason;  /* KS_DONE, KS_THRESHOLD or KS_FAILED */
+    long k;      /* KS_DONE: the next point to run; otherwise the point where it stopped */
+    int site;    /* KS_FAILED: the call site */
+    int status;  /* KS_FAILED: the fmi2Status returned */
+} ks_outcome;
+
+static double now_seconds(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* Count a warning and pass on; record any worse status in `out` and return it. */
+static int checked(ks_kernel *kernel, int site, int status, ks_outcome *out)
+{
+    if (status == FMI_OK)
+        return 0;
+    if (status == FMI_WARNING) {
+        kernel->site_warnings[site] += 1;
+        return 0;
+    }
+    out->reason = KS_FAILED;
+    out->site = site;
+    out->status = status;
+    return status;
+}
+
+/* Run `n` operations; nonzero (with `out` filled) when a call failed. */
+static int run_ops(ks_kernel *kernel, const ks_op *ops, size_t n, ks_outcome *out)
+{
+    for (size_t i = 0; i < n; ++i) {
+        const ks_op *op = &ops[i];
+        if (op->kind == OP_COPY_REAL) {
+            *(double *)op->target = *(const double *)op->source;
+        } else if (op->kind == OP_COPY_INTEGER) {
+            *(int *)op->target = *(const int *)op->source;
+        } else if (!kernel->profile) {
+            int status = op->function(op->component, op->value_references, op->count, op->target);
+            if (checked(kernel, op->site, status, out))
+                return 1;
+        } else {
+            double started = now_seconds();
+            int status = op->function(op->component, op->value_references, op->count, op->target);
+            kernel->site_seconds[op->site] += now_seconds() - started;
+            kernel->site_calls[op->site] += 1;
+            if (checked(kernel, op->site, status, out))
+                return 1;
+        }
+    }
+    return 0;
+}
+
+static double value_at(const void *source, int is_real)
+{
+    return is_real ? *(const double *)source : (double)*(const int *)source;
+}
+
+/* Copy the external inputs' values at point k from their tables, then set them. */
+static int set_externals(ks_kernel *kernel, long k, ks_outcome *out)
+{
+    for (size_t i = 0; i < kernel->n_externals; ++i) {
+        const ks_external *e = &kernel->externals[i];
+        if (e->is_real)
+            *(double *)e->target = ((const double *)e->table)[k];
+        else
+            *(int *)e->target = ((const int *)e->table)[k];
+    }
+    return run_ops(kernel, kernel->external_sets, kernel->n_external_sets, out);
+}
+
+/* Mark the pending thresholds that hold now as fired; 1 if any did. */
+static int thresholds_fire(ks_kernel *kernel)
+{
+    int any = 0;
+    for (size_t i = 0; i < kernel->n_thresholds; ++i) {
+        ks_threshold *th = &kernel->thresholds[i];
+        if (!th->pending)
+            continue;
+        double value = value_at(th->source, th->is_real);
+        int holds = th->comparison == CMP_GE ? value >= th->threshold
+                  : th->comparison == CMP_LE ? value <= th->threshold
+                  : th->comparison == CMP_GT ? value > th->threshold
+                  : value < th->threshold;
+        if (holds) {
+            th->pending = 0;
+            th->fired = 1;
+            any = 1;
+        }
+    }
+    return any;
+}
+
+/*
+ * Run the communication points k_begin .. k_end - 1. At each point k: the external inputs if they
+ * change at k (k >= 1; at t_0 the caller sets them with ks_set_externals), the exchange, the row
+ * (rows[k - row_base]), the thresholds (if one fires: return KS_THRESHOLD at k before its doStep),
+ * then fmi2DoStep(t_k, h) of every FMU, except at the last point n_steps. With `from_step`, the
+ * first point starts at its doStep (its exchange and row were done by the call that stopped there).
+ */
+void ks_run(ks_kernel *kernel, long k_begin, long k_end, int from_step, ks_outcome *out)
+{
+    out->reason = KS_DONE;
+    for (long k = k_begin; k < k_end; ++k) {
+        out->k = k;
+        if (!(from_step && k == k_begin)) {
+            if (k > 0 && kernel->external_changes != NULL && kernel->external_changes[k]
+                    && set_externals(kernel, k, out))
+                return;
+            if (run_ops(kernel, kernel->exchange, kernel->n_exchange, out))
+                return;
+            double *row = kernel->rows + (size_t)(k - kernel->row_base) * kernel->row_width;
+            for (size_t c = 0; c < kernel->n_columns; ++c)
+                row[kernel->columns[c].column] = value_at(kernel->columns[c].source, kernel->columns[c].is_real);
+            if (kernel->n_thresholds && thresholds_fire(kernel)) {
+                out->reason = KS_THRESHOLD;
+                return;
+            }
+        }
+        if (k >= kernel->n_steps)
+            break;  /* the last point has no step after it */
+        double t = kernel->start + (double)k * kernel->step;
+        for (size_t s = 0; s < kernel->n_steppers; ++s) {
+            const ks_stepper *st = &kernel->steppers[s];
+            int status;
+            if (kernel->profile) {
+                double started = now_seconds();
+                status = st->do_step(st->component, t, kernel->step, 1);
+                kernel->site_seconds[st->site] += now_seconds() - started;
+                kernel->site_calls[st->site] += 1;
+            } else {
+                status = st->do_step(st->component, t, kernel->step, 1);
+            }
+            if (checked(kernel, st->site, status, out))
+                return;
+        }
+    }
+    out->k = k_end;
+}
+
+/* Run one list of exchange operations (the initialization exchange). */
+void ks_exchange(ks_kernel *kernel, const ks_op *ops, size_t n, ks_outcome *out)
+{
+    out->reason = KS_DONE;
+    out->k = 0;
+    run_ops(kernel, ops, n, out);
+}
+
+/* Set the external inputs to their values at point k (used for t_0, in initialization mode). */
+void ks_set_externals(ks_kernel *kernel, long k, ks_outcome *out)
+{
+    out->reason = KS_DONE;
+    out->k = k;
+    set_externals(kernel, k, out);
+}
+
+/* Mean seconds of one empty timed interval (the profile's own cost inside each timed call). */
+double ks_timer_overhead(long repeats)
+{
+    double total = 0.0;
+    for (long i = 0; i < repeats; ++i) {
+        double started = now_seconds();
+        total += now_seconds() - started;
+    }
+    return repeats > 0 ? total / (double)repeats : 0.0;
+}
+
+/* sizeof of each structure, so the ctypes mirror can be checked against this build. */
+void ks_layout(size_t sizes[5])
+{
+    sizes[0] = sizeof(ks_op);
+    sizes[1] = sizeof(ks_stepper);
+    sizes[2] = sizeof(ks_column);
+    sizes[3] = sizeof(ks_threshold);
+    sizes[4] = sizeof(ks_kernel);
+}
+
+/* The module only publishes the functions' addresses; Python calls them through ctypes. */
+static int add_address(PyObject *module, const char *name, void *address)
+{
+    PyObject *value = PyLong_FromVoidPtr(address);
+    if (value == NULL)
+        return -1;
+    int result = PyModule_AddObject(module, name, value);
+    if (result < 0)
+        Py_DECREF(value);
+    return result;
+}
+
+static struct PyModuleDef stepping_module = {
+    PyModuleDef_HEAD_INIT, "_stepping",
+    "Addresses of the C stepping loop's functions (see antislip_fmu.cosim.kernel).", -1, NULL,
+    NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__stepping(void)
+{
+    PyObject *module = PyModule_Create(&stepping_module);
+    if (module == NULL)
+        return NULL;
+    if (add_address(module, "run", (void *)ks_run) < 0 || add_address(module, "exchange", (void *)ks_exchange) < 0
+            || add_address(module, "set_externals", (void *)ks_set_externals) < 0
+            || add_address(module, "timer_overhead", (void *)ks_timer_overhead) < 0
+            || add_address(module, "layout", (void *)ks_layout) < 0) {
+        Py_DECREF(module);
+        return NULL;
+    }
+    return module;
+}
