@@ -67,8 +67,7 @@ def make_master(scenario: Scenario, fmu_paths: Mapping[str, str | os.PathLike],
     external: dict[str, Any] = {}
     record = scenario.output
     if scenario.command is not None:
-        times = scenario.grid.times()
-        external[scenario.command_target] = (times, scenario.command.sample(times))
+        external[scenario.command_target] = scenario.command  # a signal: sampled as the run reaches it
         if record is None:  # every output, and the command the run was driven by
             record = default_record(system) + (scenario.command_target,)
     try:

@@ -15,7 +15,10 @@ import numpy as np
 import pytest
 
 import antislip_fmu.cosim.master as master_module
+import antislip_fmu.cosim.plan as plan_module
+from antislip_fmu.commands import PulseCommand
 from antislip_fmu.cosim import Master, System
+from antislip_fmu.timegrid import TimeGrid
 from antislip_fmu.native.compiler import c_compiler
 
 from native_hosts import require
@@ -63,6 +66,27 @@ def test_chunks_of_one_point_and_of_thousands_give_the_same_run(cosim_fmus, tmp_
     assert [e["time"] for e in chunked.metadata.events] == [0.017, 0.034, 0.09]
     x = np.genfromtxt(tmp_path / "chunked.csv", delimiter=",", names=True)["integx"]
     assert len(x) == 201 and x[60] < x[35] and x[-1] > x[100]  # the gain was -1 from 0.034 s, 0.5 from 0.09 s
+
+
+@pytest.mark.parametrize("window", [2, 3, 50])
+def test_external_inputs_sampled_window_by_window_equal_the_whole_grid_sampled_at_once(cosim_fmus, monkeypatch,
+                                                                                      window):
+    """A table (interpolated, many changes) on the gain's input, a pulse signal on the integrator:
+    the inputs the FMUs saw equal the table and the pulse sampled on the whole grid at once, for
+    windows of 2, 3 and 50 points (windows that end next to the run's end overlap the one before)."""
+    monkeypatch.setattr(plan_module, "SAMPLE_WINDOW", window)
+    system = System()
+    system.add_fmu("gain", cosim_fmus["Gain"], {"k": 1.0})
+    system.add_fmu("integ", cosim_fmus["Integrator"])
+    table = ([0.0, 0.0123, 0.05, 0.0801], [0.0, 2.0, -1.0, 4.0])
+    pulse = PulseCommand(amplitude=3.0, start=0.02, width=0.031)
+    result = Master(system, H, 0.1, external_inputs={"gain.u": table, "integ.u": pulse},
+                    record=["gain.y", "integ.u", "integ.x"]).run()
+    times = TimeGrid.checked(0.0, 0.1, H).times()
+    np.testing.assert_array_equal(result["gain.y"], np.interp(times, *table))
+    np.testing.assert_array_equal(result["integ.u"], pulse.sample(times))
+    np.testing.assert_allclose(result["integ.x"], np.concatenate([[0.0], np.cumsum(H * pulse.sample(times)[:-1])]),
+                               rtol=0, atol=1e-12)
 
 
 def test_warnings_are_counted_per_call_and_the_run_goes_on(cosim_fmus, monkeypatch):

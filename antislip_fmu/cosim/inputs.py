@@ -3,12 +3,17 @@
 An external input is either
 
 * a callable ``u(t) -> value`` (``t`` in seconds), called once at every communication point
-  ``t_k`` (``k >= 1``) before that point's exchange, and once at ``t_0`` in initialization mode; or
+  ``t_k`` (``k >= 1``) before that point's exchange, and once at ``t_0`` in initialization mode;
 * a table ``(times, values)`` (two sequences, or an array of shape ``(m, 2)``) with strictly
   increasing times in seconds. Continuous Real inputs are interpolated linearly; discrete Real
   inputs (FMI variability ``discrete``) and Integer and Boolean inputs hold the last table value at
-  or before ``t_k`` (a table time within the grid's tolerance of ``t_k`` counts as reached). Before the first and after the last table time
-  the end values are held. Tables are sampled at all communication points before the run.
+  or before ``t_k`` (a table time within the grid's tolerance of ``t_k`` counts as reached). Before
+  the first and after the last table time the end values are held; or
+* a signal: an object with a method ``sample(times) -> values`` that gives a Real input's values at
+  an array of communication points [s] at once (a scenario's command, :mod:`antislip_fmu.commands`).
+
+Tables and signals are sampled a window of communication points at a time, as the run reaches them
+(:class:`~antislip_fmu.cosim.plan.ExternalSamples`), so a long run holds no per-step array.
 """
 
 from __future__ import annotations
@@ -29,20 +34,25 @@ class ExternalInput:
 
     Attributes:
         target: the input, ``"<instance>.<variable>"``.
-        function: the callable, or ``None`` for a table.
-        times, values: the table (``None`` for a callable).
+        function: the callable, or ``None`` for a table or a signal.
+        signal: the signal (an object with ``sample(times)``), or ``None``.
+        times, values: the table (``None`` for a callable or a signal).
     """
 
     def __init__(self, target: str, source: Callable[[float], Any] | Sequence[Any] | np.ndarray) -> None:
-        """Wrap ``source`` (a callable or a table, see the module docstring) for input ``target``.
+        """Wrap ``source`` (a callable, a table or a signal, see the module docstring) for ``target``.
 
         Raises:
-            ConfigurationError: ``source`` is neither a callable nor a valid table.
+            ConfigurationError: ``source`` is neither a callable, nor a signal, nor a valid table.
         """
         self.target = target
         self.function: Callable[[float], Any] | None = None
+        self.signal: Any = None
         self.times: np.ndarray | None = None
         self.values: np.ndarray | None = None
+        if callable(getattr(source, "sample", None)):
+            self.signal = source
+            return
         if callable(source):
             self.function = source
             return
@@ -75,6 +85,9 @@ class ExternalInput:
         """
         if kind not in (REAL, INTEGER, BOOLEAN):
             raise ConfigurationError(f"external input '{self.target}': {kind} inputs are not supported")
+        if self.signal is not None and kind != REAL:
+            raise ConfigurationError(f"external input '{self.target}' is a {kind} input: a signal "
+                                     f"(sample(times)) can drive Real inputs only; give a table")
         if self.values is None:
             return
         if not np.all(np.isfinite(self.values)):
@@ -85,12 +98,21 @@ class ExternalInput:
             raise ConfigurationError(f"external input '{self.target}' is a Boolean input: table values must be 0 or 1")
 
     def sample(self, times: np.ndarray, kind: str, hold: bool = False) -> np.ndarray | list[Any]:
-        """Table values at the communication points ``times`` (seconds): a float64 array for Real
-        inputs (8 bytes per point), else a list of Python scalars of ``kind``.
+        """Table or signal values at the communication points ``times`` (seconds): a float64 array
+        for Real inputs (8 bytes per point), else a list of Python scalars of ``kind``.
 
-        Real values are interpolated linearly unless ``hold`` (a discrete Real input); all others
-        hold. Only for tables (``function is None``), after :meth:`check_kind`.
+        Table values of Real inputs are interpolated linearly unless ``hold`` (a discrete Real
+        input); all others hold. Not for callables, after :meth:`check_kind`.
+
+        Raises:
+            ConfigurationError: a signal gave values that are not finite, or not one per point.
         """
+        if self.signal is not None:
+            values = np.asarray(self.signal.sample(times), dtype=np.float64)
+            if values.shape != np.shape(times) or not np.all(np.isfinite(values)):
+                raise ConfigurationError(f"external input '{self.target}': its signal must give one finite value per "
+                                         f"communication point (times {float(times[0])!r} .. {float(times[-1])!r} s)")
+            return values
         assert self.times is not None and self.values is not None
         if kind == REAL and not hold:
             return np.interp(times, self.times, self.values)

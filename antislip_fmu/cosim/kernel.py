@@ -80,7 +80,7 @@ class _Kernel(Structure):
     _fields_ = [("exchange", POINTER(_Op)), ("n_exchange", c_size_t),
                 ("externals", POINTER(_External)), ("n_externals", c_size_t),
                 ("external_sets", POINTER(_Op)), ("n_external_sets", c_size_t),
-                ("external_changes", POINTER(c_ubyte)),
+                ("external_changes", POINTER(c_ubyte)), ("table_base", c_long),
                 ("steppers", POINTER(_Stepper)), ("n_steppers", c_size_t),
                 ("columns", POINTER(_Column)), ("n_columns", c_size_t),
                 ("thresholds", POINTER(_Threshold)), ("n_thresholds", c_size_t),
@@ -199,18 +199,17 @@ class SteppingKernel:
         steppers: ``(do_step function, component, site)`` per instance, in the order.
         columns: ``(read buffer, index, is_real, column)`` per recorded column of the row.
         thresholds: ``(read buffer, index, is_real, comparison, threshold)`` per threshold event.
-        externals: ``(values array, index, is_real, table)`` per sampled external input (``table``
-            has a value per communication point).
+        samples: the external tables and signals on their window of points
+            (:class:`~antislip_fmu.cosim.plan.ExternalSamples`; :meth:`load_samples` moves it on).
         external_sets: the ``fmi2SetXxx`` calls of the external inputs.
-        external_changes: the points at which the external inputs must be set (k >= 1).
         grid: the run's :class:`~antislip_fmu.timegrid.TimeGrid`.
         rows: the record buffer (C-contiguous float64, one row per point from ``base``).
         profile: time every FMI call per site.
     """
 
     def __init__(self, sites: Sequence[CallSite], exchange: Sequence[Copy | Call], steppers: Sequence[tuple],
-                 columns: Sequence[tuple], thresholds: Sequence[tuple], externals: Sequence[tuple],
-                 external_sets: Sequence[Call], external_changes: Any, grid: Any, rows: np.ndarray,
+                 columns: Sequence[tuple], thresholds: Sequence[tuple], samples: Any,
+                 external_sets: Sequence[Call], grid: Any, rows: np.ndarray,
                  profile: bool = False) -> None:
         self._functions = _functions()
         self.sites = tuple(sites)
@@ -230,25 +229,21 @@ class SteppingKernel:
         for entry, (buffer, index, is_real, comparison, threshold) in zip(self.thresholds, thresholds):
             entry.source, entry.is_real = _element(buffer, index), int(is_real)
             entry.comparison, entry.threshold, entry.pending = COMPARISONS.index(comparison), threshold, 1
-        self._tables = []  # kept alive: the kernel points into them
-        self._externals = (_External * max(len(externals), 1))()
-        for entry, (values, index, is_real, table) in zip(self._externals, externals):
-            data = np.ascontiguousarray(table, dtype=np.float64 if is_real else np.intc)
-            self._tables.append(data)
-            entry.target, entry.is_real, entry.table = _element(values, index), int(is_real), data.ctypes.data
-        changes = np.zeros(grid.n_steps + 1, dtype=np.uint8)
-        for k in external_changes:
-            changes[k] = 1
-        self._changes = changes
+        self.samples = samples  # the kernel reads its window arrays in place
+        self._externals = (_External * max(len(samples.arrays), 1))()
+        for entry, array, (values, index, *_rest) in zip(self._externals, samples.arrays, samples.entries):
+            entry.target, entry.table = _element(values, index), array.ctypes.data
+            entry.is_real = int(array.dtype == np.float64)
         if not rows.flags.c_contiguous or rows.dtype != np.float64:
             raise ValueError("the record buffer must be a C-contiguous float64 array")
         self._rows = rows
         kernel = self._kernel = _Kernel()
         kernel.exchange, kernel.n_exchange = cast(self._exchange, POINTER(_Op)), len(exchange)
-        kernel.externals, kernel.n_externals = cast(self._externals, POINTER(_External)), len(externals)
+        kernel.externals, kernel.n_externals = cast(self._externals, POINTER(_External)), len(samples.arrays)
         kernel.external_sets = cast(self._external_sets, POINTER(_Op))
         kernel.n_external_sets = len(external_sets)
-        kernel.external_changes = changes.ctypes.data_as(POINTER(c_ubyte)) if externals or external_sets else None
+        kernel.external_changes = samples.changes.ctypes.data_as(POINTER(c_ubyte)) if external_sets else None
+        kernel.table_base = 0
         kernel.steppers, kernel.n_steppers = cast(self._steppers, POINTER(_Stepper)), len(steppers)
         kernel.columns, kernel.n_columns = cast(self._columns, POINTER(_Column)), len(columns)
         kernel.thresholds, kernel.n_thresholds = cast(self.thresholds, POINTER(_Threshold)), len(thresholds)
@@ -277,9 +272,17 @@ class SteppingKernel:
         return self.outcome
 
     def set_externals(self, k: int) -> _Outcome:
-        """Set the external inputs to their values at point ``k``; returns the outcome."""
+        """Set the external inputs to their values at point ``k`` (in the loaded window); returns
+        the outcome."""
         self._functions["set_externals"](self._kernel, k, self.outcome)
         return self.outcome
+
+    def load_samples(self, k: int) -> int:
+        """Sample the external inputs' window that holds point ``k``; returns its end (exclusive):
+        a run must stop there."""
+        self.samples.load(k)
+        self._kernel.table_base = self.samples.base
+        return self.samples.end
 
     def run(self, k_begin: int, k_end: int, row_base: int, from_step: bool = False) -> _Outcome:
         """Run the points ``k_begin .. k_end - 1`` (rows into the buffer from point ``row_base``).

@@ -280,6 +280,7 @@ class Master:
         for name in self.config.order:
             instances[name].enter_initialization_mode(t0)
         self._evaluate_external_functions(plan, t0)
+        kernel.load_samples(0)
         self._check(kernel, kernel.set_externals(0), t0)
         self._check(kernel, kernel.exchange(plan.init_exchange), t0)
         for name in self.config.order:
@@ -317,9 +318,10 @@ class Master:
         """The stepping loop over all communication points; returns how it ended (``end_reason``).
 
         The C loop runs the points in chunks; it returns to Python before a point with timed
-        events or callable external inputs, when the record buffer is full (streaming), when a
-        threshold fires, when a call fails, and after about ``_CHUNK_SECONDS`` of wall time, so
-        progress and a pending Ctrl-C are looked at between chunks.
+        events or callable external inputs, when the record buffer is full (streaming) or the
+        external inputs' window of samples ends, when a threshold fires, when a call fails, and
+        after about ``_CHUNK_SECONDS`` of wall time, so progress and a pending Ctrl-C are looked at
+        between chunks.
         """
         grid = self.config.grid
         t0, h, n = grid.start, grid.step, grid.n_steps
@@ -331,6 +333,7 @@ class Master:
         next_progress = 0.0
         perf_counter = _time.perf_counter
         k, from_step, chunk, upcoming = 0, False, 1, 0  # point 0 alone: progress(0, n) comes first
+        samples_end = plan.samples.end if plan.external_sets else n + 1  # initialization loaded point 0's window
         while True:
             t = t0 + k * h  # the grid's t_k exactly (TimeGrid.times computes it the same way)
             if k and not from_step:
@@ -340,7 +343,9 @@ class Master:
                     self._evaluate_external_functions(plan, t)
             while upcoming < len(timed_steps) and timed_steps[upcoming] <= k:
                 upcoming += 1
-            end = min(n + 1, recorder.base + capacity, k + (1 if every_step else chunk))
+            if k >= samples_end:
+                samples_end = kernel.load_samples(k)
+            end = min(n + 1, recorder.base + capacity, samples_end, k + (1 if every_step else chunk))
             if upcoming < len(timed_steps):
                 end = min(end, timed_steps[upcoming])
             started = perf_counter()

@@ -19,21 +19,24 @@ instance and label, for status checks, warnings and the profile).
 from __future__ import annotations
 
 from ctypes import POINTER, addressof, c_uint, cast, sizeof
-from typing import Any, Container, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from .config import GAUSS_SEIDEL, RunConfig
 from .events import ThresholdEvent, TimedEvent
 from .kernel import Call, CallSite, Copy, SteppingKernel
+from ..timegrid import TimeGrid
 from .loading import CTYPES, FmuInstance
 from .references import parse_reference
 from .system import Connection
 from .variables import BOOLEAN, INTEGER, REAL, kind_of
 
-__all__ = ["ExchangePlan"]
+__all__ = ["ExchangePlan", "ExternalSamples"]
 
 _EXCHANGED_KINDS = (REAL, INTEGER, BOOLEAN)
+#: Communication points sampled at a time for the external tables and signals (8 bytes each).
+SAMPLE_WINDOW = 4096
 
 
 class ExchangePlan:
@@ -47,10 +50,9 @@ class ExchangePlan:
         timed: step index -> [(event, value)] of the timed events.
         thresholds: ``(event, value)`` per threshold event, in the order of ``threshold_checks``.
         threshold_checks: ``(read buffer, index, is_real, operator, threshold)`` per threshold event.
-        external_tables: ``(values array, index, is_real, table)`` per sampled external input.
+        samples: the tables and signals of the external inputs (:class:`ExternalSamples`).
         external_functions: ``(values array, index, function, target, kind)`` per callable one.
         external_sets: the ``fmi2SetXxx`` calls of the external inputs.
-        external_changes: the steps at which the external inputs must be set (values changed).
         steppers: ``(fmi2DoStep, component, site)`` per instance, in the order.
     """
 
@@ -65,7 +67,6 @@ class ExchangePlan:
         self._build_exchanges()
         self._build_recording()
         self._build_external_inputs()
-        self.external_changes = self._external_changes()
         self._build_events()
         self.fired: list[dict[str, Any]] = []  # events applied so far: {"time", "kind", "event"}
         self.steppers = [(instances[n].do_step_function, instances[n].component,
@@ -74,8 +75,7 @@ class ExchangePlan:
     def kernel(self, rows: np.ndarray, profile: bool = False) -> SteppingKernel:
         """The C stepping loop of this plan, recording into ``rows`` (the recorder's buffer)."""
         return SteppingKernel(self.sites, self.exchange, self.steppers, self.columns, self.threshold_checks,
-                              self.external_tables, self.external_sets, self.external_changes, self.config.grid,
-                              rows, profile)
+                              self.samples, self.external_sets, self.config.grid, rows, profile)
 
     def _site(self, instance: FmuInstance, category: str, label: str) -> int:
         self.sites.append(CallSite(instance, category, label))
@@ -171,14 +171,13 @@ class ExchangePlan:
             self.columns.append((self.buffers[kind], i, kind == REAL, column))
 
     def _build_external_inputs(self) -> None:
-        self.external_tables: list[tuple[Any, int, bool, Any]] = []
+        sampled: list[tuple[Any, int, Any, str, bool]] = []
         self.external_functions: list[tuple[Any, int, Any, str, str]] = []
         self.external_sets: list[Call] = []
         groups: dict[tuple[str, str], list[tuple[str, Any]]] = {}
         for target, external in self.config.external_inputs.items():
             kind = kind_of(self.system.variable(target))
             groups.setdefault((parse_reference(target)[0], kind), []).append((target, external))
-        times = self.config.grid.times()
         for (name, kind), members in groups.items():
             instance = self.instances[name]
             values = (CTYPES[kind] * len(members))()
@@ -186,24 +185,12 @@ class ExchangePlan:
             vrs = (c_uint * len(members))(*[v.valueReference for v in variables])
             for j, ((target, external), variable) in enumerate(zip(members, variables)):
                 if external.function is None:
-                    held = variable.variability == "discrete"
-                    self.external_tables.append((values, j, kind == REAL, external.sample(times, kind, hold=held)))
+                    sampled.append((values, j, external, kind, variable.variability == "discrete"))
                 else:
                     self.external_functions.append((values, j, external.function, target, kind))
             label = f"fmi2Set{kind}({', '.join(parse_reference(t)[1] for t, _ in members)})"
             self.external_sets.append(self._call(instance, instance.set_functions[kind], vrs, values, "set", label))
-
-    def _external_changes(self) -> Container[int]:
-        """Steps at which an external table changes value (step 0 always): an FMU holds its inputs,
-        so the other steps need no set call. With a callable input: every step."""
-        n = self.config.grid.n_steps
-        if self.external_functions:
-            return range(n + 1)
-        changes = {0}
-        for _values, _j, _is_real, table in self.external_tables:
-            values = np.asarray(table, dtype=np.float64)
-            changes.update((np.flatnonzero(values[1:] != values[:-1]) + 1).tolist())
-        return changes
+        self.samples = ExternalSamples(sampled, bool(self.external_functions), self.config.grid)
 
     def _build_events(self) -> None:
         self.timed: dict[int, list[tuple[TimedEvent, Any]]] = {}
@@ -219,3 +206,56 @@ class ExchangePlan:
                 self.thresholds.append((event, scheduled.value))
                 self.threshold_checks.append((self.buffers[kind], i, kind == REAL, condition.operator,
                                               float(condition.threshold)))
+
+
+class ExternalSamples:
+    """The external tables and signals sampled on a window of communication points.
+
+    The C loop reads the values at point ``k`` from ``arrays[i][k - base]`` and sets the external
+    inputs at the points whose ``changes[k - base]`` flag is set: where any value differs from the
+    previous point's (always at ``t_0``; with a callable input, which Python evaluates per point, at
+    every point), since an FMU holds its inputs between two set calls. :meth:`load` samples the next
+    window when the run reaches it, so memory does not grow with the run's length.
+
+    Args:
+        entries: ``(values array, index, external input, kind, hold)`` per table or signal, where
+            ``values[index]`` is the element the set call sends and ``hold`` marks a discrete Real
+            input (its table is held, not interpolated).
+        every_point: a callable input exists (the inputs are set at every point).
+        grid: the run's communication points.
+        window: points per window (default :data:`SAMPLE_WINDOW`; at least 2, so that a window
+            always spans one grid step).
+    """
+
+    def __init__(self, entries: Sequence[tuple[Any, int, Any, str, bool]], every_point: bool, grid: TimeGrid,
+                 window: int | None = None) -> None:
+        self.entries = list(entries)
+        self.every_point = every_point
+        self.grid = grid
+        self.length = max(2, min(int(window or SAMPLE_WINDOW), grid.n_steps + 1))
+        self.arrays = [np.zeros(self.length, dtype=np.float64 if kind == REAL else np.intc)
+                       for _v, _j, _e, kind, _h in self.entries]
+        self.changes = np.zeros(self.length, dtype=np.uint8)
+        self.base = self.end = 0
+
+    def load(self, k: int) -> None:
+        """Sample the window that starts at point ``k`` (or ends at the last point ``n``, if the
+        run is that close to its end), with the change flags; sets :attr:`base` and :attr:`end`."""
+        n = self.grid.n_steps
+        base = max(0, min(k, n + 1 - self.length))
+        first = max(base - 1, 0)  # one point before the window: the change flag at its first point
+        points = np.arange(first, base + self.length, dtype=np.float64)
+        times = self.grid.start + points * self.grid.step  # as TimeGrid.times computes them
+        changed = np.zeros(self.length, dtype=bool)
+        for array, (_values, _j, external, kind, hold) in zip(self.arrays, self.entries):
+            sampled = np.asarray(external.sample(times, kind, hold=hold), dtype=array.dtype)
+            current = sampled[base - first:]
+            previous = sampled[:-1] if base > 0 else np.concatenate((sampled[:1], sampled[:-1]))
+            changed |= current != previous
+            array[:] = current
+        if self.every_point:
+            changed[:] = True
+        if base == 0:
+            changed[0] = True
+        self.changes[:] = changed
+        self.base, self.end = base, base + self.length

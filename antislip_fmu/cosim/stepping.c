@@ -76,11 +76,12 @@ typedef struct {
     int fired;       /* set to 1 by the point where it fired; the caller clears it */
 } ks_threshold;
 
-/* An external input sampled on the grid: target = table[k] before the external sets at point k. */
+/* An external input sampled on a window of the grid: target = table[k - table_base] before the
+ * external sets at point k. */
 typedef struct {
     void *target;
     int is_real;
-    const void *table;  /* n_steps + 1 doubles or ints */
+    const void *table;  /* doubles or ints, one per point of the window */
 } ks_external;
 
 /* Everything a run's loop needs; filled by the caller, read here (except the counters). */
@@ -91,7 +92,8 @@ typedef struct {
     size_t n_externals;
     const ks_op *external_sets;        /* the fmi2SetXxx calls of the external inputs */
     size_t n_external_sets;
-    const unsigned char *external_changes;  /* n_steps + 1 flags: set the external inputs at k */
+    const unsigned char *external_changes;  /* per point of the window: set the external inputs at k */
+    long table_base;       /* communication point of the window's first entry */
     const ks_stepper *steppers;
     size_t n_steppers;
     const ks_column *columns;
@@ -176,9 +178,9 @@ static int set_externals(ks_kernel *kernel, long k, ks_outcome *out)
     for (size_t i = 0; i < kernel->n_externals; ++i) {
         const ks_external *e = &kernel->externals[i];
         if (e->is_real)
-            *(double *)e->target = ((const double *)e->table)[k];
+            *(double *)e->target = ((const double *)e->table)[k - kernel->table_base];
         else
-            *(int *)e->target = ((const int *)e->table)[k];
+            *(int *)e->target = ((const int *)e->table)[k - kernel->table_base];
     }
     return run_ops(kernel, kernel->external_sets, kernel->n_external_sets, out);
 }
@@ -206,8 +208,8 @@ static int thresholds_fire(ks_kernel *kernel)
 }
 
 /*
- * Run the communication points k_begin .. k_end - 1. At each point k: the external inputs if they
- * change at k (k >= 1; at t_0 the caller sets them with ks_set_externals), the exchange, the row
+ * Run the communication points k_begin .. k_end - 1 (all within the external inputs' window and the
+ * record buffer). At each point k: the external inputs if they change at k (k >= 1; at t_0 the caller sets them with ks_set_externals), the exchange, the row
  * (rows[k - row_base]), the thresholds (if one fires: return KS_THRESHOLD at k before its doStep),
  * then fmi2DoStep(t_k, h) of every FMU, except at the last point n_steps. With `from_step`, the
  * first point starts at its doStep (its exchange and row were done by the call that stopped there).
@@ -218,7 +220,7 @@ void ks_run(ks_kernel *kernel, long k_begin, long k_end, int from_step, ks_outco
     for (long k = k_begin; k < k_end; ++k) {
         out->k = k;
         if (!(from_step && k == k_begin)) {
-            if (k > 0 && kernel->external_changes != NULL && kernel->external_changes[k]
+            if (k > 0 && kernel->external_changes != NULL && kernel->external_changes[k - kernel->table_base]
                     && set_externals(kernel, k, out))
                 return;
             if (run_ops(kernel, kernel->exchange, kernel->n_exchange, out))
