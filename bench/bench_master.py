@@ -7,7 +7,8 @@ Baselines (same FMU binaries, same process):
   bare doStep       a loop doing nothing but the 3 ``fmi2DoStep`` calls per step
   hand-written      the minimal straight-line loop with exactly the master's FMI calls
                     (3 ``fmi2GetReal``, 2 ``fmi2SetReal``, 3 ``fmi2DoStep``) and the same row copy,
-                    no status checks -- the floor for any Python master with these calls
+                    no status checks -- the floor for a master that makes these calls from Python
+                    (this master makes them from C: its stepping loop is antislip_fmu/cosim/stepping.c)
   fmpy.simulate_fmu fmpy's own CS loop on the single Integrator FMU, against the master running
                     that single FMU (1 ``fmi2GetReal`` + 1 ``fmi2DoStep`` per step for both)
 
