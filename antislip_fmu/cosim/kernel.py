@@ -29,7 +29,7 @@ from ctypes import (
     addressof,
     c_double,
     c_int,
-    c_long,
+    c_longlong,
     c_size_t,
     c_ubyte,
     c_uint,
@@ -80,18 +80,18 @@ class _Kernel(Structure):
     _fields_ = [("exchange", POINTER(_Op)), ("n_exchange", c_size_t),
                 ("externals", POINTER(_External)), ("n_externals", c_size_t),
                 ("external_sets", POINTER(_Op)), ("n_external_sets", c_size_t),
-                ("external_changes", POINTER(c_ubyte)), ("table_base", c_long),
+                ("external_changes", POINTER(c_ubyte)), ("table_base", c_longlong),
                 ("steppers", POINTER(_Stepper)), ("n_steppers", c_size_t),
                 ("columns", POINTER(_Column)), ("n_columns", c_size_t),
                 ("thresholds", POINTER(_Threshold)), ("n_thresholds", c_size_t),
-                ("rows", POINTER(c_double)), ("row_width", c_size_t), ("row_base", c_long),
-                ("start", c_double), ("step", c_double), ("n_steps", c_long),
-                ("profile", c_int), ("site_seconds", POINTER(c_double)), ("site_calls", POINTER(c_long)),
-                ("site_warnings", POINTER(c_long))]
+                ("rows", POINTER(c_double)), ("row_width", c_size_t), ("row_base", c_longlong),
+                ("start", c_double), ("step", c_double), ("n_steps", c_longlong),
+                ("profile", c_int), ("site_seconds", POINTER(c_double)), ("site_calls", POINTER(c_longlong)),
+                ("site_warnings", POINTER(c_longlong))]
 
 
 class _Outcome(Structure):
-    _fields_ = [("reason", c_int), ("k", c_long), ("site", c_int), ("status", c_int)]
+    _fields_ = [("reason", c_int), ("k", c_longlong), ("site", c_int), ("status", c_int)]
 
 
 def _load() -> Any:
@@ -110,10 +110,10 @@ def _load() -> Any:
         raise ConfigurationError(f"antislip_fmu.cosim._stepping does not match its mirror (structure sizes "
                                  f"{list(sizes)} against {expected}): reinstall the package")
     kernel, outcome = POINTER(_Kernel), POINTER(_Outcome)
-    return {"run": PYFUNCTYPE(None, kernel, c_long, c_long, c_int, outcome)(_stepping.run),
+    return {"run": PYFUNCTYPE(None, kernel, c_longlong, c_longlong, c_int, outcome)(_stepping.run),
             "exchange": PYFUNCTYPE(None, kernel, POINTER(_Op), c_size_t, outcome)(_stepping.exchange),
-            "set_externals": PYFUNCTYPE(None, kernel, c_long, outcome)(_stepping.set_externals),
-            "timer_overhead": PYFUNCTYPE(c_double, c_long)(_stepping.timer_overhead)}
+            "set_externals": PYFUNCTYPE(None, kernel, c_longlong, outcome)(_stepping.set_externals),
+            "timer_overhead": PYFUNCTYPE(c_double, c_longlong)(_stepping.timer_overhead)}
 
 
 _FUNCTIONS: dict[str, Any] | None = None
@@ -215,8 +215,8 @@ class SteppingKernel:
         self.sites = tuple(sites)
         count = max(len(self.sites), 1)
         self.site_seconds = (c_double * count)()
-        self.site_calls = (c_long * count)()
-        self.site_warnings = (c_long * count)()
+        self.site_calls = (c_longlong * count)()
+        self.site_warnings = (c_longlong * count)()
         self._exchange = _ops(exchange)
         self._external_sets = _ops(external_sets)
         self._steppers = (_Stepper * max(len(steppers), 1))()
@@ -252,8 +252,8 @@ class SteppingKernel:
         kernel.start, kernel.step, kernel.n_steps = grid.start, grid.step, grid.n_steps
         kernel.profile = int(bool(profile))
         kernel.site_seconds = cast(self.site_seconds, POINTER(c_double))
-        kernel.site_calls = cast(self.site_calls, POINTER(c_long))
-        kernel.site_warnings = cast(self.site_warnings, POINTER(c_long))
+        kernel.site_calls = cast(self.site_calls, POINTER(c_longlong))
+        kernel.site_warnings = cast(self.site_warnings, POINTER(c_longlong))
         self.outcome = _Outcome()
 
     @property

@@ -22,7 +22,11 @@
 #include <Python.h>
 
 #include <stddef.h>
+#ifdef _WIN32
+#include <windows.h>
+#else
 #include <time.h>
+#endif
 
 /* fmi2SetReal/GetReal/... and fmi2DoStep, as untyped as the FMI headers allow. */
 typedef int (*values_function)(void *component, const unsigned int *value_references, size_t count,
@@ -93,7 +97,7 @@ typedef struct {
     const ks_op *external_sets;        /* the fmi2SetXxx calls of the external inputs */
     size_t n_external_sets;
     const unsigned char *external_changes;  /* per point of the window: set the external inputs at k */
-    long table_base;       /* communication point of the window's first entry */
+    long long table_base;       /* communication point of the window's first entry */
     const ks_stepper *steppers;
     size_t n_steppers;
     const ks_column *columns;
@@ -102,29 +106,37 @@ typedef struct {
     size_t n_thresholds;
     double *rows;          /* the record buffer, row_width doubles per row */
     size_t row_width;
-    long row_base;         /* communication point of rows[0] */
+    long long row_base;         /* communication point of rows[0] */
     double start;          /* t_0 [s] */
     double step;           /* h [s] */
-    long n_steps;
+    long long n_steps;
     int profile;           /* time every FMI call into site_seconds and site_calls */
     double *site_seconds;  /* per call site */
-    long *site_calls;      /* per call site */
-    long *site_warnings;   /* per call site: fmi2Warning statuses */
+    long long *site_calls;      /* per call site */
+    long long *site_warnings;   /* per call site: fmi2Warning statuses */
 } ks_kernel;
 
 /* How ks_run, ks_exchange or ks_set_externals ended. */
 typedef struct {
     int reason;  /* KS_DONE, KS_THRESHOLD or KS_FAILED */
-    long k;      /* KS_DONE: the next point to run; otherwise the point where it stopped */
+    long long k; /* KS_DONE: the next point to run; otherwise the point where it stopped */
     int site;    /* KS_FAILED: the call site */
     int status;  /* KS_FAILED: the fmi2Status returned */
 } ks_outcome;
 
+/* A monotonic clock [s] for the profile. */
 static double now_seconds(void)
 {
+#ifdef _WIN32
+    LARGE_INTEGER count, frequency;
+    QueryPerformanceCounter(&count);
+    QueryPerformanceFrequency(&frequency);
+    return (double)count.QuadPart / (double)frequency.QuadPart;
+#else
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+#endif
 }
 
 /* Count a warning and pass on; record any worse status in `out` and return it. */
@@ -173,7 +185,7 @@ static double value_at(const void *source, int is_real)
 }
 
 /* Copy the external inputs' values at point k from their tables, then set them. */
-static int set_externals(ks_kernel *kernel, long k, ks_outcome *out)
+static int set_externals(ks_kernel *kernel, long long k, ks_outcome *out)
 {
     for (size_t i = 0; i < kernel->n_externals; ++i) {
         const ks_external *e = &kernel->externals[i];
@@ -214,10 +226,10 @@ static int thresholds_fire(ks_kernel *kernel)
  * then fmi2DoStep(t_k, h) of every FMU, except at the last point n_steps. With `from_step`, the
  * first point starts at its doStep (its exchange and row were done by the call that stopped there).
  */
-void ks_run(ks_kernel *kernel, long k_begin, long k_end, int from_step, ks_outcome *out)
+void ks_run(ks_kernel *kernel, long long k_begin, long long k_end, int from_step, ks_outcome *out)
 {
     out->reason = KS_DONE;
-    for (long k = k_begin; k < k_end; ++k) {
+    for (long long k = k_begin; k < k_end; ++k) {
         out->k = k;
         if (!(from_step && k == k_begin)) {
             if (k > 0 && kernel->external_changes != NULL && kernel->external_changes[k - kernel->table_base]
@@ -263,7 +275,7 @@ void ks_exchange(ks_kernel *kernel, const ks_op *ops, size_t n, ks_outcome *out)
 }
 
 /* Set the external inputs to their values at point k (used for t_0, in initialization mode). */
-void ks_set_externals(ks_kernel *kernel, long k, ks_outcome *out)
+void ks_set_externals(ks_kernel *kernel, long long k, ks_outcome *out)
 {
     out->reason = KS_DONE;
     out->k = k;
@@ -271,10 +283,10 @@ void ks_set_externals(ks_kernel *kernel, long k, ks_outcome *out)
 }
 
 /* Mean seconds of one empty timed interval (the profile's own cost inside each timed call). */
-double ks_timer_overhead(long repeats)
+double ks_timer_overhead(long long repeats)
 {
     double total = 0.0;
-    for (long i = 0; i < repeats; ++i) {
+    for (long long i = 0; i < repeats; ++i) {
         double started = now_seconds();
         total += now_seconds() - started;
     }
