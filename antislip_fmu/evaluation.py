@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .control.controller import AntiSlipController
-from .control.parameters import ControllerParameters
+from .control.parameters import ControllerParameters, speed_sensor_of
 from .inprocess import pulse_train, run_closed_loop
 from .metrics import compute_metrics
 from .physics.limit import traction_limit
@@ -27,9 +27,6 @@ from .scenario import RoadChange
 SURFACE_CHANGE_ROAD = (RoadChange("ice", at_time=0.6), RoadChange("dry_asphalt", at_distance=1.2))
 #: Initial speed of the braking cases [m/s].
 BRAKING_SPEED = 2.0
-#: Traction-mode settings for the 2000 pulse/rev encoder (docs/controller.md): the wheel-speed observer
-#: at 300 rad/s, a higher gain, and a dead band against its quantisation noise in the peak seeking.
-ENCODER_TUNING = (("w_observer", 300.0), ("K_slip", 4.0), ("seek_deadband", 0.003))
 #: Identification phase before a run: 0.3 V pulses on dry asphalt (grip), 1 s on, 1.5 s off, 3 times [s].
 IDENTIFICATION_TIME = 7.5
 
@@ -43,7 +40,8 @@ class Case:
         u_r: constant command [V]; negative: braking from :data:`BRAKING_SPEED`.
         mode: controller mode (``open_loop``, ``adaptive``, ``traction``, ...).
         M: true vehicle mass [kg] (the controller's guess M0 stays nominal).
-        encoder_ppr: 0 for the paper's noisy speed signal, else an encoder without noise [pulse/rev].
+        encoder_ppr: 0 for the paper's noisy speed signal, else an encoder without noise [pulse/rev]; the
+            controller's ``speed_sensor`` follows it unless ``controller`` sets it.
         identify: run :data:`IDENTIFICATION_TIME` of grip pulses on dry asphalt first (mass identified).
         stop_time: duration of the evaluated run [s].
         controller: further controller parameter overrides.
@@ -76,6 +74,7 @@ class Case:
         """The controller of the run."""
         values = dict(self.controller)
         values["mode"] = self.mode
+        values.setdefault("speed_sensor", speed_sensor_of(self.encoder_ppr))
         if self.u_r < 0.0:
             values.setdefault("v0", BRAKING_SPEED)
         return ControllerParameters(**values)

@@ -55,12 +55,14 @@ the run is prepared (:mod:`antislip_fmu.preparation`), with the same kind of mes
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from pathlib import Path
 from typing import Any, Mapping
 
 from .commands import COMMAND_TYPES, Command, command_fields
+from .control.parameters import speed_sensor_of
 from .cosim.config import ALGORITHMS
 from .cosim.events import ThresholdEvent, TimedEvent
 from .cosim.references import INSTANCE_NAME, parse_condition, parse_reference
@@ -124,6 +126,19 @@ def check_model_parameters(scenario: Scenario, instance: Instance, model: str) -
     except ParameterError as exc:
         where = "scenario.step_size" if "communication step" in str(exc) else instance.name
         raise scenario.fail(where, str(exc)) from None
+
+
+def _sensor_follows_plant(instances: tuple[Instance, ...]) -> tuple[Instance, ...]:
+    """The AntiSlip pair: unless the scenario sets the project controller's ``speed_sensor``, it follows the
+    plant's ``encoder_ppr`` (an encoder selects the controller's encoder tuning), so the sensor is
+    stated once. A wrong ``encoder_ppr`` is left for the parameter check to report."""
+    plant, controller = (next(i for i in instances if i.name == name) for name in ("plant", "controller"))
+    ppr = plant.parameters.get("encoder_ppr", 0)
+    if (controller.fmu is not None or "speed_sensor" in controller.parameters or isinstance(ppr, bool)
+            or not isinstance(ppr, int) or speed_sensor_of(ppr) == "speed_signal"):
+        return instances
+    parameters = dict(controller.parameters, speed_sensor=speed_sensor_of(ppr))
+    return tuple(dataclasses.replace(i, parameters=parameters) if i is controller else i for i in instances)
 
 
 def _type_name(value: Any) -> str:
@@ -216,6 +231,8 @@ class _Reader:
         instances = tuple(Instance(i.name, i.fmu, i.model, self.parameters(doc.get(i.name, {}), i.name))
                           for i in instances)
         pair = names == tuple(DEFAULT_INSTANCES)
+        if pair:
+            instances = _sensor_follows_plant(instances)
         command, target = self.command(doc.get("command"), names, pair)
         scenario = Scenario(
             name=self.string(head.get("name", default_name), "scenario.name"),

@@ -20,7 +20,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from antislip_fmu.evaluation import ENCODER_TUNING, Case, run_case  # noqa: E402
+from antislip_fmu.evaluation import Case, run_case  # noqa: E402
 
 SURFACES = ("paper_snow", "dry_asphalt", "wet_asphalt", "snow", "ice", "surface_change")
 MODES = (("open_loop", "open loop"), ("adaptive", "paper K_fb=1"), ("traction", "traction"))
@@ -42,7 +42,7 @@ def variant_cases() -> list[Case]:
     cases = []
     for s in SURFACES[:-1]:
         for u in (0.3, 1.0):
-            cases += [Case(s, u, "traction", encoder_ppr=2000, controller=ENCODER_TUNING),
+            cases += [Case(s, u, "traction", encoder_ppr=2000),
                       Case(s, u, "open_loop", encoder_ppr=2000), Case(s, u, "adaptive", encoder_ppr=2000)]
     for M in (0.03, 0.09):
         for s in ("paper_snow", "ice"):
@@ -94,7 +94,7 @@ def main(argv=None) -> int:
         m = results[case]
         ol = results[Case(case.surface, case.u_r, "open_loop", M=case.M, encoder_ppr=case.encoder_ppr)]
         paper = results.get(Case(case.surface, case.u_r, "adaptive", M=case.M, encoder_ppr=case.encoder_ppr))
-        what = (f"encoder {case.encoder_ppr} ppr, encoder tuning" if case.encoder_ppr else
+        what = (f"encoder {case.encoder_ppr} ppr, speed_sensor = encoder" if case.encoder_ppr else
                 f"M = {case.M:g} kg, " + ("identified first" if case.identify else "M0 = 0.06 kg"))
         print(_row([what, case.surface, f"{case.u_r:g}",
                     f"{m['distance_vs_limit']:.1f} % / {m['peak_slip_after_0.1s']:.3f}",

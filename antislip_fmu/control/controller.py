@@ -218,7 +218,9 @@ class AntiSlipController:
         self._g0 = g0_coefficients(p.T1, T)
         self._g1 = g1_coefficients(p.T1, T)
         self._feedback = 0.0 if p.mode in ("open_loop", "traction") else p.K_fb
-        self._traction = TractionRegulator(p) if p.mode == "traction" else None
+        tuned = p.for_sensor()  # w_observer, K_slip, seek_deadband for the speed sensor
+        self._w_observer = tuned.w_observer
+        self._traction = TractionRegulator(tuned) if p.mode == "traction" else None
         self._estimate = p.mode != "fixed"
         self._paper = p.slip_model == "paper"
         self._n_pre = int(math.ceil(4.0 * p.T1 / T - TIME_TOLERANCE))
@@ -270,6 +272,8 @@ class AntiSlipController:
         self._f1 = self._x = 0.0  # low-passed inputs of the previous sample
         self._v = p.v0  # v_hat of the previous sample [m/s]
         self._F_hold = 0.0  # estimated tyre force held while the wheel stands still [N]
+        self._impulse = 0.0  # traction mode: impulse of the estimated tyre force since rest [N s]
+        self._impulse_known = not p.v0  # the impulse is the body's momentum (it started at rest)
         self.J_hat = p.J0
         self.M_hat = p.M0
         self.B_hat = p.B0
@@ -284,13 +288,14 @@ class AntiSlipController:
         self._buffer = [None] * n
         self._index = 0
         self._sample = self._outputs = None  # of the current inputs and state, computed when asked for
-        self._speed_observer = (WheelSpeedObserver(p.w_observer, p.T, p.J0, p.B0, p.Kt, p.v0 / p.r)
-                                if p.w_observer > 0.0 else None)
+        self._speed_observer = (WheelSpeedObserver(self._w_observer, p.T, p.J0, p.B0, p.Kt, p.v0 / p.r)
+                                if self._w_observer > 0.0 else None)
         self.k = 0  # samples advanced since reset
 
     def _wheel_speed(self, w: float) -> float:
         """The wheel speed the controller works with [rad/s]: the measured ``w``, or with
-        ``w_observer > 0`` the speed observer's estimate from it (:mod:`.speed_observer`)."""
+        ``w_observer > 0`` (also set by ``speed_sensor = "encoder"``) the speed observer's estimate from it
+        (:mod:`.speed_observer`)."""
         return w if self._speed_observer is None else self._speed_observer.estimate(w)
 
     @property
@@ -435,6 +440,9 @@ class AntiSlipController:
         p = self.params
         if self._traction is not None:
             self._traction.advance(u_r, target, p.r * w, F, limiting)
+            self._impulse += p.T * (F - p.C * self._v)
+            if self._traction.premise_failed or (u_r > 0.0 and F < 0.0 and f1 < 0.0):
+                self._bound_mass(u_r, v_wf)
         # observer, Coulomb lag, force low-passes, body momenta, lag-matched wheel speed
         self._obs.advance(i, w, q1, q2)
         self._c_y, self._c_x = c, x_c
@@ -442,7 +450,8 @@ class AntiSlipController:
             self._F_hold = F
         elif v_raw == 0.0:
             # the vehicle has stopped: forget the impulse history
-            self._F_hold = f1_raw = x_raw = f1 = x = p1 = px = 0.0
+            self._F_hold = f1_raw = x_raw = f1 = x = p1 = px = self._impulse = 0.0
+            self._impulse_known = True
         self._lag_f.advance(f1_raw, f1)
         self._lag_x.advance(x_raw, x)
         self._f1, self._x, self._p1, self._px, self._v = f1, x, p1, px, v_raw
@@ -456,6 +465,21 @@ class AntiSlipController:
         if not self._estimate:
             return
         self._estimation_step(w, slip_det, F, f1, (tau_a, w_a, w_a_dot, s_a, tau))
+
+    def _bound_mass(self, u_r: float, v_wf: float) -> None:
+        """Traction mode: the tyre grips or brakes while the command drives, so the body is at least as
+        fast as the wheel, and the mass at most the impulse of the estimated tyre force since rest
+        over the equally lagged wheel speed ``v_wf`` [m/s] (both independent of the mass):
+        ``M_hat <= impulse / v_wf``. Where the bound does not apply the regulator passes the command on.
+        """
+        p = self.params
+        regulator = self._traction
+        failed, regulator.premise_failed = regulator.premise_failed, False
+        if u_r > 0.0:
+            if self._impulse_known and v_wf > p.slip_speed_min and self._impulse > 0.0:
+                self.M_hat = min(max(self._impulse / v_wf, p.M_min), self.M_hat)
+        elif failed:
+            regulator.release()
 
     def _estimation_step(self, w: float, slip_det: float, F: float, f1: float, data: tuple) -> None:
         """Slip detection, model selection through the delay line, RLS updates and the derived estimates."""

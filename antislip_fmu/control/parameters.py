@@ -8,6 +8,7 @@ bounds).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from ..errors import ParameterError
@@ -23,6 +24,26 @@ MODES = ("open_loop", "fixed", "adaptive", "traction")
 
 #: Slip-phase estimation models: eq. (24) as printed, or the variant that converges (docs/estimation.md).
 SLIP_MODELS = ("friction_offset", "paper")
+
+
+#: The wheel-speed signals the controller can be fed (``speed_sensor``): the paper's speed signal with
+#: Gaussian noise, or a pulse counter (an encoder without noise).
+SPEED_SENSORS = ("speed_signal", "encoder")
+
+#: Tuning each speed sensor needs, in place of the defaults: a 2000 pulse/rev encoder read every 1 ms
+#: resolves 0.094 m/s of wheel speed, more than the slip velocity at the friction peak of a slow vehicle,
+#: so it is read through the wheel-speed observer (300 rad/s) with a higher slip gain and a dead band
+#: against the observer's quantisation noise in the peak seeking (docs/controller.md).
+SENSOR_TUNING = {
+    "speed_signal": {},
+    "encoder": {"w_observer": 300.0, "K_slip": 4.0, "seek_deadband": 0.003},
+}
+
+
+def speed_sensor_of(encoder_ppr: int) -> str:
+    """The ``speed_sensor`` matching a plant whose measured speed has ``encoder_ppr`` pulses per
+    revolution (0: no quantisation, the paper's speed signal)."""
+    return "encoder" if encoder_ppr > 0 else "speed_signal"
 
 
 @dataclass
@@ -67,6 +88,9 @@ class ControllerParameters:
     new_road_ratio: float = parameter(0.7, "1", "traction mode: after the fast seeking, a drop of the mean tyre "
                                       "force below this fraction of the episode's largest restarts the fast "
                                       "seeking (a road with less grip)", "fraction")
+    grip_ratio: float = parameter(0.7, "1", "traction mode: during the first fast seeking of an episode, a tyre force "
+                                  "below this fraction of the episode's largest means cutting torque lost grip "
+                                  "(the mass estimate is then re-anchored)", "fraction")
     release_ratio: float = parameter(0.3, "1", "traction mode: pass the command on when the tyre force falls "
                                      "below this fraction of the episode's largest (until the command changes direction)", "fraction")
     # initial guesses
@@ -74,8 +98,12 @@ class ControllerParameters:
     B0: float = parameter(TABLE_I.B, "N.m.s/rad", "viscous friction B (used by the observer, initial guess)",
                           "nonnegative")
     M0: float = parameter(TABLE_I.M, "kg", "initial guess of the vehicle mass M", "positive")
+    speed_sensor: str = parameter("speed_signal", "", "the wheel-speed signal fed in w: speed_signal (the paper's, "
+                                  "with noise) or encoder (a pulse counter); encoder sets w_observer = 300, "
+                                  "K_slip = 4 and seek_deadband = 0.003 where these are left at their defaults",
+                                  SPEED_SENSORS)
     w_observer: float = parameter(0.0, "rad/s", "bandwidth of the wheel-speed observer that replaces the measured "
-                                  "speed (0: the measured speed is used; e.g. 300 for an encoder)", "nonnegative")
+                                  "speed (0: the measured speed is used)", "nonnegative")
     v0: float = parameter(0.0, "m/s", "initial vehicle speed, the wheel rolling with it (0: at rest)", "finite")
     # known constants
     Kt: float = parameter(TABLE_I.Kt, "N.m/A", "torque constant of the motor", "positive")
@@ -132,6 +160,14 @@ class ControllerParameters:
             raise ParameterError(f"controller parameter seek_fast_steps = {self.seek_fast_steps!r} must be an integer")
         if int(self.noslip_samples) != self.noslip_samples:
             raise ParameterError(f"controller parameter noslip_samples = {self.noslip_samples!r} must be an integer")
+
+    def for_sensor(self) -> "ControllerParameters":
+        """These parameters with the tuning of :data:`SENSOR_TUNING` for ``speed_sensor`` in place of
+        every default it names (a value set explicitly is kept)."""
+        fields = {f.name: f for f in dataclasses.fields(self)}
+        changes = {name: value for name, value in SENSOR_TUNING[self.speed_sensor].items()
+                   if getattr(self, name) == fields[name].default}
+        return dataclasses.replace(self, **changes) if changes else self
 
     def samples_per_step(self, step_size: float) -> int:
         """How many sampling periods ``T`` make one communication step ``step_size`` [s].

@@ -65,6 +65,8 @@ class TractionRegulator:
         self.p = p
         self._lead = p.T2 + p.T3
         self._ki = p.K_slip * p.T / p.Ti_slip
+        self._lag_samples = int(round(2.0 * self._lead / p.T))  # the force estimate has risen by then
+        self._smooth_gain = p.T / (p.T + p.T3)  # the force once more through the T3 low-pass, against noise
         self._fast_period = max(2, int(round(p.seek_period / p.T)))
         self._settled_period = max(2, int(round(p.seek_period_settled / p.T)))
         self.reset()
@@ -78,6 +80,7 @@ class TractionRegulator:
         self._count = 0
         self._sum = 0.0
         self.released = False  # the command is passed on until it changes direction
+        self.premise_failed = False  # set when cutting torque lost grip; the owner reacts (see advance)
         self._reset_episode()
 
     def command(self, u_r: float, v_w: float, v_hat: float, F_hat: float, M_hat: float) -> tuple[float, float, bool]:
@@ -133,8 +136,16 @@ class TractionRegulator:
             self._count, self._sum, self._braking_run = 0, 0.0, 0
             return
         self._braking_run = self._braking_run + 1 if s * F_hat < 0.0 else 0
+        self._f_smooth += self._smooth_gain * (s * F_hat - self._f_smooth)
+        force = self._f_smooth
+        if force > self._f_peak:
+            self._f_peak = force
+        self._limited += 1
+        if self._probing and self._limited > self._lag_samples and force < self.p.grip_ratio * self._f_peak:
+            self._premise_false(magnitude)
+            return
         if self._braking_run >= self._period // 4:  # the tyre brakes against the command
-            self._release(magnitude)
+            self._premise_false(magnitude)
             return
         mean = self._window(s * F_hat)
         if mean is None:
@@ -143,17 +154,24 @@ class TractionRegulator:
             self._f_max = mean
         elif self._steps < self.p.seek_fast_steps:
             if mean < self.p.release_ratio * self._f_max:
-                self._release(magnitude)  # early in the episode: cutting torque loses grip, the premise is false
+                self._premise_false(magnitude)  # early in the episode: cutting torque loses grip
                 return
         elif mean < self.p.new_road_ratio * self._f_max:
             # later: a road with less grip; seek its peak from this level, fast again
             self._f_max, self._steps, self._period = mean, 0, self._fast_period
         self._seek(mean)
 
-    def _release(self, magnitude: float) -> None:
-        """Pass the command (of size ``magnitude`` [V]) on until it changes direction."""
-        self.released = True
+    def _premise_false(self, magnitude: float) -> None:
+        """Cutting torque lost grip: restart at the command (of size ``magnitude`` [V]) and flag it in
+        :attr:`premise_failed`; the owner either corrects its body-speed estimate or calls :meth:`release`."""
+        self.premise_failed = True
         self.u_int = magnitude
+        self._reset_episode()
+
+    def release(self) -> None:
+        """Pass the command on until it changes direction (or returns to zero)."""
+        self.released = True
+        self.premise_failed = False
         self._reset_episode()
 
     def _window(self, force: float) -> float | None:
@@ -179,12 +197,17 @@ class TractionRegulator:
         self._steps += 1
         if self._steps >= p.seek_fast_steps:  # near the peak: average longer against noise
             self._period = self._settled_period
+            self._probing = False
 
     def _reset_episode(self) -> None:
         """Forget the force history of the last limiting episode; the seeking starts fast again."""
         self._period = self._fast_period
         self._steps = 0
         self._f_max = 0.0
+        self._f_peak = 0.0
+        self._f_smooth = 0.0
+        self._limited = 0
+        self._probing = True
         self._braking_run = 0
         self._count, self._sum = 0, 0.0
         self._last_mean = None
