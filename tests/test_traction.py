@@ -10,7 +10,7 @@ import pytest
 from antislip_fmu.control.parameters import ControllerParameters
 from antislip_fmu.control.traction import TractionRegulator
 from antislip_fmu.control.speed_observer import WheelSpeedObserver
-from antislip_fmu.evaluation import ENCODER_TUNING, Case, run_case
+from antislip_fmu.evaluation import Case, run_case
 from antislip_fmu.physics.limit import traction_limit
 from antislip_fmu.physics.plant import Plant, PlantParameters
 
@@ -84,13 +84,38 @@ def test_traction_mode_reaches_97_percent_of_the_limit(surface, u_r):
 
 @pytest.mark.parametrize("u_r", [0.3, 1.0])
 @pytest.mark.parametrize("surface", SURFACES)
-def test_with_the_encoder_and_the_speed_observer_95_percent(surface, u_r):
-    """2000 pulse/rev encoder instead of the noisy speed, with the encoder tuning: >= 95 % of the limit,
-    and at 1 V still slip <= 0.3 after 0.1 s."""
-    m = run_case(Case(surface, u_r, "traction", encoder_ppr=2000, controller=ENCODER_TUNING))
+def test_with_the_encoder_and_speed_sensor_encoder_95_percent(surface, u_r):
+    """2000 pulse/rev encoder instead of the noisy speed, the controller told so by the one setting
+    ``speed_sensor = "encoder"`` (nothing else): >= 95 % of the limit, and at 1 V still slip <= 0.3
+    after 0.1 s."""
+    m = run_case(Case(surface, u_r, "traction", encoder_ppr=2000, controller=(("speed_sensor", "encoder"),)))
     assert m["distance_vs_limit"] >= 95.0
     if u_r == 1.0:
         assert m["peak_slip_after_0.1s"] <= 0.3
+
+
+def test_speed_sensor_encoder_selects_the_tuning_and_explicit_values_win():
+    """``speed_sensor = "encoder"`` puts the encoder tuning in place of the defaults it names; a value
+    set explicitly stays; the paper's speed signal changes nothing."""
+    from antislip_fmu.control.parameters import SENSOR_TUNING
+
+    tuned = ControllerParameters(speed_sensor="encoder").for_sensor()
+    assert {name: getattr(tuned, name) for name in SENSOR_TUNING["encoder"]} == SENSOR_TUNING["encoder"]
+    assert ControllerParameters(speed_sensor="encoder", K_slip=2.5).for_sensor().K_slip == 2.5
+    assert ControllerParameters().for_sensor() == ControllerParameters()
+
+
+def test_a_scenario_with_the_plants_encoder_gets_the_controllers_encoder_setting():
+    """The shipped encoder scenario states the encoder once (plant.encoder_ppr); the controller's
+    speed_sensor follows it, unless the scenario sets it; a plant without an encoder adds nothing."""
+    from antislip_fmu.demo import SCENARIO_DIR
+    from antislip_fmu.scenario import load_scenario
+
+    assert load_scenario(SCENARIO_DIR / "traction_encoder.toml").controller["speed_sensor"] == "encoder"
+    base = {"scenario": {"stop_time": 1.0, "step_size": 1e-3}, "plant": {"encoder_ppr": 2000}}
+    explicit = load_scenario({**base, "controller": {"speed_sensor": "speed_signal"}})
+    assert explicit.controller == {"speed_sensor": "speed_signal"}
+    assert "speed_sensor" not in load_scenario({"scenario": base["scenario"]}).controller
 
 
 def test_the_speed_observer_resolves_far_below_one_encoder_count():
@@ -207,6 +232,21 @@ def test_traction_scenario_through_the_fmus_equals_the_in_process_loop(built_fmu
     assert metrics["limit_distance"] == pytest.approx(traction_limit(PlantParameters(), lambda _t: 0.3, 2.0).distance)
 
 
+def test_the_encoder_scenario_through_the_fmus_reaches_95_percent(built_fmus, tmp_path):
+    """The user's path: the shipped encoder scenario (the plant's encoder stated once) through the two
+    FMUs and the master reaches >= 95 % of the limit in its metrics.json, slip <= 0.3 after 0.1 s."""
+    import json
+
+    from antislip_fmu.demo import SCENARIO_DIR
+    from antislip_fmu.runner import run_scenario, write_run
+
+    result = run_scenario(SCENARIO_DIR / "traction_encoder.toml", fmu_dir=built_fmus["AntiSlipPlant"].parent)
+    write_run(result, tmp_path, figures=False)
+    metrics = json.loads((tmp_path / "metrics.json").read_text())["metrics"]
+    assert metrics["distance_vs_limit"] >= 95.0
+    assert metrics["peak_slip_after_0.1s"] <= 0.3
+
+
 def test_road_changes_leave_the_callers_parameters_alone():
     """The in-process loop applies the road to its own copy of the plant parameters, so the limit
     computed afterwards from the same object starts on the right surface (a bug found by comparing
@@ -237,12 +277,29 @@ def test_a_road_with_less_grip_later_in_an_episode_is_followed_not_released():
     assert np.min(res["controller.u"][late]) < 0.5  # still regulating on ice
 
 
-@pytest.mark.parametrize("surface, u_r", [("paper_snow", 1.0), ("ice", 0.3)])
-def test_a_wrong_mass_guess_fails_gracefully(surface, u_r):
+#: Largest shortfall against open loop of the light vehicle without identification [points of % of
+#: the limit]: at 0.3 V a first cut of about 30 ms is needed to find out (docs/results.md: 1.6 and 2.6).
+LIGHT_SHORTFALL = {0.3: 3.0, 1.0: 0.0}
+
+
+@pytest.mark.parametrize("surface, u_r", [("paper_snow", 0.3), ("paper_snow", 1.0), ("ice", 0.3), ("ice", 1.0)])
+def test_a_light_vehicle_without_identification_is_not_worse_than_open_loop(surface, u_r):
     """Light vehicle (M = 0.03 kg) with the nominal guess M0 = 0.06 kg: v_hat runs low and the mode
-    first believes the wheel spins; the release passes the command on, so it ends within 8 points
-    of open loop and far above the paper's controller (docs/results.md: not fully "never worse")."""
-    traction = run_case(Case(surface, u_r, "traction", M=0.03))["distance_vs_limit"]
+    first believes the wheel spins. The first cut loses tyre force, which shows the tyre grips; the
+    mass is lowered to what the tyre impulse allows (at most the true mass, 2 % tolerance for the
+    lags), and the mode goes on regulating: at 1 V at least open loop, at 0.3 V within
+    LIGHT_SHORTFALL of it; far above the paper's controller in every case."""
+    traction = run_case(Case(surface, u_r, "traction", M=0.03))
     open_loop = run_case(Case(surface, u_r, "open_loop", M=0.03))["distance_vs_limit"]
     paper = run_case(Case(surface, u_r, "adaptive", M=0.03))["distance_vs_limit"]
-    assert open_loop - 8.0 <= traction and traction > paper + 30.0
+    assert traction["distance_vs_limit"] >= open_loop - LIGHT_SHORTFALL[u_r]
+    assert traction["distance_vs_limit"] > paper + 30.0
+    assert 0.02 <= traction["final_M_hat"] <= 0.03 * 1.02
+
+
+@pytest.mark.parametrize("surface, u_r", [("paper_snow", 0.3), ("paper_snow", 1.0), ("ice", 0.3), ("ice", 1.0)])
+def test_a_heavier_vehicle_without_identification_is_not_worse_than_open_loop(surface, u_r):
+    """Heavy vehicle (M = 0.09 kg, M0 = 0.06 kg): v_hat runs high, the wheel slips more than the target
+    but the mode still covers at least the open loop's distance."""
+    traction = run_case(Case(surface, u_r, "traction", M=0.09))["distance_vs_limit"]
+    assert traction >= run_case(Case(surface, u_r, "open_loop", M=0.09))["distance_vs_limit"]

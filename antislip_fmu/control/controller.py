@@ -440,7 +440,8 @@ class AntiSlipController:
         p = self.params
         if self._traction is not None:
             self._traction.advance(u_r, target, p.r * w, F, limiting)
-            self._impulse += p.T * (F - p.C * self._v)
+            self._impulse += p.T * (F - p.C * self._v)  # the body's momentum M v, whatever M is [N s]
+            # evidence that the body is not slower than the wheel: a lost grip, or tyre and motor braking
             if self._traction.premise_failed or (u_r > 0.0 and F < 0.0 and f1 < 0.0):
                 self._bound_mass(u_r, v_wf)
         # observer, Coulomb lag, force low-passes, body momenta, lag-matched wheel speed
@@ -467,10 +468,12 @@ class AntiSlipController:
         self._estimation_step(w, slip_det, F, f1, (tau_a, w_a, w_a_dot, s_a, tau))
 
     def _bound_mass(self, u_r: float, v_wf: float) -> None:
-        """Traction mode: the tyre grips or brakes while the command drives, so the body is at least as
-        fast as the wheel, and the mass at most the impulse of the estimated tyre force since rest
-        over the equally lagged wheel speed ``v_wf`` [m/s] (both independent of the mass):
-        ``M_hat <= impulse / v_wf``. Where the bound does not apply the regulator passes the command on.
+        """Traction mode: the tyre grips (cutting torque lost force) or brakes although the command
+        drives, so the body is at least as fast as the wheel. The body's momentum is the impulse of the
+        estimated tyre force since rest (independent of the mass), so the mass is at most that impulse
+        over the equally lagged wheel speed ``v_wf`` [m/s]: ``M_hat`` is lowered to it (not below
+        ``M_min``), which puts ``v_hat`` at ``v_wf``. Braking (the impulse then holds the unknown
+        initial momentum) the regulator passes the command on instead, as before a lost grip.
         """
         p = self.params
         regulator = self._traction

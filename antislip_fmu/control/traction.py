@@ -33,12 +33,17 @@ Law, per sample T, with ``s = sign(u_r)`` (+1 driving, -1 braking):
    ``[slip_target_min, slip_target_max]`` (braking: ``slip_target_max_braking``). The force estimate
    does not depend on the mass, so this finds the slip of the largest force even where ``v_hat`` is
    biased.
-5. Graceful release: if, during the fast seeking at the start of a limiting episode, a period's
-   mean ``s F_hat`` falls below ``release_ratio`` times the largest period mean of the episode, or at
-   any time ``s F_hat`` opposes the command for a quarter period, cutting torque is losing grip
-   instead of gaining it: the premise "the wheel spins" is false (e.g. ``v_hat`` is too low because
-   ``M_hat`` is too large, so the wheel is held slower than the body). The command is then passed on
-   untouched until it changes direction or returns to zero: the mode behaves as open loop from there.
+5. A cut that loses grip: cutting torque is meant to pull a spinning tyre back to its peak, so its
+   force stays up or rises. If instead, during the fast seeking at the start of an episode (after
+   twice the estimator's lag ``T2 + T3``), ``s F_hat`` low-passed once more by ``T3`` falls below
+   ``grip_ratio`` times its largest value of the episode, or a period's mean falls below
+   ``release_ratio`` times the largest period mean, or ``s F_hat`` opposes the command for a quarter
+   period, the tyre was gripping: the premise "the wheel spins" is false (``v_hat`` is too low, e.g.
+   because ``M_hat`` is larger than the vehicle). The regulator restarts at the command and sets
+   :attr:`TractionRegulator.premise_failed`; its owner then corrects the body-speed estimate (the
+   controller lowers ``M_hat`` to the mass the tyre impulse and the wheel speed allow) or, where it
+   cannot (braking), calls :meth:`TractionRegulator.release`: the command is then passed on
+   untouched until it changes direction or returns to zero, as open loop.
    Later in an episode a drop below ``new_road_ratio`` times the largest mean is taken for what it
    then usually is, a road with less grip (the regulator keeps the wheel at its target, so the two
    cannot be told apart by the wheel's motion): the seeking restarts fast from the new force level.
@@ -56,7 +61,7 @@ class TractionRegulator:
     Args:
         p: a :class:`~.parameters.ControllerParameters` (``K_slip`` [V s/m], ``Ti_slip`` [s],
             ``slip_target0`` and its bounds [-], ``seek_step``, ``seek_deadband`` [-], ``seek_period``, ``seek_period_settled`` [s],
-            ``seek_fast_steps``,
+            ``seek_fast_steps``, ``grip_ratio``,
             ``release_ratio``, ``new_road_ratio`` [-], ``u_reverse_max`` [V], ``T``, ``T2``, ``T3`` [s], ``r`` [m],
             ``slip_speed_min`` [m/s]).
     """
