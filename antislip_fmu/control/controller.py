@@ -43,6 +43,11 @@ direction of the tyre force is certain, and the feedback correction is saturated
 the observer and the speed estimator only see plausible parameters and the command stays within
 ``u_fb_max`` of ``u_r``.
 
+In ``traction`` mode, until the no-slip model is identified, ``M_hat`` can also be lowered (never
+raised) by evidence that the body is not slower than the wheel although the command drives: the
+impulse of ``F_hat`` since rest is the body's momentum whatever the mass, so ``M <= impulse / v_wf``
+(:meth:`AntiSlipController._bound_mass`; the regulator's lost-grip test in :mod:`.traction`).
+
 Switching ``mode`` to ``fixed`` while running freezes the estimates where they are (``fixed`` from the
 start uses the initial guesses). ``v0`` starts the observer and the speed estimator rolling at that
 speed (for runs that start moving).
