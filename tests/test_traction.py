@@ -278,7 +278,8 @@ def test_a_road_with_less_grip_later_in_an_episode_is_followed_not_released():
 
 
 #: Largest shortfall against open loop of the light vehicle without identification [points of % of
-#: the limit]: at 0.3 V a first cut of about 30 ms is needed to find out (docs/results.md: 1.6 and 2.6).
+#: the limit]: at 0.3 V, where open loop is the limit, a first cut of about 30 ms is needed to find
+#: out (docs/results.md: 1.6 and 2.6 with the default noise seed, up to 3.3 with others).
 LIGHT_SHORTFALL = {0.3: 3.0, 1.0: 0.0}
 
 

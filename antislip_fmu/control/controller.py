@@ -277,7 +277,7 @@ class AntiSlipController:
         self._f1 = self._x = 0.0  # low-passed inputs of the previous sample
         self._v = p.v0  # v_hat of the previous sample [m/s]
         self._F_hold = 0.0  # estimated tyre force held while the wheel stands still [N]
-        self._impulse = 0.0  # traction mode: impulse of the estimated tyre force since rest [N s]
+        self._impulse = 0.0  # impulse of the estimated tyre force since rest [N s] (traction mode's mass bound)
         self._impulse_known = not p.v0  # the impulse is the body's momentum (it started at rest)
         self.J_hat = p.J0
         self.M_hat = p.M0
@@ -443,9 +443,11 @@ class AntiSlipController:
         (_u, tau, F, _v_hat, _slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1, px, moving, v_wf,
          v_raw, target, limiting) = s
         p = self.params
+        # the body's momentum M v since rest, whatever M is [N s] (kept in every mode, so that a switch to
+        # the traction mode while moving finds it)
+        self._impulse += p.T * (F - p.C * self._v)
         if self._traction is not None:
             self._traction.advance(u_r, target, p.r * w, F, limiting)
-            self._impulse += p.T * (F - p.C * self._v)  # the body's momentum M v, whatever M is [N s]
             # evidence that the body is not slower than the wheel: a lost grip, or tyre and motor braking
             if self._traction.premise_failed or (u_r > 0.0 and F < 0.0 and f1 < 0.0):
                 self._bound_mass(u_r, v_wf)
