@@ -91,7 +91,8 @@ OUTPUTS = (
     ("slip_detect", float, "1", "slip ratio used for detection (wheel speed lagged like v_hat)", ("i", "w")),
     ("J_hat", float, "kg.m2", "inertia estimate used by the observer", ()),
     ("B_hat", float, "N.m.s/rad", "viscous friction estimate", ()),
-    ("M_hat", float, "kg", "vehicle mass estimate, (theta1_noslip - J_hat) / r^2", ()),
+    ("M_hat", float, "kg", "vehicle mass estimate, (theta1_noslip - J_hat) / r^2 (traction mode, before that is "
+     "identified: M0, lowered where the tyre impulse bounds it)", ()),
     ("theta1_noslip", float, "kg.m2", "no-slip estimate of J + M r^2", ()),
     ("theta2_noslip", float, "N.m.s/rad", "no-slip estimate of B + C r^2", ()),
     ("theta3_noslip", float, "N.m", "no-slip estimate of D", ()),

@@ -90,9 +90,11 @@ class ControllerParameters:
                                       "seeking (a road with less grip)", "fraction")
     grip_ratio: float = parameter(0.7, "1", "traction mode: during the first fast seeking of an episode, a tyre force "
                                   "below this fraction of the episode's largest means cutting torque lost grip "
-                                  "(the mass estimate is then re-anchored)", "fraction")
-    release_ratio: float = parameter(0.3, "1", "traction mode: pass the command on when the tyre force falls "
-                                     "below this fraction of the episode's largest (until the command changes direction)", "fraction")
+                                  "(driving: the mass estimate is lowered; braking: the command is passed on)",
+                                  "fraction")
+    release_ratio: float = parameter(0.3, "1", "traction mode: during the fast seeking, a period's mean tyre force "
+                                     "below this fraction of the episode's largest period mean means cutting torque "
+                                     "lost grip (as grip_ratio)", "fraction")
     # initial guesses
     J0: float = parameter(TABLE_I.J, "kg.m2", "initial guess of the wheel and rotor inertia J", "positive")
     B0: float = parameter(TABLE_I.B, "N.m.s/rad", "viscous friction B (used by the observer, initial guess)",
@@ -163,7 +165,7 @@ class ControllerParameters:
 
     def for_sensor(self) -> "ControllerParameters":
         """These parameters with the tuning of :data:`SENSOR_TUNING` for ``speed_sensor`` in place of
-        every default it names (a value set explicitly is kept)."""
+        every default it names (a value other than the default is kept)."""
         fields = {f.name: f for f in dataclasses.fields(self)}
         changes = {name: value for name, value in SENSOR_TUNING[self.speed_sensor].items()
                    if getattr(self, name) == fields[name].default}

@@ -85,7 +85,7 @@ class TractionRegulator:
         self._count = 0
         self._sum = 0.0
         self.released = False  # the command is passed on until it changes direction
-        self.premise_failed = False  # set when cutting torque lost grip; the owner reacts (see advance)
+        self.premise_failed = False  # cutting torque lost grip: the owner corrects its estimate or calls release
         self._reset_episode()
 
     def command(self, u_r: float, v_w: float, v_hat: float, F_hat: float, M_hat: float) -> tuple[float, float, bool]:
