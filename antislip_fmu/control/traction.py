@@ -33,12 +33,17 @@ Law, per sample T, with ``s = sign(u_r)`` (+1 driving, -1 braking):
    ``[slip_target_min, slip_target_max]`` (braking: ``slip_target_max_braking``). The force estimate
    does not depend on the mass, so this finds the slip of the largest force even where ``v_hat`` is
    biased.
-5. Graceful release: if, during the fast seeking at the start of a limiting episode, a period's
-   mean ``s F_hat`` falls below ``release_ratio`` times the largest period mean of the episode, or at
-   any time ``s F_hat`` opposes the command for a quarter period, cutting torque is losing grip
-   instead of gaining it: the premise "the wheel spins" is false (e.g. ``v_hat`` is too low because
-   ``M_hat`` is too large, so the wheel is held slower than the body). The command is then passed on
-   untouched until it changes direction or returns to zero: the mode behaves as open loop from there.
+5. A cut that loses grip: cutting torque is meant to pull a spinning tyre back to its peak, so its
+   force stays up or rises. If instead, during the fast seeking at the start of an episode (after
+   twice the estimator's lag ``T2 + T3``), ``s F_hat`` low-passed once more by ``T3`` falls below
+   ``grip_ratio`` times its largest value of the episode, or a period's mean falls below
+   ``release_ratio`` times the largest period mean, or ``s F_hat`` opposes the command for a quarter
+   period, the tyre was gripping: the premise "the wheel spins" is false (``v_hat`` is too low, e.g.
+   because ``M_hat`` is larger than the vehicle). The regulator restarts at the command and sets
+   :attr:`TractionRegulator.premise_failed`; its owner then corrects the body-speed estimate (the
+   controller lowers ``M_hat`` to the mass the tyre impulse and the wheel speed allow) or, where it
+   cannot (braking), calls :meth:`TractionRegulator.release`: the command is then passed on
+   untouched until it changes direction or returns to zero, as open loop.
    Later in an episode a drop below ``new_road_ratio`` times the largest mean is taken for what it
    then usually is, a road with less grip (the regulator keeps the wheel at its target, so the two
    cannot be told apart by the wheel's motion): the seeking restarts fast from the new force level.
@@ -56,7 +61,7 @@ class TractionRegulator:
     Args:
         p: a :class:`~.parameters.ControllerParameters` (``K_slip`` [V s/m], ``Ti_slip`` [s],
             ``slip_target0`` and its bounds [-], ``seek_step``, ``seek_deadband`` [-], ``seek_period``, ``seek_period_settled`` [s],
-            ``seek_fast_steps``,
+            ``seek_fast_steps``, ``grip_ratio``,
             ``release_ratio``, ``new_road_ratio`` [-], ``u_reverse_max`` [V], ``T``, ``T2``, ``T3`` [s], ``r`` [m],
             ``slip_speed_min`` [m/s]).
     """
@@ -65,6 +70,8 @@ class TractionRegulator:
         self.p = p
         self._lead = p.T2 + p.T3
         self._ki = p.K_slip * p.T / p.Ti_slip
+        self._lag_samples = int(round(2.0 * self._lead / p.T))  # the force estimate has risen by then
+        self._smooth_gain = p.T / (p.T + p.T3)  # the force once more through the T3 low-pass, against noise
         self._fast_period = max(2, int(round(p.seek_period / p.T)))
         self._settled_period = max(2, int(round(p.seek_period_settled / p.T)))
         self.reset()
@@ -78,6 +85,7 @@ class TractionRegulator:
         self._count = 0
         self._sum = 0.0
         self.released = False  # the command is passed on until it changes direction
+        self.premise_failed = False  # cutting torque lost grip: the owner corrects its estimate or calls release
         self._reset_episode()
 
     def command(self, u_r: float, v_w: float, v_hat: float, F_hat: float, M_hat: float) -> tuple[float, float, bool]:
@@ -133,8 +141,16 @@ class TractionRegulator:
             self._count, self._sum, self._braking_run = 0, 0.0, 0
             return
         self._braking_run = self._braking_run + 1 if s * F_hat < 0.0 else 0
+        self._f_smooth += self._smooth_gain * (s * F_hat - self._f_smooth)
+        force = self._f_smooth
+        if force > self._f_peak:
+            self._f_peak = force
+        self._limited += 1
+        if self._probing and self._limited > self._lag_samples and force < self.p.grip_ratio * self._f_peak:
+            self._premise_false(magnitude)
+            return
         if self._braking_run >= self._period // 4:  # the tyre brakes against the command
-            self._release(magnitude)
+            self._premise_false(magnitude)
             return
         mean = self._window(s * F_hat)
         if mean is None:
@@ -143,17 +159,24 @@ class TractionRegulator:
             self._f_max = mean
         elif self._steps < self.p.seek_fast_steps:
             if mean < self.p.release_ratio * self._f_max:
-                self._release(magnitude)  # early in the episode: cutting torque loses grip, the premise is false
+                self._premise_false(magnitude)  # early in the episode: cutting torque loses grip
                 return
         elif mean < self.p.new_road_ratio * self._f_max:
             # later: a road with less grip; seek its peak from this level, fast again
             self._f_max, self._steps, self._period = mean, 0, self._fast_period
         self._seek(mean)
 
-    def _release(self, magnitude: float) -> None:
-        """Pass the command (of size ``magnitude`` [V]) on until it changes direction."""
-        self.released = True
+    def _premise_false(self, magnitude: float) -> None:
+        """Cutting torque lost grip: restart at the command (of size ``magnitude`` [V]) and flag it in
+        :attr:`premise_failed`; the owner either corrects its body-speed estimate or calls :meth:`release`."""
+        self.premise_failed = True
         self.u_int = magnitude
+        self._reset_episode()
+
+    def release(self) -> None:
+        """Pass the command on until it changes direction (or returns to zero)."""
+        self.released = True
+        self.premise_failed = False
         self._reset_episode()
 
     def _window(self, force: float) -> float | None:
@@ -179,12 +202,17 @@ class TractionRegulator:
         self._steps += 1
         if self._steps >= p.seek_fast_steps:  # near the peak: average longer against noise
             self._period = self._settled_period
+            self._probing = False
 
     def _reset_episode(self) -> None:
         """Forget the force history of the last limiting episode; the seeking starts fast again."""
         self._period = self._fast_period
         self._steps = 0
         self._f_max = 0.0
+        self._f_peak = 0.0
+        self._f_smooth = 0.0
+        self._limited = 0
+        self._probing = True
         self._braking_run = 0
         self._count, self._sum = 0, 0.0
         self._last_mean = None
