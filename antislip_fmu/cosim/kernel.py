@@ -32,7 +32,6 @@ from ctypes import (
     c_longlong,
     c_size_t,
     c_ubyte,
-    c_uint,
     c_void_p,
     cast,
     sizeof,
