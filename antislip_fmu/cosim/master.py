@@ -36,8 +36,12 @@ Order of things at t_k
     4. the row ``t_k`` is recorded: the output values read in this exchange, i.e. exactly the
        values the connections carried,
     5. threshold events are checked on those values and fire (once) before the step,
-    6. a pending Ctrl-C ends the run here (``RunInterrupted``, the partial result ends at ``t_k``),
-    7. ``doStep(t_k, h)`` on every FMU (in the order), except at the last point ``t_n``.
+    6. ``doStep(t_k, h)`` on every FMU (in the order), except at the last point ``t_n``.
+    Steps 2 (tables and signals) to 6 run in C (:mod:`antislip_fmu.cosim.kernel`) for a chunk of
+    points at a time; Python applies timed events, evaluates callable inputs and applies fired
+    threshold events between chunks. A pending Ctrl-C ends the run after the chunk it arrives in
+    (about 20 ms of wall time at most): ``RunInterrupted``, the partial result ends at the last
+    recorded point.
 
 How a run ends
     At the stop time; or cleanly when an FMU asks to end the simulation (``fmi2DoStep`` returns
