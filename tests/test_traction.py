@@ -279,7 +279,8 @@ def test_a_road_with_less_grip_later_in_an_episode_is_followed_not_released():
 
 #: Largest shortfall against open loop of the light vehicle without identification [points of % of
 #: the limit]: at 0.3 V, where open loop is the limit, a first cut of about 30 ms is needed to find
-#: out (docs/results.md: 1.6 and 2.6 with the default noise seed, up to 3.3 with others).
+#: out (docs/results.md: 1.6 and 2.6 with the default noise seed, up to 3.3 with others); on ice no
+#: slip held at or below ice's peak covers the open loop's distance (the test below).
 LIGHT_SHORTFALL = {0.3: 3.0, 1.0: 0.0}
 
 
@@ -296,6 +297,21 @@ def test_a_light_vehicle_without_identification_is_not_worse_than_open_loop(surf
     assert traction["distance_vs_limit"] >= open_loop - LIGHT_SHORTFALL[u_r]
     assert traction["distance_vs_limit"] > paper + 30.0
     assert 0.02 <= traction["final_M_hat"] <= 0.03 * 1.02
+
+
+def test_on_ice_at_0_3_v_no_slip_held_at_the_peak_covers_the_light_vehicles_open_loop_distance():
+    """Why the light vehicle stays below open loop on ice at 0.3 V: its open loop spins the wheel far
+    past ice's flat peak and lies above the greedy limit, and even the oracle (true speeds, no lag)
+    holding the slip at ice's peak, or at the traction mode's cap, covers less (docs/results.md)."""
+    params = PlantParameters(surface="ice", M=0.03, noise_enabled=False)
+    limit = traction_limit(params, lambda _t: 0.3, 2.0).distance
+    open_loop = Plant(params)
+    for k in range(2000):
+        open_loop.step(0.3, 1e-3, k * 1e-3)
+    at_peak = oracle(params, 0.3, 2.0, Plant(params).slip_peak).x
+    at_cap = oracle(params, 0.3, 2.0, ControllerParameters().slip_target_max).x
+    assert at_cap < at_peak < limit * 1.0005 < open_loop.x
+    assert at_cap < 0.995 * open_loop.x
 
 
 @pytest.mark.parametrize("surface, u_r", [("paper_snow", 0.3), ("paper_snow", 1.0), ("ice", 0.3), ("ice", 1.0)])

@@ -24,8 +24,9 @@ it, the current and the wheel speed are put onto the tyre-limited path at once (
 arbitrarily far below ``u_r`` for an instant); the slip is held exactly at the peak.
 
 Scope: this is an upper bound for a command that is held (the evaluation's cases; a brute-force search
-over commands ``u <= u_r`` found none more than 0.06 % above it). It is the greedy policy, without
-foresight: when the command drops to zero while a wheel spins, the spinning wheel's kinetic energy
+over commands ``u <= u_r`` found none more than 0.06 % above it; open loop, at most 0.25 % above it in
+the evaluation's cases: the 0.03 kg vehicle on ice at 0.3 V, whose wheel spins far past ice's flat
+peak). It is the greedy policy, without foresight: when the command drops to zero while a wheel spins, the spinning wheel's kinetic energy
 keeps driving the body through the tyre after the command has ended, which the wheel held at the peak
 slip does not store. With pulsed commands open loop can therefore exceed it (the ``identification``
 scenario's 0.6 V pulses on snow: open loop covers 134 % of it).
