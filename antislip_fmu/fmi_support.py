@@ -30,8 +30,9 @@ def fmu_adapter(cls):
     value references (a host passes the same list every step; the FMUs' native layer even passes
     the same list object) and reuse it: a request covered by a snapshot
     (:meth:`AdapterVariables.snapshot`) is one ``itemgetter`` over one tuple of values; any other is
-    one getter call per variable. A few lists in turn (e.g. two groups of inputs set every step) each
-    keep their plan. Results are the same; a reference of another type raises the same
+    one getter call per variable. A set of inputs of an input group (:meth:`AdapterVariables.input_group`)
+    is one call of the group's setter. A few lists in turn (e.g. two groups of inputs set every step)
+    each keep their plan. Results are the same; a reference of another type raises the same
     ``TypeError`` (the native layer refuses unknown and mistyped references before Python runs).
     """
     for kind in (Real, Integer, Boolean):
@@ -115,17 +116,34 @@ def _fast_setter(kind):
     attribute = f"_set_{kind.__name__}"
 
     def compile_set(slave, vrs: list) -> _Access:
+        """The access plan of ``set_xxx(vrs, values)``: one call of an input group's setter
+        (:meth:`AdapterVariables.input_group`) if the group holds all of ``vrs``, else one setter
+        call per variable."""
         variables = slave.vars
         for vr in vrs:
             if not isinstance(variables.get(vr), kind):
                 raise _not_of_type(vr, kind)
-        return _Access(vrs, tuple(variables[vr].setter for vr in vrs))
+        for current, set_all, positions in getattr(slave, "_input_groups", ()):
+            if vrs and all(vr in positions for vr in vrs):
+                index = tuple(positions[vr] for vr in vrs)
+
+                def set_group(values, index=index, current=current, set_all=set_all):
+                    merged = list(current())
+                    for position, value in zip(index, values):
+                        merged[position] = float(value)
+                    set_all(*merged)
+                return _Access(vrs, set_group)
+        setters = tuple(variables[vr].setter for vr in vrs)
+
+        def set_each(values):
+            for setter, value in zip(setters, values):
+                setter(value)
+        return _Access(vrs, set_each)
 
     def set_(self, vrs, values):
         last = self.__dict__.get(attribute)
-        setters = last.run if last is not None and vrs is last.source else _cached(self, attribute, vrs, compile_set).run
-        for setter, value in zip(setters, values):
-            setter(value)
+        access = last if last is not None and vrs is last.source else _cached(self, attribute, vrs, compile_set)
+        access.run(values)
 
     set_.__doc__ = f"Set the {kind.__name__} variables ``vrs`` to ``values`` (lists of equal length)."
     return set_
@@ -197,6 +215,25 @@ class AdapterVariables:
             self.units[name] = unit
 
 
+    def input_group(self, names: Sequence[str], current: Callable[[], tuple], set_all: Callable[..., None]) -> None:
+        """Declare that the registered Real inputs ``names`` can be set together: ``current()``
+        returns their values in that order, ``set_all(*values)`` sets all of them at once.
+
+        A setter call for any of these inputs then costs one ``set_all`` call with the others kept
+        (:func:`fmu_adapter`), instead of one setter call per variable; ``set_all`` must do what the
+        variables' own setters do (the checks included).
+        """
+        self.slave._input_groups = (*getattr(self.slave, "_input_groups", ()),
+                                    (current, set_all, self._positions(names)))
+
+    def _positions(self, names: Sequence[str]) -> dict[int, int]:
+        """Value reference -> position in ``names`` of the registered variables ``names``."""
+        by_name = {var.name: vr for vr, var in self.slave.vars.items()}
+        missing = [n for n in names if n not in by_name]
+        if missing:
+            raise ValueError(f"unregistered variables {missing}")
+        return {by_name[name]: k for k, name in enumerate(names)}
+
     def snapshot(self, names: Sequence[str], values: Callable[[], tuple]) -> None:
         """Declare that ``values()`` returns the current values of the registered variables ``names``,
         in that order, as one tuple.
@@ -205,12 +242,7 @@ class AdapterVariables:
         lookup (:func:`fmu_adapter`), instead of one getter call per variable. ``values`` must see
         every change the variables' own getters see (e.g. compute once per step and input set).
         """
-        by_name = {var.name: vr for vr, var in self.slave.vars.items()}
-        missing = [n for n in names if n not in by_name]
-        if missing:
-            raise ValueError(f"snapshot of unregistered variables {missing}")
-        positions = {by_name[name]: k for k, name in enumerate(names)}
-        self.slave._snapshots = (*getattr(self.slave, "_snapshots", ()), (values, positions))
+        self.slave._snapshots = (*getattr(self.slave, "_snapshots", ()), (values, self._positions(names)))
 
 
 def _describe(meta: dict) -> str:

@@ -65,6 +65,8 @@ class AntiSlipController(Fmi2Slave):
             self.variables.output(name, unit, text, partial(self._value, k), depends_on=depends,
                                   kind=FMI_TYPES[python_type])
         self.variables.snapshot(OUTPUT_NAMES + INPUT_NAMES, self._values)
+        # a host setting i and w every step: one set_inputs call (which checks them) instead of two
+        self.variables.input_group(INPUT_NAMES, lambda: self.ctrl.inputs, self.ctrl.set_inputs)
 
     def _values(self) -> tuple:
         """The outputs (in the order of ``OUTPUTS``), then the inputs: one tuple, made once per

@@ -133,6 +133,27 @@ def test_the_adapters_compiled_accessors_answer_like_pythonfmus_own(model):
         slave.do_step(k * 1e-3, 1e-3)
 
 
+def test_setting_the_controllers_inputs_as_a_group_equals_setting_them_one_by_one():
+    """Subsets of the controller's inputs in any order, set through its input group (one
+    set_inputs call) and through the per-variable setters of a twin without the group: the same
+    inputs after every call; a value that is not finite is refused alike, the inputs unchanged."""
+    grouped = _adapter("AntiSlipController")(instance_name="g", resources=".")
+    single = _adapter("AntiSlipController")(instance_name="s", resources=".")
+    single._input_groups = ()
+    vr = {var.name: ref for ref, var in grouped.vars.items() if var.causality.name == "input"}
+    requests = [(["i", "w"], [1.5, 20.0]), (["w"], [21.0]), (["u_r", "i"], [0.5, -2.0]), (["w", "u_r", "i"], [3, 0.1, 0.2])]
+    for names, values in requests:
+        for slave in (grouped, single):
+            slave.set_real([vr[n] for n in names], values)
+        assert grouped.ctrl.inputs == single.ctrl.inputs
+        assert all(type(x) is float for x in grouped.ctrl.inputs)
+    before = grouped.ctrl.inputs
+    for slave in (grouped, single):
+        with pytest.raises(ValueError, match="must be finite"):
+            slave.set_real([vr["w"]], [float("nan")])
+    assert grouped.ctrl.inputs == single.ctrl.inputs == before
+
+
 def test_the_accessor_plans_refuse_references_of_another_type():
     from pythonfmu import Fmi2Slave
     from pythonfmu.variables import Integer
