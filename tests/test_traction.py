@@ -320,3 +320,37 @@ def test_a_heavier_vehicle_without_identification_is_not_worse_than_open_loop(su
     but the mode still covers at least the open loop's distance."""
     traction = run_case(Case(surface, u_r, "traction", M=0.09))["distance_vs_limit"]
     assert traction >= run_case(Case(surface, u_r, "open_loop", M=0.09))["distance_vs_limit"]
+
+
+@pytest.mark.parametrize("surface", ["paper_snow", "ice", "dry_asphalt"])
+@pytest.mark.parametrize("direction", [1.0, -1.0])
+def test_the_peak_paths_motor_state_equals_the_derivatives_taken_numerically(surface, direction):
+    """e_i, i and u that hold the tyre at its peak, from the path's slopes, against eqs. (1), the
+    armature equation and eq. (10) with every time derivative taken by central differences of
+    the wheel speed along the path (dv/dt from eq. 3), at speeds from near standstill to 5 m/s."""
+    from antislip_fmu.physics.limit import _PeakPath
+
+    plant = Plant(PlantParameters(surface=surface))
+    path = _PeakPath(plant, direction)
+    p = plant.params
+
+    def numeric(v):
+        dv = 1e-4 * max(abs(v), 1e-2)
+
+        def current(speed):
+            w = path.wheel_speed(speed)
+            w_dot = (path.wheel_speed(speed + dv) - path.wheel_speed(speed - dv)) / (2 * dv) * path.acceleration(speed)
+            return (p.J * w_dot + p.B * w + np.sign(w) * p.D + path.F * p.r) / p.Kt, w
+
+        def amplifier(speed):
+            i, w = current(speed)
+            di = (current(speed + dv)[0] - current(speed - dv)[0]) / (2 * dv) * path.acceleration(speed)
+            return p.R * i + p.Ke * w + p.L * di, i
+
+        e_i, i = amplifier(v)
+        de_i = (amplifier(v + dv)[0] - amplifier(v - dv)[0]) / (2 * dv) * path.acceleration(v)
+        return e_i, i, (p.Ta * de_i + e_i) / p.K1 + p.KiRi * i
+
+    for v in (0.05, 0.3, 1.0, 2.5, 5.0):
+        # u holds a third derivative taken by nested differences: rounding leaves about 1e-6 of it
+        np.testing.assert_allclose(path.motor_state(v), numeric(v), rtol=1e-5, atol=1e-9)

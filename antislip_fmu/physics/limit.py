@@ -139,35 +139,39 @@ class _PeakPath:
         Inverts ``slip = (r w - v) / max(|r w|, |v|, v_eps)`` of :func:`.tyre.slip_ratio` (the wheel is
         faster than the body while driving, slower while braking).
         """
+        return self._wheel(v)[0]
+
+    def _wheel(self, v: float) -> tuple[float, float]:
+        """:meth:`wheel_speed` [rad/s] at ``v`` [m/s] and its slope dw/dv [rad/m] (piecewise linear)."""
         p, slip = self.p, self.slip
-        v_w = v / (1.0 - slip) if slip > 0.0 else v * (1.0 + slip)
+        if slip > 0.0:
+            v_w, slope = v / (1.0 - slip), 1.0 / (1.0 - slip)
+        else:
+            v_w, slope = v * (1.0 + slip), 1.0 + slip
         if max(abs(v_w), abs(v)) < p.v_eps:
-            v_w = v + slip * p.v_eps
-        return v_w / p.r
+            v_w, slope = v + slip * p.v_eps, 1.0
+        return v_w / p.r, slope / p.r
 
     def acceleration(self, v: float) -> float:
         """Body acceleration dv/dt [m/s^2] at speed ``v`` [m/s] (eq. 3)."""
         return (self.F - self.p.C * v) / self.p.M
 
     def motor_state(self, v: float) -> tuple[float, float, float]:
-        """Amplifier output e_i [V], current i [A] and command u [V] that hold the path at speed v [m/s]."""
+        """Amplifier output e_i [V], current i [A] and command u [V] that hold the path at speed v [m/s].
+
+        On the path every quantity is a (piecewise) linear function of ``v``, so its time derivative
+        is its slope in ``v`` times the body's acceleration: eq. (1) gives the current from the wheel's
+        motion, the armature equation the amplifier output, eq. (10) the command.
+        """
         p = self.p
-        dv = 1e-6 * max(abs(v), 1e-3)
-
-        def current(speed: float) -> tuple[float, float]:
-            w = self.wheel_speed(speed)
-            w_dot = (self.wheel_speed(speed + dv) - self.wheel_speed(speed - dv)) / (2.0 * dv) * self.acceleration(speed)
-            coulomb = p.D if w > 0.0 else -p.D if w < 0.0 else 0.0
-            return (p.J * w_dot + p.B * w + coulomb + self.F * p.r) / p.Kt, w
-
-        def amplifier(speed: float) -> tuple[float, float]:
-            i, w = current(speed)
-            di = (current(speed + dv)[0] - current(speed - dv)[0]) / (2.0 * dv) * self.acceleration(speed)
-            return p.R * i + p.Ke * w + p.L * di, i
-
-        e_i, i = amplifier(v)
-        de_i = (amplifier(v + dv)[0] - amplifier(v - dv)[0]) / (2.0 * dv) * self.acceleration(v)
-        return e_i, i, (p.Ta * de_i + e_i) / p.K1 + p.KiRi * i
+        w, w_slope = self._wheel(v)
+        a, a_slope = self.acceleration(v), -p.C / p.M
+        coulomb = p.D if w > 0.0 else -p.D if w < 0.0 else 0.0
+        i = (p.J * w_slope * a + p.B * w + coulomb + self.F * p.r) / p.Kt
+        i_slope = (p.J * w_slope * a_slope + p.B * w_slope) / p.Kt
+        e_i = p.R * i + p.Ke * w + p.L * i_slope * a
+        e_slope = p.R * i_slope + p.Ke * w_slope + p.L * i_slope * a_slope
+        return e_i, i, (p.Ta * e_slope * a + e_i) / p.K1 + p.KiRi * i
 
     def advance(self, v: float, x: float, h: float) -> tuple[float, float]:
         """Speed [m/s] and distance [m] after ``h`` [s] on the path (exact for C = 0, RK4 otherwise)."""
