@@ -22,6 +22,7 @@ per site with ``clock_gettime`` (:mod:`~antislip_fmu.cosim.profiling` reports th
 
 from __future__ import annotations
 
+import functools
 from ctypes import (
     POINTER,
     PYFUNCTYPE,
@@ -93,8 +94,9 @@ class _Outcome(Structure):
     _fields_ = [("reason", c_int), ("k", c_longlong), ("site", c_int), ("status", c_int)]
 
 
-def _load() -> Any:
-    """The C functions, after checking the extension's structure sizes against this mirror."""
+@functools.cache
+def _functions() -> dict[str, Any]:
+    """The C functions (loaded once), after checking the extension's structure sizes against this mirror."""
     try:
         from . import _stepping
     except ImportError as exc:
@@ -113,16 +115,6 @@ def _load() -> Any:
             "exchange": PYFUNCTYPE(None, kernel, POINTER(_Op), c_size_t, outcome)(_stepping.exchange),
             "set_externals": PYFUNCTYPE(None, kernel, c_longlong, outcome)(_stepping.set_externals),
             "timer_overhead": PYFUNCTYPE(c_double, c_longlong)(_stepping.timer_overhead)}
-
-
-_FUNCTIONS: dict[str, Any] | None = None
-
-
-def _functions() -> dict[str, Any]:
-    global _FUNCTIONS
-    if _FUNCTIONS is None:
-        _FUNCTIONS = _load()
-    return _FUNCTIONS
 
 
 def timer_overhead(repeats: int = 100000) -> float:
@@ -203,13 +195,13 @@ class SteppingKernel:
         external_sets: the ``fmi2SetXxx`` calls of the external inputs.
         grid: the run's :class:`~antislip_fmu.timegrid.TimeGrid`.
         rows: the record buffer (C-contiguous float64, one row per point from ``base``).
-        profile: time every FMI call per site.
+
+    Profiling starts off; :attr:`profile` switches it (the master does after initialization).
     """
 
     def __init__(self, sites: Sequence[CallSite], exchange: Sequence[Copy | Call], steppers: Sequence[tuple],
                  columns: Sequence[tuple], thresholds: Sequence[tuple], samples: Any,
-                 external_sets: Sequence[Call], grid: Any, rows: np.ndarray,
-                 profile: bool = False) -> None:
+                 external_sets: Sequence[Call], grid: Any, rows: np.ndarray) -> None:
         self._functions = _functions()
         self.sites = tuple(sites)
         count = max(len(self.sites), 1)
@@ -249,7 +241,7 @@ class SteppingKernel:
         kernel.rows, kernel.row_width = rows.ctypes.data_as(POINTER(c_double)), rows.shape[1]
         kernel.row_base = 0
         kernel.start, kernel.step, kernel.n_steps = grid.start, grid.step, grid.n_steps
-        kernel.profile = int(bool(profile))
+        kernel.profile = 0
         kernel.site_seconds = cast(self.site_seconds, POINTER(c_double))
         kernel.site_calls = cast(self.site_calls, POINTER(c_longlong))
         kernel.site_warnings = cast(self.site_warnings, POINTER(c_longlong))
@@ -296,8 +288,9 @@ class SteppingKernel:
 
     def take_warnings(self) -> list[tuple[CallSite, int]]:
         """The call sites that returned fmi2Warning since the last call, with their counts (reset)."""
-        found = [(self.sites[i], int(n)) for i, n in enumerate(self.site_warnings) if n]
+        found = []
         for i, n in enumerate(self.site_warnings):
             if n:
+                found.append((self.sites[i], int(n)))
                 self.site_warnings[i] = 0
         return found

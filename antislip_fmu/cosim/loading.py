@@ -8,8 +8,8 @@
   keeps a single, process-wide Python callback, so all instances share one module-level
   dispatcher that lives as long as the process and routes each message by the
   ``componentEnvironment`` pointer, which is a per-instance id;
-* it exposes the raw ctypes functions (``fmi2GetReal``, ``fmi2SetReal``, ``fmi2DoStep``, ...) for
-  the master's stepping loop, which calls them with preallocated arrays and checks the returned
+* it exposes the raw ctypes functions (``fmi2GetReal``, ``fmi2SetReal``, ``fmi2DoStep``, ...), whose
+  addresses the master's C stepping loop calls with preallocated arrays, checking the returned
   status itself;
 * every other call goes through :meth:`FmuInstance.call`, which checks the status: ``warning``
   is logged and the run continues, ``discard``, ``error``, ``fatal`` (and ``pending``, as

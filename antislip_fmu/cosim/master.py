@@ -309,10 +309,15 @@ class Master:
                                       time=t) from exc
 
     @staticmethod
-    def _check(kernel: SteppingKernel, outcome: Any, t: float) -> None:
-        """Count the warnings of the last kernel call; raise for a failed FMI call (at ``t`` [s])."""
+    def _note_warnings(kernel: SteppingKernel, t: float) -> None:
+        """Count and log the fmi2Warning statuses of the last kernel call (which ended at ``t`` [s])."""
         for site, count in kernel.take_warnings():
             site.instance.note_warnings(count, site.label, t)
+
+    @classmethod
+    def _check(cls, kernel: SteppingKernel, outcome: Any, t: float) -> None:
+        """Count the warnings of the last kernel call; raise for a failed FMI call (at ``t`` [s])."""
+        cls._note_warnings(kernel, t)
         if outcome.reason == FAILED:
             site = kernel.sites[outcome.site]
             site.instance.check(outcome.status, site.label, t)
@@ -368,8 +373,7 @@ class Master:
                 site = kernel.sites[outcome.site]
                 recorder.rows = k_stop + 1 if site.category == "doStep" else k_stop
                 if site.category == "doStep" and outcome.status == DISCARD and site.instance.termination_requested():
-                    outcome.reason = DONE  # an FMU ends the run: not a failure (its warnings still count)
-                    self._check(kernel, outcome, t_stop)
+                    self._note_warnings(kernel, t_stop)  # an FMU ends the run: not a failure
                     site.instance.state = "step failed"
                     return f"terminated by {site.instance.name}"
             else:  # a threshold fired at k_stop (its row is recorded): its events, then its doStep

@@ -72,10 +72,10 @@ class ExchangePlan:
         self.steppers = [(instances[n].do_step_function, instances[n].component,
                           self._site(instances[n], "doStep", "fmi2DoStep")) for n in config.order]
 
-    def kernel(self, rows: np.ndarray, profile: bool = False) -> SteppingKernel:
+    def kernel(self, rows: np.ndarray) -> SteppingKernel:
         """The C stepping loop of this plan, recording into ``rows`` (the recorder's buffer)."""
         return SteppingKernel(self.sites, self.exchange, self.steppers, self.columns, self.threshold_checks,
-                              self.samples, self.external_sets, self.config.grid, rows, profile)
+                              self.samples, self.external_sets, self.config.grid, rows)
 
     def _site(self, instance: FmuInstance, category: str, label: str) -> int:
         self.sites.append(CallSite(instance, category, label))
