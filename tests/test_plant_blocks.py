@@ -167,3 +167,25 @@ def test_reset_returns_to_the_initial_state():
         plant.step(0.3, T, k * T)
         second.append((plant.w, plant.w_meas, plant.v))
     assert first == second
+
+
+@pytest.mark.parametrize("encoder_ppr", [0, 2000])
+def test_restore_undoes_the_steps_since_a_checkpoint_noise_and_encoder_included(encoder_ppr):
+    """Steps taken after a checkpoint and undone by restore, then taken again: the same states and
+    the same measured speeds (the noise sequence and the encoder count are rewound too)."""
+    plant = Plant(PlantParameters(encoder_ppr=encoder_ppr))
+    for k in range(50):
+        plant.step(0.3, 1e-3, k * 1e-3)
+    checkpoint = plant.checkpoint()
+
+    def five_steps():
+        out = []
+        for k in range(50, 55):
+            plant.step(0.5, 1e-3, k * 1e-3)
+            out.append((plant.t, *plant.state(), plant.w_meas, plant.slip, plant.F))
+        return out
+
+    first = five_steps()
+    plant.restore(checkpoint)
+    assert (plant.t, plant.w_meas) == (checkpoint[0], checkpoint[2])
+    assert five_steps() == first

@@ -354,3 +354,28 @@ def test_the_peak_paths_motor_state_equals_the_derivatives_taken_numerically(sur
     for v in (0.05, 0.3, 1.0, 2.5, 5.0):
         # u holds a third derivative taken by nested differences: rounding leaves about 1e-6 of it
         np.testing.assert_allclose(path.motor_state(v), numeric(v), rtol=1e-5, atol=1e-9)
+
+
+@pytest.mark.parametrize("surface, u_r, v0", [("paper_snow", 0.3, 0.0), ("paper_snow", 1.0, 0.0),
+                                              ("dry_asphalt", 1.0, 0.0), ("wet_asphalt", 0.3, 0.0),
+                                              ("ice", -1.0, 2.0), ("snow", -1.0, 2.0)])
+def test_whole_steps_in_the_limit_agree_with_its_fine_steps_everywhere(surface, u_r, v0, monkeypatch):
+    """The limit advances by whole communication steps where the slip stays short of the peak or the
+    motor can follow the peak path to the step's end; against the same computation in fine steps
+    only, x, v and w agree to 1e-6 of their range, the phases to within one step per switch, and
+    the force to 3e-4 of its range: at break-away, with the speeds near zero, the slip ratio and so
+    F are resolved only to the plant's tolerance (whole and fine steps alike are up to 1.5e-4 of the
+    range from a reference at rtol 1e-12 there)."""
+    import antislip_fmu.physics.limit as limit_module
+
+    params = PlantParameters(surface=surface, v0=v0, w0=v0 / 0.03, noise_enabled=False)
+    fast = traction_limit(params, lambda _t: u_r, 1.5)
+    monkeypatch.setattr(limit_module, "_whole_step", lambda *_args: False)
+    monkeypatch.setattr(limit_module, "_whole_path_step", lambda *_args: False)
+    fine = traction_limit(params, lambda _t: u_r, 1.5)
+    for name, tolerance in (("x", 1e-6), ("v", 1e-6), ("w", 1e-6), ("F", 3e-4)):
+        ours, reference = getattr(fast, name), getattr(fine, name)
+        np.testing.assert_allclose(ours, reference, rtol=0, atol=tolerance * np.ptp(reference), err_msg=name)
+    switches = np.count_nonzero(np.diff(fine.tyre_limited.astype(int)))
+    assert np.count_nonzero(fast.tyre_limited != fine.tyre_limited) <= switches
+    assert fast.stopping_distance == pytest.approx(fine.stopping_distance, rel=1e-6, nan_ok=True)

@@ -233,6 +233,9 @@ def traction_limit(plant_params: PlantParameters, command: Callable[[float], flo
         if k == n:
             break
         u_r = float(command(t))
+        if substeps > 1 and (_whole_step(plant, u_r, step, t) if path is None
+                             else _whole_path_step(plant, path, u_r, step, t)):
+            continue
         for j in range(substeps):
             t_next = t + (j + 1) * h
             if path is not None:
@@ -247,12 +250,55 @@ def traction_limit(plant_params: PlantParameters, command: Callable[[float], flo
                     continue
                 path = None  # the motor cannot follow: the plant's own dynamics take over with u = u_r
             plant.step(u_r, h, t + j * h)
-            s = 1.0 if u_r > 0.0 else -1.0 if u_r < 0.0 else 0.0
-            moving_on = plant.v >= 0.0 if s > 0.0 else plant.v > 0.0  # forward driving or braking
-            if s and moving_on and s * plant.slip >= plant.slip_peak:
+            s = _reaches_peak(plant, u_r)
+            if s:
                 path = _enter_path(plant, s)
     return TractionLimit(columns["time"], columns["x"], columns["v"], columns["w"], columns["F"],
                          columns["mu_peak"], held, plant.params.N)
+
+
+def _reaches_peak(plant: Plant, u_r: float) -> float:
+    """The direction (+1 driving, -1 braking) in which the plant's slip has reached the tyre's peak
+    under the command ``u_r`` [V], or 0 while it has not (forward motion only)."""
+    s = 1.0 if u_r > 0.0 else -1.0 if u_r < 0.0 else 0.0
+    moving_on = plant.v >= 0.0 if s > 0.0 else plant.v > 0.0  # forward driving or braking
+    return s if s and moving_on and s * plant.slip >= plant.slip_peak else 0.0
+
+
+def _whole_step(plant: Plant, u_r: float, step: float, t: float) -> bool:
+    """Motor-limited: advance the plant by the whole communication step ``step`` [s] from ``t`` [s]
+    under ``u_r`` [V] in one call (its integrator keeps the accuracy) if the slip stays short of the
+    peak at its end; otherwise put the plant back as it was and return False, so that the caller
+    finds where the peak is reached with its fine steps.
+
+    A motor-limited phase takes most of a long run, and one call instead of ``substeps`` is most of
+    the limit's cost saved. The slip is sampled at the step's end only: a slip that rose to the peak
+    and fell back within one step would be missed, where the fine steps sample it 10 times; with a
+    held command the slip moves monotonically towards or away from the peak over a millisecond.
+    """
+    checkpoint = plant.checkpoint()
+    plant.step(u_r, step, t)
+    if not _reaches_peak(plant, u_r):
+        return True
+    plant.restore(checkpoint)
+    return False
+
+
+def _whole_path_step(plant: Plant, path: _PeakPath, u_r: float, step: float, t: float) -> bool:
+    """Tyre-limited: move along ``path`` by the whole communication step ``step`` [s] from ``t`` [s] if
+    the motor can still follow at its end (and a braked body has not stopped); otherwise leave the
+    plant as it is and return False for the caller's fine steps. On the path the command the motor
+    needs changes monotonically with the speed (linear in it, apart from the kink at the slip's
+    speed floor), so a path feasible at both ends of a millisecond is feasible all along it.
+    """
+    v, x = path.advance(plant.v, plant.x, step)
+    if path.s < 0.0 and v <= 0.0:
+        return False
+    e_i, i, u = path.motor_state(v)
+    if not path.feasible(u, e_i, u_r):
+        return False
+    _place(plant, path, v, x, e_i, i, t + step)
+    return True
 
 
 def _due(change, t: float, x: float) -> bool:

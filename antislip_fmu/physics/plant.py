@@ -231,6 +231,20 @@ class Plant:
         """The state vector (e_i [V], i [A], w [rad/s], v [m/s], theta [rad], x [m])."""
         return self._y
 
+    def checkpoint(self) -> tuple:
+        """What :meth:`restore` needs to put the plant back to this instant: its time [s], state,
+        measured speed, the integrator's carried step and the sensor's memory (noise sequence and
+        encoder count)."""
+        return self.t, self._y, self.w_meas, self._integrator.h, self._sensor.checkpoint()
+
+    def restore(self, checkpoint: tuple) -> None:
+        """Return to the instant of a :meth:`checkpoint` of this plant (its parameters unchanged since):
+        the steps taken after it are undone, including their measurement noise."""
+        self.t, self._y, w_meas, self._integrator.h, sensor = checkpoint
+        self._sensor.restore(sensor)
+        self._update_outputs()
+        self.w_meas = w_meas
+
     def set_state(self, state) -> None:
         """Put the plant into state ``(e_i [V], i [A], w [rad/s], v [m/s], theta [rad], x [m])`` at its
         current time (for computations that move along a prescribed path, such as the traction limit).

@@ -38,6 +38,17 @@ class SpeedSensor:
         self.sigma = math.sqrt(params.noise_variance) / params.S_v if params.noise_enabled else 0.0
         self.ppr = int(params.encoder_ppr)
 
+    def checkpoint(self) -> tuple:
+        """The sensor's memory for :meth:`restore`: the noise generator's state (None without noise)
+        and the last encoder count."""
+        return (self._random.getstate() if self.sigma > 0.0 else None), self._count
+
+    def restore(self, checkpoint: tuple) -> None:
+        """Return to the memory of a :meth:`checkpoint`: the same noise samples and counts follow."""
+        random_state, self._count = checkpoint
+        if random_state is not None:
+            self._random.setstate(random_state)
+
     def measure(self, w: float, theta: float, h: float | None) -> float:
         """Measured angular velocity [rad/s] for true speed ``w`` [rad/s] and wheel angle ``theta`` [rad].
 
