@@ -34,7 +34,7 @@ from pythonfmu import Fmi2Slave
 from pythonfmu import __version__ as PYTHONFMU_VERSION
 
 from . import __version__
-from .bundle import make_bundle
+from .bundle import bytecode_files, make_bundle
 from .documentation import documentation_files
 from .cosim.recording import atomic_write
 from .errors import BuildError
@@ -158,6 +158,8 @@ def build_fmu(script: str | os.PathLike, dest_dir: str | os.PathLike) -> Path:
             fmu.write(library, f"binaries/{compiler.PLATFORM}/{model}.so")
             for path, text in sorted(bundle.files.items()):
                 fmu.writestr(f"resources/{bundle.package}/{path}", text)
+            for path, code in sorted(bytecode_files(bundle, Path(work) / "bytecode").items()):
+                fmu.writestr(f"resources/{bundle.package}/{path}", code)
             for path, data in {**windows_entry(bundle, model),
                                **documentation_files(model, script.parent, description),
                                BUILD_RECORD: build_record(runtime)}.items():

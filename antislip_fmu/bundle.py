@@ -8,12 +8,21 @@ point into that package (``from antislip_fmu.physics.plant import Plant`` become
 ``from _antislip_AntiSlipPlant_1a2b3c4d5e6f.antislip_fmu.physics.plant import Plant``). So FMUs
 of different models, different builds of one model, and the installed project itself coexist in
 one interpreter without seeing each other's modules.
+
+Beside each module the FMU carries its bytecode for the interpreter that built it, as a
+``__pycache__`` entry validated by the source's hash (PEP 552), not its modification time: an FMU is
+unpacked afresh for every run, so without it each instance compiled every bundled module again
+(about half the time of instantiating an FMU). Another Python version ignores that bytecode and
+compiles the sources, and a source edited inside the FMU no longer matches its hash and is
+compiled too.
 """
 
 from __future__ import annotations
 
 import ast
 import hashlib
+import importlib.util
+import py_compile
 import re
 import tempfile
 from dataclasses import dataclass
@@ -131,3 +140,27 @@ def make_bundle(script: Path, model_identifier: str, entry_source: str) -> Bundl
     files = {path: rewrite_imports(text, package, path) for path, text in sources.items()}
     files["__init__.py"] = entry_source
     return Bundle(package=package, module=script.stem, files=files)
+
+
+def bytecode_files(bundle: Bundle, work: Path) -> dict[str, bytes]:
+    """Bytecode of every module of ``bundle`` for the running interpreter, checked against the hash
+    of its source when imported.
+
+    Args:
+        bundle: the FMU's Python side.
+        work: an empty scratch folder (the sources are written there to be compiled).
+
+    Returns:
+        path inside the package (POSIX, e.g. ``antislip_fmu/physics/__pycache__/plant.cpython-311.pyc``)
+        -> the ``.pyc`` bytes.
+    """
+    compiled = {}
+    for path, text in bundle.files.items():
+        source = work / path
+        source.parent.mkdir(parents=True, exist_ok=True)
+        source.write_text(text, encoding="utf-8")
+        cached = importlib.util.cache_from_source(path)
+        py_compile.compile(str(source), cfile=str(work / cached), dfile=path, doraise=True,
+                           invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
+        compiled[Path(cached).as_posix()] = (work / cached).read_bytes()
+    return compiled

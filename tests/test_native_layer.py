@@ -325,3 +325,19 @@ def test_status_queries_report_the_last_time_and_a_termination_request(cosim_fmu
         with pytest.raises(FMICallException) as unavailable:
             fmu.fmu.getStatus(fmi2DoStepStatus)
         assert unavailable.value.status == 2
+
+
+@pytest.mark.parametrize("model", ["AntiSlipPlant", "AntiSlipController"])
+def test_the_bundled_bytecode_is_used_and_an_edited_source_is_compiled_again(built_fmus, tmp_path, model):
+    """In a process that has not imported the project, instantiating and stepping an FMU compiles
+    none of its bundled modules (each carries its bytecode, checked against the source's hash);
+    a source edited after the build does not match its bytecode any more and is compiled afresh."""
+    script = HERE / "hosts" / "compiled_modules.py"
+    runs = {}
+    for case, edited in (("as built", []), ("edited", ["antislip_fmu/physics/tyre.py"])):
+        done = subprocess.run([sys.executable, str(script), str(built_fmus[model]), str(tmp_path / case), *edited],
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr[-2000:]
+        runs[case] = json.loads(done.stdout.splitlines()[-1])
+    assert runs["as built"]["compiled"] == []
+    assert runs["edited"]["compiled"] == ["antislip_fmu/physics/tyre.py"]
