@@ -52,7 +52,8 @@ import numpy as np
 from .dynamics import limited_command
 from .plant import Plant, PlantParameters
 
-#: Fine steps per communication step used by :func:`traction_limit` by default.
+#: Fine steps per communication step used by :func:`traction_limit` by default, in the steps where
+#: the motion switches between motor-limited and tyre-limited (the others are taken whole).
 DEFAULT_SUBSTEPS = 10
 
 
@@ -203,7 +204,9 @@ def traction_limit(plant_params: PlantParameters, command: Callable[[float], flo
         step: communication step [s] (the command is sampled and the road checked at these points).
         road: surface changes applied in order, each once: objects with ``surface`` and either
             ``at_time`` [s] or ``at_distance`` [m] (the other None), like the scenario's road.
-        substeps: fine steps per communication step.
+        substeps: fine steps per communication step where the motion switches between motor- and
+            tyre-limited (located to ``step / substeps``); a step without a switch is taken whole.
+            With 1, every step is taken whole and a switch is found at the step's end.
 
     Returns:
         the limit trajectory at the communication points.
