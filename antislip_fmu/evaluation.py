@@ -11,6 +11,7 @@ the tables of docs/results.md from these cases; the tests check the targets on t
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,6 +43,8 @@ class Case:
         M: true vehicle mass [kg] (the controller's guess M0 stays nominal).
         encoder_ppr: 0 for the paper's noisy speed signal, else an encoder without noise [pulse/rev]; the
             controller's ``speed_sensor`` follows it unless ``controller`` sets it.
+        encoder_phase: the encoder's phase at the start, as a fraction of one pulse [-] (the plant's
+            initial wheel angle ``theta0``).
         identify: run :data:`IDENTIFICATION_TIME` of grip pulses on dry asphalt first (mass identified).
         stop_time: duration of the evaluated run [s].
         controller: further controller parameter overrides.
@@ -52,6 +55,7 @@ class Case:
     mode: str
     M: float = 0.06
     encoder_ppr: int = 0
+    encoder_phase: float = 0.0
     identify: bool = False
     stop_time: float = 2.0
     controller: tuple = field(default=())
@@ -65,7 +69,8 @@ class Case:
         """The true plant of the run (braking cases start rolling at :data:`BRAKING_SPEED`)."""
         surface = "paper_snow" if self.surface == "surface_change" else self.surface
         p = PlantParameters(surface=surface, M=self.M, encoder_ppr=self.encoder_ppr,
-                            noise_enabled=self.encoder_ppr == 0)
+                            noise_enabled=self.encoder_ppr == 0,
+                            theta0=2.0 * math.pi * self.encoder_phase / self.encoder_ppr if self.encoder_ppr else 0.0)
         if self.u_r < 0.0:
             p = dataclasses.replace(p, v0=BRAKING_SPEED, w0=BRAKING_SPEED / p.r)
         return p

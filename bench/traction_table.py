@@ -1,6 +1,7 @@
 """The evaluation tables of docs/results.md: open loop, the paper's controller and the traction mode
 against the physical traction limit, on every surface and the surface-change road, at 0.3 V and 1 V,
-braking, the 2000 pulse/rev encoder, and the -50 %/+50 % mass vehicles.
+braking, the 2000 pulse/rev encoder (also at eight phases of its pulses at the start), and the
+-50 %/+50 % mass vehicles.
 
 Run: ``python bench/traction_table.py [--workers N]`` (in-process closed loop, about a minute on two
 cores). Every figure is a ratio against the limit computed in the same run
@@ -52,6 +53,16 @@ def variant_cases() -> list[Case]:
     return cases
 
 
+#: Encoder phases at the start (fractions of a pulse) of the encoder-phase table.
+ENCODER_PHASES = tuple(k / 8 for k in range(8))
+
+
+def encoder_phase_cases() -> list[Case]:
+    """The traction mode with the encoder at each of :data:`ENCODER_PHASES`, every surface, 0.3 V and 1 V."""
+    return [Case(s, u, "traction", encoder_ppr=2000, encoder_phase=phase)
+            for s in SURFACES[:-1] for u in (0.3, 1.0) for phase in ENCODER_PHASES]
+
+
 def _row(cells) -> str:
     return "| " + " | ".join(cells) + " |"
 
@@ -74,7 +85,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     args = parser.parse_args(argv)
-    cases = driving_cases() + braking_cases() + variant_cases()
+    cases = list(dict.fromkeys(driving_cases() + braking_cases() + variant_cases() + encoder_phase_cases()))
     start = time.perf_counter()
     with ProcessPoolExecutor(max(1, args.workers)) as pool:
         results = dict(zip(cases, pool.map(run_case, cases)))
@@ -100,6 +111,17 @@ def main(argv=None) -> int:
                     f"{m['distance_vs_limit']:.1f} % / {m['peak_slip_after_0.1s']:.3f}",
                     f"{ol['distance_vs_limit']:.1f} %",
                     f"{paper['distance_vs_limit']:.1f} %" if paper else "-", f"{m['start_M_hat']:.4f}"]))
+    print(f"\nThe encoder at {len(ENCODER_PHASES)} phases (traction mode, 2000 pulse/rev): distance in % of the "
+          "limit, smallest / median / largest; largest |slip| after 0.1 s over the phases")
+    print(_row(["surface", "u_r [V]", "distance min / median / max", "slip max"]))
+    print(_row(["---"] * 4))
+    phased = encoder_phase_cases()
+    for first in phased[::len(ENCODER_PHASES)]:
+        runs = [results[dataclasses.replace(first, encoder_phase=phase)] for phase in ENCODER_PHASES]
+        distances = sorted(m["distance_vs_limit"] for m in runs)
+        median = (distances[len(distances) // 2 - 1] + distances[len(distances) // 2]) / 2
+        print(_row([first.surface, f"{first.u_r:g}", f"{distances[0]:.1f} / {median:.1f} / {distances[-1]:.1f} %",
+                    f"{max(m['peak_slip_after_0.1s'] for m in runs):.3f}"]))
     print(f"\n{len(cases)} runs in {elapsed:.0f} s ({args.workers} workers)")
     return 0
 

@@ -32,12 +32,17 @@ SPEED_SENSORS = ("speed_signal", "encoder")
 
 #: Tuning each speed sensor needs, in place of the defaults: a 2000 pulse/rev encoder read every 1 ms
 #: resolves 0.094 m/s of wheel speed, more than the slip velocity at the friction peak of a slow vehicle,
-#: so it is read through the wheel-speed observer (300 rad/s) with a higher slip gain and a dead band
-#: against the observer's quantisation noise in the peak seeking (docs/controller.md).
+#: so it is read through the wheel-speed observer (300 rad/s) with a higher slip gain, a dead band
+#: against the observer's quantisation noise in the peak seeking, and a lower grip ratio: the
+#: quantisation makes the force estimate swing by a third on ice, which the default 0.7 took for a
+#: lost grip (docs/controller.md).
 SENSOR_TUNING = {
     "speed_signal": {},
-    "encoder": {"w_observer": 300.0, "K_slip": 4.0, "seek_deadband": 0.003},
+    "encoder": {"w_observer": 300.0, "K_slip": 4.0, "seek_deadband": 0.003, "grip_ratio": 0.5},
 }
+
+#: The encoder's tuning as text, for the parameter's description.
+_ENCODER_TUNING = ", ".join(f"{name} = {value:g}" for name, value in SENSOR_TUNING["encoder"].items())
 
 
 def speed_sensor_of(encoder_ppr: int) -> str:
@@ -101,8 +106,8 @@ class ControllerParameters:
                           "nonnegative")
     M0: float = parameter(TABLE_I.M, "kg", "initial guess of the vehicle mass M", "positive")
     speed_sensor: str = parameter("speed_signal", "", "the wheel-speed signal fed in w: speed_signal (the paper's, "
-                                  "with noise) or encoder (a pulse counter); encoder sets w_observer = 300, "
-                                  "K_slip = 4 and seek_deadband = 0.003 where these are left at their defaults",
+                                  f"with noise) or encoder (a pulse counter); encoder sets {_ENCODER_TUNING} "
+                                  "where these are left at their defaults",
                                   SPEED_SENSORS)
     w_observer: float = parameter(0.0, "rad/s", "bandwidth of the wheel-speed observer that replaces the measured "
                                   "speed (0: the measured speed is used)", "nonnegative")

@@ -34,7 +34,7 @@ class PlantParameters:
     """Plant parameters; start values are the paper's Table I and simulation condition.
 
     All are tunable (the plant recomputes its constants when one changes) except the initial
-    conditions ``w0``, ``v0`` and the noise seed, which take effect at initialization only.
+    conditions ``w0``, ``v0``, ``theta0`` and the noise seed, which take effect at initialization only.
     """
 
     J: float = tunable(TABLE_I.J, "kg.m2", "wheel and rotor moment of inertia", "positive")
@@ -62,6 +62,7 @@ class PlantParameters:
     v_eps: float = tunable(SLIP_SPEED_FLOOR, "m/s", "speed floor of the slip-ratio denominator", "positive")
     w0: float = parameter(0.0, "rad/s", "initial wheel angular velocity", "finite")
     v0: float = parameter(0.0, "m/s", "initial vehicle speed", "finite")
+    theta0: float = parameter(0.0, "rad", "initial wheel angle (sets an encoder's phase)", "finite")
     noise_enabled: bool = tunable(True, "", "add Gaussian noise to the measured wheel speed", "any")
     noise_variance: float = tunable(TABLE_I.noise_variance, "V2", "variance of the speed-signal noise", "nonnegative")
     S_v: float = tunable(TABLE_I.S_v, "V.s/rad", "speed-to-voltage constant of the speed detector", "positive")
@@ -156,10 +157,11 @@ class Plant:
 
     # -- state ------------------------------------------------------------------------------------
     def reset(self) -> None:
-        """Return to the initial state (t = 0, currents zero, speeds w0 and v0, sensor reseeded)."""
+        """Return to the initial state (t = 0, currents zero, speeds w0 and v0, wheel angle theta0,
+        distance zero, sensor reseeded)."""
         p = self.params
         self.t = 0.0
-        self._y = (0.0, 0.0, float(p.w0), float(p.v0), 0.0, 0.0)
+        self._y = (0.0, 0.0, float(p.w0), float(p.v0), float(p.theta0), 0.0)
         self._integrator.h = p.max_substep
         self._sensor = SpeedSensor(p)
         self._update_outputs()
