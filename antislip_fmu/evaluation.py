@@ -45,6 +45,7 @@ class Case:
             controller's ``speed_sensor`` follows it unless ``controller`` sets it.
         encoder_phase: the encoder's phase at the start, as a fraction of one pulse [-] (the plant's
             initial wheel angle ``theta0``).
+        noise_seed: seed of the speed signal's noise (the plant's ``noise_seed``).
         identify: run :data:`IDENTIFICATION_TIME` of grip pulses on dry asphalt first (mass identified).
         stop_time: duration of the evaluated run [s].
         controller: further controller parameter overrides.
@@ -56,6 +57,7 @@ class Case:
     M: float = 0.06
     encoder_ppr: int = 0
     encoder_phase: float = 0.0
+    noise_seed: int = PlantParameters.noise_seed
     identify: bool = False
     stop_time: float = 2.0
     controller: tuple = field(default=())
@@ -69,7 +71,7 @@ class Case:
         """The true plant of the run (braking cases start rolling at :data:`BRAKING_SPEED`)."""
         surface = "paper_snow" if self.surface == "surface_change" else self.surface
         p = PlantParameters(surface=surface, M=self.M, encoder_ppr=self.encoder_ppr,
-                            noise_enabled=self.encoder_ppr == 0,
+                            noise_enabled=self.encoder_ppr == 0, noise_seed=self.noise_seed,
                             theta0=2.0 * math.pi * self.encoder_phase / self.encoder_ppr if self.encoder_ppr else 0.0)
         if self.u_r < 0.0:
             p = dataclasses.replace(p, v0=BRAKING_SPEED, w0=BRAKING_SPEED / p.r)

@@ -194,14 +194,25 @@ def test_the_command_is_untouched_while_the_tyre_grips():
     np.testing.assert_array_equal(res["controller.u"][late], 0.3)
 
 
-@pytest.mark.parametrize("M, surface, u_r", [(0.09, "paper_snow", 1.0), (0.09, "ice", 1.0), (0.03, "paper_snow", 1.0),
-                                             (0.03, "ice", 0.3)])
+#: Noise seeds the mass cases run at (the seeking on ice is sensitive to the noise sequence).
+NOISE_SEEDS = (1, 2, 3)
+
+
+@pytest.mark.parametrize("M", [0.03, 0.09])
+@pytest.mark.parametrize("surface, u_r", [("paper_snow", 0.3), ("paper_snow", 1.0), ("ice", 0.3), ("ice", 1.0)])
 def test_after_identification_other_masses_reach_95_percent(M, surface, u_r):
     """With the mass identified in a grip phase first, -50 %/+50 % vehicles reach >= 95 % of the limit
-    (the M = 0.03 kg vehicle on ice at 1 V does not: docs/results.md)."""
-    m = run_case(Case(surface, u_r, "traction", M=M, identify=True))
-    assert abs(m["start_M_hat"] - M) / M < 0.05 and m["start_speed"] < 1e-3
-    assert m["distance_vs_limit"] >= 95.0
+    at each of three noise seeds, except the 0.03 kg vehicle on ice at 1 V, which reaches 94.0-96.7 %
+    over 12 seeds (docs/results.md): there >= 93.5 % at each seed and >= 95 % on the median."""
+    distances = []
+    for seed in NOISE_SEEDS:
+        m = run_case(Case(surface, u_r, "traction", M=M, identify=True, noise_seed=seed))
+        distances.append(m["distance_vs_limit"])
+        assert abs(m["start_M_hat"] - M) / M < 0.05 and m["start_speed"] < 1e-3
+    if (M, surface, u_r) == (0.03, "ice", 1.0):
+        assert min(distances) >= 93.5 and np.median(distances) >= 95.0, distances
+    else:
+        assert min(distances) >= 95.0, distances
 
 
 def test_the_regulator_does_not_wind_up():
