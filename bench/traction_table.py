@@ -1,7 +1,7 @@
 """The evaluation tables of docs/results.md: open loop, the paper's controller and the traction mode
 against the physical traction limit, on every surface and the surface-change road, at 0.3 V and 1 V,
 braking, the 2000 pulse/rev encoder (also at eight phases of its pulses at the start), and the
--50 %/+50 % mass vehicles.
+-50 %/+50 % mass vehicles; then the traction mode at eight noise seeds of the speed signal.
 
 Run: ``python bench/traction_table.py [--workers N]`` (in-process closed loop, about a minute on two
 cores). Every figure is a ratio against the limit computed in the same run
@@ -63,6 +63,27 @@ def encoder_phase_cases() -> list[Case]:
             for s in SURFACES[:-1] for u in (0.3, 1.0) for phase in ENCODER_PHASES]
 
 
+#: Noise seeds of the noise-seed table (the default seed is 1).
+NOISE_SEEDS = tuple(range(1, 9))
+
+
+def noise_seed_cases() -> list[Case]:
+    """The traction mode at each of :data:`NOISE_SEEDS`: the nominal vehicle on every surface at 0.3 V and
+    1 V, and the -50 %/+50 % vehicles identified first on the paper's snow and ice."""
+    groups = [Case(s, u, "traction") for s in SURFACES[:-1] for u in (0.3, 1.0)]
+    groups += [Case(s, u, "traction", M=M, identify=True) for M in (0.03, 0.09) for s in ("paper_snow", "ice")
+               for u in (0.3, 1.0)]
+    return [dataclasses.replace(case, noise_seed=seed) for case in groups for seed in NOISE_SEEDS]
+
+
+def _spread(runs: list[dict]) -> str:
+    """Smallest / median / largest distance in % of the limit of ``runs``."""
+    distances = sorted(m["distance_vs_limit"] for m in runs)
+    n = len(distances)
+    median = distances[n // 2] if n % 2 else (distances[n // 2 - 1] + distances[n // 2]) / 2
+    return f"{distances[0]:.1f} / {median:.1f} / {distances[-1]:.1f} %"
+
+
 def _row(cells) -> str:
     return "| " + " | ".join(cells) + " |"
 
@@ -85,7 +106,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     args = parser.parse_args(argv)
-    cases = list(dict.fromkeys(driving_cases() + braking_cases() + variant_cases() + encoder_phase_cases()))
+    cases = list(dict.fromkeys(driving_cases() + braking_cases() + variant_cases() + encoder_phase_cases()
+                               + noise_seed_cases()))
     start = time.perf_counter()
     with ProcessPoolExecutor(max(1, args.workers)) as pool:
         results = dict(zip(cases, pool.map(run_case, cases)))
@@ -118,9 +140,17 @@ def main(argv=None) -> int:
     phased = encoder_phase_cases()
     for first in phased[::len(ENCODER_PHASES)]:
         runs = [results[dataclasses.replace(first, encoder_phase=phase)] for phase in ENCODER_PHASES]
-        distances = sorted(m["distance_vs_limit"] for m in runs)
-        median = (distances[len(distances) // 2 - 1] + distances[len(distances) // 2]) / 2
-        print(_row([first.surface, f"{first.u_r:g}", f"{distances[0]:.1f} / {median:.1f} / {distances[-1]:.1f} %",
+        print(_row([first.surface, f"{first.u_r:g}", _spread(runs), f"{max(m['peak_slip_after_0.1s'] for m in runs):.3f}"]))
+
+    print(f"\nThe paper's speed signal at {len(NOISE_SEEDS)} noise seeds (traction mode): distance in % of the "
+          "limit, smallest / median / largest; largest |slip| after 0.1 s over the seeds")
+    print(_row(["vehicle", "surface", "u_r [V]", "distance min / median / max", "slip max"]))
+    print(_row(["---"] * 5))
+    seeded = noise_seed_cases()
+    for first in seeded[::len(NOISE_SEEDS)]:
+        runs = [results[dataclasses.replace(first, noise_seed=seed)] for seed in NOISE_SEEDS]
+        what = f"M = {first.M:g} kg, identified first" if first.identify else "nominal"
+        print(_row([what, first.surface, f"{first.u_r:g}", _spread(runs),
                     f"{max(m['peak_slip_after_0.1s'] for m in runs):.3f}"]))
     print(f"\n{len(cases)} runs in {elapsed:.0f} s ({args.workers} workers)")
     return 0
