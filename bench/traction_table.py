@@ -3,7 +3,7 @@ against the physical traction limit, on every surface and the surface-change roa
 braking, the 2000 pulse/rev encoder (also at eight phases of its pulses at the start), and the
 -50 %/+50 % mass vehicles; then the traction mode at eight noise seeds of the speed signal.
 
-Run: ``python bench/traction_table.py [--workers N]`` (in-process closed loop, about a minute on two
+Run: ``python bench/traction_table.py [--workers N]`` (in-process closed loop, about 30 s on two
 cores). Every figure is a ratio against the limit computed in the same run
 (:func:`antislip_fmu.physics.limit.traction_limit`): distance in 2 s (3 s on the surface-change road)
 or stopping distance, in percent of the limit; "slip" is the largest |slip| after 0.1 s (braking: from
