@@ -21,6 +21,7 @@ from antislip_fmu.errors import ScenarioError
 from antislip_fmu.outputs import claimed_output_folder
 from antislip_fmu.runner import run_scenario, write_run
 from antislip_fmu.scenario import load_scenario
+from fmu_helpers import default_interrupt
 
 ROOT = Path(__file__).resolve().parents[1]
 ANTISLIP = [sys.executable, "-m", "antislip_fmu.cli"]
@@ -142,7 +143,8 @@ def test_ctrl_c_stops_between_steps_with_a_partial_result_and_exit_130(tmp_path,
     path.write_text(SHORT.replace("stop_time = 0.02", "stop_time = 600.0"))
     out = tmp_path / "out"
     process = subprocess.Popen(ANTISLIP + ["run", str(path), "-o", str(out), "--fmu-dir", str(fmu_dir), "-q"],
-                               cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                               cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=default_interrupt)
     time.sleep(6.0)  # loading, then stepping
     process.send_signal(signal.SIGINT)
     _stdout, stderr = process.communicate(timeout=120)
@@ -257,3 +259,25 @@ def test_every_scenario_file_runs_or_is_refused_before_the_first_step(tmp_path_f
     else:
         assert loaded and (out / "result.csv").exists() and (out / "metrics.json").exists()
         assert not os.path.exists(out / "result.incomplete.csv")
+
+
+def test_a_run_that_inherited_sigint_ignored_keeps_ignoring_it():
+    """A background job of a script starts with SIGINT ignored; the run's Ctrl-C handling leaves that
+    as it is (as Python does) instead of making the job interruptible. With Python's default handler
+    it installs its own for the run and puts the default back afterwards."""
+    import signal as signals
+
+    from antislip_fmu.cosim.interrupts import deferred_interrupts
+
+    previous = signals.getsignal(signals.SIGINT)
+    try:
+        signals.signal(signals.SIGINT, signals.SIG_IGN)
+        with deferred_interrupts():
+            assert signals.getsignal(signals.SIGINT) is signals.SIG_IGN
+        assert signals.getsignal(signals.SIGINT) is signals.SIG_IGN
+        signals.signal(signals.SIGINT, signals.default_int_handler)
+        with deferred_interrupts():
+            assert signals.getsignal(signals.SIGINT) is not signals.default_int_handler
+        assert signals.getsignal(signals.SIGINT) is signals.default_int_handler
+    finally:
+        signals.signal(signals.SIGINT, previous)

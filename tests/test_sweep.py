@@ -23,6 +23,7 @@ from antislip_fmu.studies.expand import plan_runs, run_document
 from antislip_fmu.studies.figures import summary_figure
 from antislip_fmu.studies.table import read_table
 from antislip_fmu.studies.task import FmuPayload, RunTask, execute_run
+from fmu_helpers import default_interrupt
 from study_helpers import die_on_run_0002
 
 STUDIES = Path(__file__).parent / "studies"
@@ -133,7 +134,7 @@ def _interrupt_and_resume(tmp_path, fmu_dir, how: int) -> tuple[int, subprocess.
     command = ANTISLIP + ["sweep", str(STUDIES / "long_runs.toml"), "-o", str(out), "--fmu-dir", str(fmu_dir),
                           "--workers", "1"]
     driver = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                              start_new_session=True)
+                              start_new_session=True, preexec_fn=default_interrupt)
     try:
         journal = out / "runs.jsonl"
         deadline = time.monotonic() + 300
@@ -149,7 +150,8 @@ def _interrupt_and_resume(tmp_path, fmu_dir, how: int) -> tuple[int, subprocess.
         except ProcessLookupError:
             pass
     written = journal.read_text().count("\n")
-    assert 2 <= written < 12, written
+    statuses = [json.loads(line).get("status") for line in journal.read_text().splitlines()]
+    assert 2 <= written < 12, (written, statuses, driver.returncode, driver.stderr.read().decode()[-3000:])
     again = antislip("sweep", STUDIES / "long_runs.toml", "-o", out, "--fmu-dir", fmu_dir, "--workers", "2")
     assert again.returncode == 0, again.stderr
     assert f"{12 - written} of 12 runs to do" in again.stderr

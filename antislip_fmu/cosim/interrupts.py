@@ -8,7 +8,9 @@ checks the flag between two communication steps, stops there, frees the FMUs and
 a caller that also writes the result can keep a second Ctrl-C from cutting the writing short.
 
 Signal handlers can only be installed in the main thread; elsewhere the flag exists but nothing
-sets it (the run then cannot be interrupted by Ctrl-C, as before).
+sets it (the run then cannot be interrupted by Ctrl-C, as before). A process that SIGINT reaches
+ignored (a background job of a script, which its shell starts so) keeps ignoring it, as Python
+itself does: no handler is installed then either.
 """
 
 from __future__ import annotations
@@ -43,7 +45,8 @@ def deferred_interrupts() -> Iterator[InterruptFlag]:
         yield _ACTIVE[-1]
         return
     flag = InterruptFlag()
-    installed = threading.current_thread() is threading.main_thread()
+    installed = (threading.current_thread() is threading.main_thread()
+                 and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN)
     previous = signal.signal(signal.SIGINT, flag._handle) if installed else None
     _ACTIVE.append(flag)
     try:
