@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import signal
 import sys
 from contextlib import contextmanager
 
@@ -15,15 +14,6 @@ from fmpy.fmi2 import calloc, free
 #: The ``fmpy`` command of this interpreter.
 FMPY = [sys.executable, "-m", "fmpy"]
 
-
-def default_interrupt() -> None:
-    """``preexec_fn`` of a child process that a test stops with SIGINT: the signal's default action.
-
-    A test suite started in the background by a script runs with SIGINT ignored, and a child
-    inherits that (and keeps ignoring it, as Python and this project do), so the test would
-    measure how the suite was started instead of how the program handles Ctrl-C.
-    """
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 class LoggedFMU:

@@ -4,14 +4,11 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from processes import ANTISLIP, ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
-ANTISLIP = [sys.executable, "-m", "antislip_fmu.cli"]
 
 GOOD = """
 [scenario]

@@ -11,8 +11,8 @@ from pathlib import Path
 
 from antislip_fmu import doctor, hosts
 from native_hosts import require
+from processes import ANTISLIP
 
-ANTISLIP = [sys.executable, "-m", "antislip_fmu.cli"]
 HOST_ROWS = {"host fmpy": "fmpy", "host ecos (in-process)": "ecospy", "host ecos (program)": "ecospy",
              "host libcosim": "libcosimpy", "host c (dlopen)": None}
 

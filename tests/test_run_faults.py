@@ -7,9 +7,7 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,10 +19,8 @@ from antislip_fmu.errors import ScenarioError
 from antislip_fmu.outputs import claimed_output_folder
 from antislip_fmu.runner import run_scenario, write_run
 from antislip_fmu.scenario import load_scenario
-from fmu_helpers import default_interrupt
+from processes import ANTISLIP, ROOT, default_interrupt
 
-ROOT = Path(__file__).resolve().parents[1]
-ANTISLIP = [sys.executable, "-m", "antislip_fmu.cli"]
 SHORT = "[scenario]\nstop_time = 0.02\nstep_size = 1e-3\n[command]\ntype = 'step'\namplitude = 0.3\n"
 
 

@@ -12,8 +12,8 @@ import pytest
 from lxml import etree
 
 from antislip_fmu.ssp import PARAMETER_SET, export_ssp
+from processes import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
 SSV = "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"

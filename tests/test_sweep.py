@@ -10,7 +10,6 @@ import pickle
 import shutil
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -23,12 +22,10 @@ from antislip_fmu.studies.expand import plan_runs, run_document
 from antislip_fmu.studies.figures import summary_figure
 from antislip_fmu.studies.table import read_table
 from antislip_fmu.studies.task import FmuPayload, RunTask, execute_run
-from fmu_helpers import default_interrupt
 from study_helpers import die_on_run_0002
+from processes import ANTISLIP, ROOT, default_interrupt
 
 STUDIES = Path(__file__).parent / "studies"
-ROOT = Path(__file__).resolve().parents[1]
-ANTISLIP = [sys.executable, "-m", "antislip_fmu.cli"]
 NOT_COMPARED = {"wall_time"}  # the only column that differs between two runs of the same values
 
 
