@@ -20,19 +20,20 @@ from pythonfmu.variables import Boolean, Integer, Real
 from antislip_fmu import __version__
 from antislip_fmu.control import AntiSlipController as Controller
 from antislip_fmu.control import ControllerParameters
-from antislip_fmu.control.controller import OUTPUT_NAMES, OUTPUTS
+from antislip_fmu.control.controller import INPUT_NAMES, OUTPUT_NAMES, OUTPUTS
 from antislip_fmu.fmi_support import AdapterVariables, fmu_adapter
 
 #: FMI type of each Python type of the controller's outputs.
 FMI_TYPES = {float: Real, bool: Boolean, int: Integer}
 
+#: Each input of the controller (in the order of its INPUT_NAMES): (unit, description, start value).
+_INPUT_DECLARATIONS = {
+    "i": ("A", "measured armature current (current detector)", 0.0),
+    "w": ("rad/s", "measured wheel angular velocity (encoder)", 0.0),
+    "u_r": ("V", "voltage command", 0.3),
+}
 #: The inputs: (name, unit, description, start value).
-INPUTS = (
-    ("i", "A", "measured armature current (current detector)", 0.0),
-    ("w", "rad/s", "measured wheel angular velocity (encoder)", 0.0),
-    ("u_r", "V", "voltage command", 0.3),
-)
-INPUT_NAMES = tuple(name for name, _u, _d, _s in INPUTS)
+INPUTS = tuple((name, *_INPUT_DECLARATIONS[name]) for name in INPUT_NAMES)
 
 #: The controller's outputs as one tuple, in the order of ``OUTPUTS`` (one C-level call).
 _output_values = attrgetter(*OUTPUT_NAMES)

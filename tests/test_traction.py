@@ -411,7 +411,6 @@ def test_whole_steps_in_the_limit_agree_with_its_fine_steps_everywhere(surface, 
     params = PlantParameters(surface=surface, v0=v0, w0=v0 / 0.03, noise_enabled=False)
     fast = traction_limit(params, lambda _t: u_r, 1.5)
     monkeypatch.setattr(limit_module, "_whole_step", lambda *_args: False)
-    monkeypatch.setattr(limit_module, "_whole_path_step", lambda *_args: False)
     fine = traction_limit(params, lambda _t: u_r, 1.5)
     for name, tolerance in (("x", 1e-6), ("v", 1e-6), ("w", 1e-6), ("F", 3e-4)):
         ours, reference = getattr(fast, name), getattr(fine, name)

@@ -80,7 +80,9 @@ PHASE_NONE, PHASE_NOSLIP, PHASE_SLIP = 0, 1, 2
 #: Outputs of the controller at one sample: (name, Python type, unit, description, inputs it depends on at
 #: the same instant). :class:`ControllerOutputs` has one attribute per entry; the FMU adapter registers
 #: them (float as Real, bool as Boolean, int as Integer) and the in-process loop records them.
-_FEEDTHROUGH = ("i", "w", "u_r")
+#: Names of the inputs, in the order of :attr:`AntiSlipController.inputs`.
+INPUT_NAMES = ("i", "w", "u_r")
+_FEEDTHROUGH = INPUT_NAMES
 OUTPUTS = (
     ("u", float, "V", "voltage command to the amplifier: u_r - K_fb (r w - v_hat), or the traction mode's slip "
      "regulator", _FEEDTHROUGH),
@@ -118,9 +120,6 @@ class ControllerOutputs:
 #: Names of the outputs, in the order of :data:`OUTPUTS`.
 OUTPUT_NAMES = ControllerOutputs.__slots__
 
-#: Names of the inputs, in the order of :attr:`AntiSlipController.inputs`.
-INPUT_NAMES = ("i", "w", "u_r")
-
 _new_sample = tuple.__new__
 
 
@@ -151,6 +150,7 @@ class _Sample(NamedTuple):
     v_raw: float  #: v_hat before it is taken as the estimate [m/s]
     target: float  #: traction mode: the regulator's wheel-speed target [m/s] (r w in other modes)
     limiting: bool  #: traction mode: the regulator holds the slip this sample
+    w: float  #: the wheel speed the controller works with (:meth:`AntiSlipController._wheel_speed`) [rad/s]
 
 
 class AntiSlipController:
@@ -386,7 +386,7 @@ class AntiSlipController:
             u = u_r - (lim if correction > lim else -lim if correction < -lim else correction)
             target, limiting = v_w, False
         return _new_sample(_Sample, (u, tau, F, v_hat, slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1,
-                                     px, moving, v_wf, v_raw, target, limiting))
+                                     px, moving, v_wf, v_raw, target, limiting, w))
 
     def outputs(self) -> ControllerOutputs:
         """Outputs at the current sample for the inputs set (computed once per inputs and state;
@@ -436,13 +436,12 @@ class AntiSlipController:
         if s is None:
             s = self._compute_sample(*self._inputs)
         self._sample = self._outputs = None
-        i, w, u_r = self._inputs
-        if self._speed_observer is not None:  # the rest of the update works on the estimated speed
-            w_measured, w = w, self._speed_observer.estimate(w)
-            self._speed_observer.advance(w_measured, i)
-        # the fields of _Sample, in its declared order
+        i, w_measured, u_r = self._inputs
+        # the fields of _Sample, in its declared order; w is the speed the rest of the update works on
         (_u, tau, F, _v_hat, _slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1, px, moving, v_wf,
-         v_raw, target, limiting) = s
+         v_raw, target, limiting, w) = s
+        if self._speed_observer is not None:
+            self._speed_observer.advance(w_measured, i)
         p = self.params
         # the body's momentum M v since rest, whatever M is [N s] (kept in every mode, so that a switch to
         # the traction mode while moving finds it)

@@ -236,20 +236,17 @@ def traction_limit(plant_params: PlantParameters, command: Callable[[float], flo
         if k == n:
             break
         u_r = float(command(t))
-        if substeps > 1 and (_whole_step(plant, u_r, step, t) if path is None
-                             else _whole_path_step(plant, path, u_r, step, t)):
+        if substeps > 1 and _whole_step(plant, path, u_r, step, t):
             continue
         for j in range(substeps):
             t_next = t + (j + 1) * h
             if path is not None:
-                v, x = path.advance(plant.v, plant.x, h)
-                if path.s < 0.0 and v <= 0.0:  # braked to a stop: the body stands still from here
+                outcome, x = _path_step(plant, path, u_r, h, t_next)
+                if outcome == _MOVED:
+                    continue
+                if outcome == _STOPS:  # braked to a stop: the body stands still from here
                     plant.set_state((0.0, 0.0, 0.0, 0.0, plant.state()[4], x))
                     plant.t, path = t_next, None
-                    continue
-                e_i, i, u = path.motor_state(v)
-                if path.feasible(u, e_i, u_r):
-                    _place(plant, path, v, x, e_i, i, t_next)
                     continue
                 path = None  # the motor cannot follow: the plant's own dynamics take over with u = u_r
             plant.step(u_r, h, t + j * h)
@@ -268,17 +265,24 @@ def _reaches_peak(plant: Plant, u_r: float) -> float:
     return s if s and moving_on and s * plant.slip >= plant.slip_peak else 0.0
 
 
-def _whole_step(plant: Plant, u_r: float, step: float, t: float) -> bool:
-    """Motor-limited: advance the plant by the whole communication step ``step`` [s] from ``t`` [s]
-    under ``u_r`` [V] in one call (its integrator keeps the accuracy) if the slip stays short of the
-    peak at its end; otherwise put the plant back as it was and return False, so that the caller
-    finds where the peak is reached with its fine steps.
+def _whole_step(plant: Plant, path: _PeakPath | None, u_r: float, step: float, t: float) -> bool:
+    """Advance the plant by the whole communication step ``step`` [s] from ``t`` [s] under ``u_r`` [V]
+    if nothing switches within it; otherwise leave (or put) the plant as it was and return False, so
+    that the caller finds the switch with its fine steps.
 
-    A motor-limited phase takes most of a long run, and one call instead of ``substeps`` is most of
-    the limit's cost saved. The slip is sampled at the step's end only: a slip that rose to the peak
-    and fell back within one step would be missed, where the fine steps sample it 10 times; with a
-    held command the slip moves monotonically towards or away from the peak over a millisecond.
+    * Motor-limited (``path`` None): one call of the plant (its integrator keeps the accuracy), kept
+      if the slip stays short of the peak at its end. A motor-limited phase takes most of a long
+      run, and one call instead of ``substeps`` is most of the limit's cost saved. The slip is
+      sampled at the step's end only: a slip that rose to the peak and fell back within one step
+      would be missed, where the fine steps sample it 10 times; with a held command the slip moves
+      monotonically towards or away from the peak over a millisecond.
+    * Tyre-limited: one move along ``path`` (:func:`_path_step`), if the motor can still follow at
+      the step's end. On the path the command the motor needs changes monotonically with the speed
+      (linear in it, apart from the kink at the slip's speed floor), so a path feasible at both ends
+      of a millisecond is feasible all along it.
     """
+    if path is not None:
+        return _path_step(plant, path, u_r, step, t + step)[0] == _MOVED
     checkpoint = plant.checkpoint()
     plant.step(u_r, step, t)
     if not _reaches_peak(plant, u_r):
@@ -287,21 +291,27 @@ def _whole_step(plant: Plant, u_r: float, step: float, t: float) -> bool:
     return False
 
 
-def _whole_path_step(plant: Plant, path: _PeakPath, u_r: float, step: float, t: float) -> bool:
-    """Tyre-limited: move along ``path`` by the whole communication step ``step`` [s] from ``t`` [s] if
-    the motor can still follow at its end (and a braked body has not stopped); otherwise leave the
-    plant as it is and return False for the caller's fine steps. On the path the command the motor
-    needs changes monotonically with the speed (linear in it, apart from the kink at the slip's
-    speed floor), so a path feasible at both ends of a millisecond is feasible all along it.
+#: Outcomes of :func:`_path_step`: moved along the path; a braked body stops within the step; the
+#: motor cannot follow to the step's end.
+_MOVED, _STOPS, _LEAVES = "moved", "stops", "leaves"
+
+
+def _path_step(plant: Plant, path: _PeakPath, u_r: float, h: float, t_next: float) -> tuple[str, float]:
+    """Tyre-limited: move the plant along ``path`` by ``h`` [s] to the time ``t_next`` [s] under the
+    driver's command ``u_r`` [V] if the motor can still follow at the end.
+
+    Returns:
+        ``(outcome, x)``: :data:`_MOVED` (the plant is placed there), or :data:`_STOPS` or
+        :data:`_LEAVES` (the plant is left as it was), and the distance [m] at the end of the move.
     """
-    v, x = path.advance(plant.v, plant.x, step)
+    v, x = path.advance(plant.v, plant.x, h)
     if path.s < 0.0 and v <= 0.0:
-        return False
+        return _STOPS, x
     e_i, i, u = path.motor_state(v)
     if not path.feasible(u, e_i, u_r):
-        return False
-    _place(plant, path, v, x, e_i, i, t + step)
-    return True
+        return _LEAVES, x
+    _place(plant, path, v, x, e_i, i, t_next)
+    return _MOVED, x
 
 
 def _due(change, t: float, x: float) -> bool:
