@@ -60,8 +60,8 @@ def _report(verb: str, exc: BaseException) -> int:
 
 
 def _stream_file(out_dir: Path) -> Path:
-    """Where a streamed run writes its rows: beside the output folder, moved into it at the end."""
-    out_dir.absolute().parent.mkdir(parents=True, exist_ok=True)
+    """Where a streamed run writes its rows: beside the output folder (whose parent claiming the
+    folder has created), moved into it at the end."""
     return out_dir.absolute().parent / f".{out_dir.name}.stream.csv"
 
 

@@ -59,10 +59,9 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", fmu_dir: str | os.PathLike
     Returns:
         scenario name -> metrics.
     """
-    from .metrics import compute_metrics
     from .plots import comparison_figure, save_figures
     from .progress import ProgressBar
-    from .runner import ensure_fmus, run_scenario, scenario_limit, true_plant_parameters, write_run
+    from .runner import ensure_fmus, run_metrics, run_scenario, true_plant_parameters, write_run
     from .scenario import load_scenario
 
     out_dir = Path(out_dir)
@@ -72,9 +71,9 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", fmu_dir: str | os.PathLike
     for stem in DEMO_SCENARIOS:
         scenario = load_scenario(scenario_dir / f"{stem}.toml")
         result = run_scenario(scenario, fmu_dir=fmu_paths["plant"].parent, progress=ProgressBar(scenario.name))
-        write_run(result, out_dir / scenario.name)
+        rows[scenario.name] = run_metrics(result)
+        write_run(result, out_dir / scenario.name, metrics=rows[scenario.name])
         results[scenario.name] = result
-        rows[scenario.name] = compute_metrics(result, true_plant_parameters(scenario), limit=scenario_limit(scenario))
     first = next(iter(results.values()))
     figure = comparison_figure(results, true_plant_parameters(first.scenario))
     (written,) = save_figures({"comparison": figure}, out_dir)

@@ -115,6 +115,8 @@ def _finite(trajectory: hosts.Trajectory) -> str:
 def _c_host(fmus: dict[str, Path], workdir: Path) -> str:
     from fmpy import extract, read_model_description
 
+    from .native.compiler import PLATFORM
+
     program = hosts.compile_c_host(workdir)
     finals = []
     for model, fmu in fmus.items():
@@ -122,7 +124,7 @@ def _c_host(fmus: dict[str, Path], workdir: Path) -> str:
         folder = Path(extract(str(fmu), unzipdir=str(workdir / f"c_{model}")))
         vr = {v.name: v.valueReference for v in description.modelVariables}
         output = "w" if model == "AntiSlipPlant" else "u"
-        command = hosts.c_host_command(program, folder / "binaries" / "linux64" / f"{model}.so",
+        command = hosts.c_host_command(program, folder / "binaries" / PLATFORM / f"{model}.so",
                                        (folder / "resources").as_uri(), description.guid, CHECK_STEPS, H, [vr[output]])
         done = subprocess.run(command, capture_output=True, text=True, env=hosts.BARE_ENV, timeout=hosts.TIMEOUT)
         values = hosts.parse_c_host_output(done.stdout)

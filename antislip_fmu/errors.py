@@ -120,6 +120,16 @@ class BuildError(AntislipError, RuntimeError):
     """An FMU could not be built (the message names the script or tool and the reason)."""
 
 
+#: How a value's type is named in error messages (the TOML names of the types).
+_TYPE_NAMES = {bool: "boolean", int: "integer", float: "number", str: "string", list: "array", dict: "table"}
+
+
+def type_name(value: Any) -> str:
+    """The name of ``value``'s type in an error message: boolean, integer, number, string, array,
+    table, or else the Python type's name."""
+    return _TYPE_NAMES.get(type(value), type(value).__name__)
+
+
 def closest_name(name: str, candidates: Iterable[str]) -> str:
     """Return ``" (did you mean 'x'?)"`` for the candidate closest to ``name`` (difflib), or ``""``."""
     matches = difflib.get_close_matches(str(name), [str(c) for c in candidates], n=1, cutoff=0.6)

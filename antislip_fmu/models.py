@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from .errors import ParameterError, closest_name
+from .errors import ParameterError, closest_name, type_name
 from .parameters import check_value, describe
 
 __all__ = ["DEFAULT_INSTANCES", "DEFAULT_CONNECTIONS", "DEFAULT_COMMAND_TARGET", "parameter_type",
@@ -56,9 +56,7 @@ def check_parameter(params_type: type, owner: str, name: str, value: Any) -> Any
     if expected is float and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
     if type(value) is not expected:
-        kinds = {bool: "boolean", int: "integer", float: "number", str: "string"}
-        raise ParameterError(f"must be a {kinds[expected]}, got {kinds.get(type(value), type(value).__name__)} "
-                             f"{value!r}")
+        raise ParameterError(f"must be a {type_name(default)}, got {type_name(value)} {value!r}")
     return check_value(name, value, meta["constraint"], f"{owner} parameter")
 
 

@@ -124,7 +124,7 @@ def draw_estimates(ax, result, true: Mapping[str, float]) -> None:
             not_estimated.append(f"$\\hat {name}$")
     if ax.get_lines():
         ax.axhspan(97, 103, color="green", alpha=0.1, label="$\\pm$3 %")
-    if not ax.get_lines():
+    else:
         ax.set_xticks([])
         ax.set_yticks([])
     if not_estimated:

@@ -22,7 +22,7 @@ from .cosim import Master, Result, write_csv
 from .cosim.recording import atomic_write
 from .locations import FMU_SOURCE_DIR, PACKAGE_DIR, default_fmu_dir
 from .metrics import compute_metrics
-from .models import DEFAULT_INSTANCES
+from .models import DEFAULT_COMMAND_TARGET, DEFAULT_INSTANCES
 from .outputs import replaced_folder
 from .preparation import make_master
 from .scenario import Scenario, load_scenario
@@ -70,18 +70,20 @@ def run_metrics(result: Result) -> dict[str, Any]:
     scenario = result.scenario
     if scenario is None:
         return compute_metrics(result, {})
-    return compute_metrics(result, true_plant_parameters(scenario), limit=scenario_limit(scenario))
+    true = true_plant_parameters(scenario)
+    return compute_metrics(result, true, limit=scenario_limit(scenario, true))
 
 
-def scenario_limit(scenario: Scenario):
+def scenario_limit(scenario: Scenario, true: Mapping[str, Any] | None = None):
     """The physical traction limit (:class:`~antislip_fmu.physics.limit.TractionLimit`) of a scenario:
     its AntiSlip plant, its command held over each step, and its road; None when the scenario has no
     such plant or no command for the controller's ``u_r``. Events other than road changes are not
-    part of the limit."""
+    part of the limit. ``true``: the scenario's :func:`true_plant_parameters`, if the caller has them."""
     from .physics.limit import traction_limit
     from .physics.plant import PlantParameters
 
-    if not true_plant_parameters(scenario) or scenario.command is None or scenario.command_target != "controller.u_r":
+    true = true_plant_parameters(scenario) if true is None else true
+    if not true or scenario.command is None or scenario.command_target != DEFAULT_COMMAND_TARGET:
         return None
 
     def command(t: float) -> float:
@@ -138,8 +140,12 @@ def run_metadata(result: Result) -> dict[str, Any]:
     return data
 
 
-def write_run(result: Result, out_dir: str | os.PathLike, figures: bool = True) -> list[Path]:
+def write_run(result: Result, out_dir: str | os.PathLike, figures: bool = True,
+              metrics: Mapping[str, Any] | None = None) -> list[Path]:
     """Write ``result.csv``, ``metrics.json`` and (optionally) the PNG figures as ``out_dir``.
+
+    ``metrics``: the result's :func:`run_metrics` when the caller has computed them already (they
+    hold a simulation of the traction limit), else they are computed here.
 
     The files are written into a fresh folder that then replaces ``out_dir`` as a whole, so the
     folder never mixes two runs. A result that did not end cleanly (error or interrupt) is written
@@ -173,7 +179,8 @@ def write_run(result: Result, out_dir: str | os.PathLike, figures: bool = True) 
             names = ["result.csv", "metrics.json"]
             write_csv(result, folder / names[0])
             true = true_plant_parameters(result.scenario) if result.scenario is not None else {}
-            _write_json(folder / names[1], {"metrics": run_metrics(result), "metadata": metadata})
+            _write_json(folder / names[1], {"metrics": run_metrics(result) if metrics is None else metrics,
+                                            "metadata": metadata})
             if figures:
                 from .plots import save_figures, scenario_figures
 

@@ -66,7 +66,7 @@ from .control.parameters import speed_sensor_of
 from .cosim.config import ALGORITHMS
 from .cosim.events import ThresholdEvent, TimedEvent
 from .cosim.references import INSTANCE_NAME, parse_condition, parse_reference
-from .errors import ConfigurationError, ParameterError, ScenarioError, closest_name
+from .errors import ConfigurationError, ParameterError, ScenarioError, closest_name, type_name
 from .models import DEFAULT_COMMAND_TARGET, DEFAULT_CONNECTIONS, DEFAULT_INSTANCES, check_parameter, \
     check_parameter_set, parameter_type
 from .scenario_objects import Instance, RoadChange, Scenario, ScenarioEvent
@@ -141,11 +141,6 @@ def _sensor_follows_plant(instances: tuple[Instance, ...]) -> tuple[Instance, ..
     return tuple(dataclasses.replace(i, parameters=parameters) if i is controller else i for i in instances)
 
 
-def _type_name(value: Any) -> str:
-    return {bool: "boolean", int: "integer", float: "number", str: "string", list: "array",
-            dict: "table"}.get(type(value), type(value).__name__)
-
-
 def _depth(value: Any, limit: int) -> int:
     """Nesting depth of tables and arrays, counted up to ``limit`` (no recursion)."""
     level, current = 0, [value]
@@ -169,7 +164,7 @@ class _Reader:
 
     def table(self, value: Any, where: str, allowed: tuple[str, ...], required: tuple[str, ...] = ()) -> dict:
         if not isinstance(value, Mapping):
-            raise self.fail(where, f"must be a table, got {_type_name(value)}")
+            raise self.fail(where, f"must be a table, got {type_name(value)}")
         for key in value:
             if not isinstance(key, str) or key not in allowed:
                 raise self.fail(f"{where}.{key}" if where else str(key),
@@ -181,7 +176,7 @@ class _Reader:
 
     def number(self, value: Any, where: str, check: str = "finite") -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(where, f"must be a number, got {_type_name(value)} {value!r}")
+            raise self.fail(where, f"must be a number, got {type_name(value)} {value!r}")
         if not math.isfinite(value):
             raise self.fail(where, f"must be finite, got {value!r}")
         if check == "positive" and not value > 0:
@@ -192,7 +187,7 @@ class _Reader:
 
     def string(self, value: Any, where: str, choices: tuple[str, ...] | None = None) -> str:
         if not isinstance(value, str):
-            raise self.fail(where, f"must be a string, got {_type_name(value)} {value!r}")
+            raise self.fail(where, f"must be a string, got {type_name(value)} {value!r}")
         if choices is not None and value not in choices:
             raise self.fail(where, f"{value!r} is not allowed{closest_name(value, choices)}; "
                                    f"allowed: {', '.join(choices)}")
@@ -211,7 +206,7 @@ class _Reader:
 
     def scenario(self, data: Mapping[str, Any], default_name: str) -> Scenario:
         if not isinstance(data, Mapping):
-            raise self.fail("", f"must be a table, got {_type_name(data)}")
+            raise self.fail("", f"must be a table, got {type_name(data)}")
         if _depth(data, _MAX_DEPTH) > _MAX_DEPTH:
             raise self.fail("", f"nested too deeply to be a scenario (tables and arrays nest at most "
                                 f"{_MAX_DEPTH} levels)")
@@ -259,7 +254,7 @@ class _Reader:
 
     def instances(self, value: Any) -> tuple[Instance, ...]:
         if not isinstance(value, Mapping):
-            raise self.fail("fmus", f"must be a table of instance = 'file.fmu', got {_type_name(value)}")
+            raise self.fail("fmus", f"must be a table of instance = 'file.fmu', got {type_name(value)}")
         paths: dict[str, str] = {}
         for name, item in value.items():
             where = f"fmus.{name}"
@@ -278,10 +273,10 @@ class _Reader:
 
     def parameters(self, value: Any, instance: str) -> dict[str, Any]:
         if not isinstance(value, Mapping):
-            raise self.fail(instance, f"must be a table of parameter values, got {_type_name(value)}")
+            raise self.fail(instance, f"must be a table of parameter values, got {type_name(value)}")
         for name, item in value.items():
             if isinstance(item, (list, Mapping)):
-                raise self.fail(f"{instance}.{name}", f"must be a number, boolean or string, got {_type_name(item)}")
+                raise self.fail(f"{instance}.{name}", f"must be a number, boolean or string, got {type_name(item)}")
         return dict(value)
 
     def command(self, value: Any, names: tuple[str, ...], pair: bool) -> tuple[Command | None, str | None]:
@@ -289,7 +284,7 @@ class _Reader:
             return None, None
         kinds = tuple(COMMAND_TYPES)
         if not isinstance(value, Mapping):
-            raise self.fail("command", f"must be a table, got {_type_name(value)}")
+            raise self.fail("command", f"must be a table, got {type_name(value)}")
         kind = self.string(value.get("type"), "command.type", kinds) if "type" in value else None
         if kind is None:
             raise self.fail("command.type", f"is required; allowed: {', '.join(kinds)}")
@@ -311,7 +306,7 @@ class _Reader:
                 settings[key] = self.string(entry[key], where, check)
             elif check == "numbers":
                 if not isinstance(entry[key], list) or not entry[key]:
-                    raise self.fail(where, f"must be a non-empty array of numbers, got {_type_name(entry[key])}")
+                    raise self.fail(where, f"must be a non-empty array of numbers, got {type_name(entry[key])}")
                 settings[key] = tuple(self.number(x, f"{where}[{j}]") for j, x in enumerate(entry[key]))
             else:
                 settings[key] = self.number(entry[key], where, check)
@@ -334,7 +329,7 @@ class _Reader:
         from .physics.plant import SURFACE_CHOICES
 
         if not isinstance(value, list):
-            raise self.fail("road", f"must be an array of tables ([[road]]), got {_type_name(value)}")
+            raise self.fail("road", f"must be an array of tables ([[road]]), got {type_name(value)}")
         if value and "plant" not in names:
             raise self.fail("road", "changes the surface of the AntiSlip plant, but there is no instance 'plant'")
         changes = []
@@ -353,7 +348,7 @@ class _Reader:
 
     def events(self, value: Any, grid: TimeGrid, names: tuple[str, ...]) -> tuple[ScenarioEvent, ...]:
         if not isinstance(value, list):
-            raise self.fail("events", f"must be an array of tables ([[events]]), got {_type_name(value)}")
+            raise self.fail("events", f"must be an array of tables ([[events]]), got {type_name(value)}")
         events = []
         for k, item in enumerate(value):
             where = f"events[{k}]"
@@ -361,7 +356,7 @@ class _Reader:
             target = self.reference(entry["set"], f"{where}.set", names)
             item_value = entry["value"]
             if isinstance(item_value, (list, dict)):
-                raise self.fail(f"{where}.value", f"must be a number, boolean or string, got {_type_name(item_value)}")
+                raise self.fail(f"{where}.value", f"must be a number, boolean or string, got {type_name(item_value)}")
             if ("time" in entry) == ("when" in entry):
                 raise self.fail(where, "needs exactly one of time [s] or when (a condition such as 'plant.x >= 5')")
             if "time" in entry:
@@ -381,7 +376,7 @@ class _Reader:
     def connections(self, value: Any, names: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
         if not isinstance(value, list) or not value:
             raise self.fail("connections", f"must be a non-empty array of tables ([[connections]]), "
-                                           f"got {_type_name(value)}")
+                                           f"got {type_name(value)}")
         pairs = []
         for k, item in enumerate(value):
             entry = self.table(item, f"connections[{k}]", ("from", "to"), ("from", "to"))

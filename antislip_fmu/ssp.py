@@ -177,7 +177,7 @@ def export_ssp(scenario, target: str | os.PathLike, fmu_dir: str | os.PathLike |
     scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     config = scenario_master(scenario, fmu_dir).config
     system, grid = config.system, config.grid
-    t0 = grid.times()[0]
+    t0 = grid.start
     values: dict[str, dict[str, Any]] = {spec.name: dict(spec.parameters) for spec in system.fmus}
     not_expressed: list[str] = []
     for target_name, external in config.external_inputs.items():

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import statistics
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -78,10 +79,8 @@ def noise_seed_cases() -> list[Case]:
 
 def _spread(runs: list[dict]) -> str:
     """Smallest / median / largest distance in % of the limit of ``runs``."""
-    distances = sorted(m["distance_vs_limit"] for m in runs)
-    n = len(distances)
-    median = distances[n // 2] if n % 2 else (distances[n // 2 - 1] + distances[n // 2]) / 2
-    return f"{distances[0]:.1f} / {median:.1f} / {distances[-1]:.1f} %"
+    distances = [m["distance_vs_limit"] for m in runs]
+    return f"{min(distances):.1f} / {statistics.median(distances):.1f} / {max(distances):.1f} %"
 
 
 def _row(cells) -> str:

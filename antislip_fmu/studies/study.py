@@ -48,6 +48,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ..errors import type_name
 from ..scenario import Scenario, ScenarioError, load_scenario
 from ..tomlfiles import read_toml
 from .fields import FieldPathError, parse_field_path
@@ -145,11 +146,6 @@ def load_study(path: str | os.PathLike) -> Study:
     return _StudyChecker(label, path.parent).study(data, path.stem)
 
 
-def _kind(value: Any) -> str:
-    return {bool: "boolean", int: "integer", float: "number", str: "string", list: "array",
-            dict: "table"}.get(type(value), type(value).__name__)
-
-
 class _StudyChecker:
     """Checks one study document; every error names the file and the field."""
 
@@ -161,7 +157,7 @@ class _StudyChecker:
 
     def keys(self, value: Any, where: str, allowed: tuple[str, ...], required: tuple[str, ...] = ()) -> dict:
         if not isinstance(value, Mapping):
-            self.fail(where, f"must be a table, got {_kind(value)}")
+            self.fail(where, f"must be a table, got {type_name(value)}")
         for key in value:
             if key not in allowed:
                 self.fail(f"{where}.{key}" if where else key, f"unknown field; allowed: {', '.join(allowed)}")
@@ -172,17 +168,17 @@ class _StudyChecker:
 
     def real(self, value: Any, where: str) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            self.fail(where, f"must be a finite number, got {_kind(value)} {value!r}")
+            self.fail(where, f"must be a finite number, got {type_name(value)} {value!r}")
         return value
 
     def integer(self, value: Any, where: str, minimum: int) -> int:
         if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            self.fail(where, f"must be an integer >= {minimum}, got {_kind(value)} {value!r}")
+            self.fail(where, f"must be an integer >= {minimum}, got {type_name(value)} {value!r}")
         return value
 
     def text(self, value: Any, where: str) -> str:
         if not isinstance(value, str):
-            self.fail(where, f"must be a string, got {_kind(value)} {value!r}")
+            self.fail(where, f"must be a string, got {type_name(value)} {value!r}")
         return value
 
     def study(self, data: Mapping[str, Any], default_name: str) -> Study:
@@ -195,7 +191,7 @@ class _StudyChecker:
         base_scenario = load_scenario(base_path)  # its own errors name the base file and field
         base_document = read_toml(base_path, ScenarioError, "scenario")  # parsed fine just above
         if not isinstance(doc["vary"], list) or not doc["vary"]:
-            self.fail("vary", f"must be a non-empty array of tables ([[vary]]), got {_kind(doc['vary'])}")
+            self.fail("vary", f"must be a non-empty array of tables ([[vary]]), got {type_name(doc['vary'])}")
         variations = tuple(self.variation(item, f"vary[{k}]") for k, item in enumerate(doc["vary"]))
         seen: dict[str, str] = {}
         for variation in variations:
@@ -214,7 +210,7 @@ class _StudyChecker:
                                         "(so the study can be repeated and resumed)")
             seed = self.integer(head["seed"], "study.seed", 0)
         if not isinstance(doc.get("figures", []), list):
-            self.fail("figures", f"must be an array of tables ([[figures]]), got {_kind(doc['figures'])}")
+            self.fail("figures", f"must be an array of tables ([[figures]]), got {type_name(doc['figures'])}")
         figures = tuple(self.figure(item, f"figures[{k}]", seen) for k, item in enumerate(doc.get("figures", [])))
         names = [f.name for f in figures]
         for k, name in enumerate(names):
@@ -246,7 +242,7 @@ class _StudyChecker:
 
     def values(self, value: Any, where: str) -> tuple:
         if not isinstance(value, list) or not value:
-            self.fail(where, f"must be a non-empty array of values, got {_kind(value)} {value!r}")
+            self.fail(where, f"must be a non-empty array of values, got {type_name(value)} {value!r}")
         for j, item in enumerate(value):
             if item in value[:j]:
                 self.fail(f"{where}[{j}]", f"{item!r} repeats an earlier value; each value runs once")

@@ -34,10 +34,6 @@ class FmuPayload:
         """Read the FMU files (instance name -> path) on the driver."""
         return cls({name: (Path(path).name, Path(path).read_bytes()) for name, path in paths.items()})
 
-    def digests(self) -> dict[str, str]:
-        """Instance name -> SHA-256 (hex) of its FMU."""
-        return {name: hashlib.sha256(content).hexdigest() for name, (_file, content) in self.files.items()}
-
     def materialize(self, cache_dir: str | os.PathLike | None = None) -> dict[str, str]:
         """Write the FMUs into ``cache_dir/<sha256>/<file name>`` (default: a folder in the system's
         temporary directory) unless there already; returns instance name -> local path."""
@@ -112,7 +108,7 @@ def execute_run(task: RunTask, payload: FmuPayload) -> RunOutcome:
             raise
         metrics = run_metrics(result)
         if task.keep_result:
-            files = _result_files(result)
+            files = _result_files(result, metrics)
         return RunOutcome(task.run_id, OK, "", time.perf_counter() - start, metrics, files)
     except ScenarioError as exc:
         message = f"invalid scenario: {scenario_message(exc)}"
@@ -126,12 +122,13 @@ def execute_run(task: RunTask, payload: FmuPayload) -> RunOutcome:
     return RunOutcome(task.run_id, FAILED, " ".join(message.split()), time.perf_counter() - start, {}, files)
 
 
-def _result_files(result) -> dict[str, bytes]:
-    """The files ``antislip run`` writes for a result (no figures), as bytes."""
+def _result_files(result, metrics=None) -> dict[str, bytes]:
+    """The files ``antislip run`` writes for a result (no figures), as bytes; ``metrics``: the
+    result's metrics if computed already."""
     from ..runner import write_run
 
     with tempfile.TemporaryDirectory(prefix="antislip-run-") as folder:
-        return {path.name: path.read_bytes() for path in write_run(result, folder, figures=False)}
+        return {path.name: path.read_bytes() for path in write_run(result, folder, figures=False, metrics=metrics)}
 
 
 def worker_version() -> str:
