@@ -43,13 +43,14 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..errors import ConfigurationError
+from .references import OPERATORS
 
 __all__ = ["SteppingKernel", "CallSite", "Copy", "Call", "COMPARISONS", "DONE", "THRESHOLD", "FAILED"]
 
 #: How :meth:`SteppingKernel.run` ended: the range is done, a threshold fired, an FMI call failed.
 DONE, THRESHOLD, FAILED = 0, 1, 2
 #: Threshold comparisons in the order of ``stepping.c``'s ``CMP_*``.
-COMPARISONS = (">=", "<=", ">", "<")
+COMPARISONS = OPERATORS
 
 _OP_COPY_REAL, _OP_COPY_INTEGER, _OP_CALL = 0, 1, 2
 

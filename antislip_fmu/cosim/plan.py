@@ -223,16 +223,15 @@ class ExternalSamples:
             input (its table is held, not interpolated).
         every_point: a callable input exists (the inputs are set at every point).
         grid: the run's communication points.
-        window: points per window (default :data:`SAMPLE_WINDOW`; at least 2, so that a window
-            always spans one grid step).
+
+    A window holds :data:`SAMPLE_WINDOW` points (at least 2, so that it always spans one grid step).
     """
 
-    def __init__(self, entries: Sequence[tuple[Any, int, Any, str, bool]], every_point: bool, grid: TimeGrid,
-                 window: int | None = None) -> None:
+    def __init__(self, entries: Sequence[tuple[Any, int, Any, str, bool]], every_point: bool, grid: TimeGrid) -> None:
         self.entries = list(entries)
         self.every_point = every_point
         self.grid = grid
-        self.length = max(2, min(int(window or SAMPLE_WINDOW), grid.n_steps + 1))
+        self.length = max(2, min(SAMPLE_WINDOW, grid.n_steps + 1))
         self.arrays = [np.zeros(self.length, dtype=np.float64 if kind == REAL else np.intc)
                        for _v, _j, _e, kind, _h in self.entries]
         self.changes = np.zeros(self.length, dtype=np.uint8)

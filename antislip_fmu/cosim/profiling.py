@@ -51,7 +51,7 @@ def profile_report(kernel: SteppingKernel, names: Sequence[str], loop_seconds: f
 
 
 def format_profile(profile: dict[str, Any]) -> str:
-    """The profile of :meth:`RunProfile.report` as a text table (microseconds per step and totals)."""
+    """The profile of :func:`profile_report` as a text table (microseconds per step and totals)."""
     loop = profile["loop"]["us"] or 1.0
     lines = [f"profile of the stepping loop ({profile['steps']} steps; timer overhead "
              f"{profile['timer_overhead_us']:.2f} us per call, counted as master time)",

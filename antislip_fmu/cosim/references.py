@@ -12,23 +12,23 @@ Everything else (scenario files, the system, the master, events) takes the parse
 from __future__ import annotations
 
 import math
-import operator
 import re
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 from ..errors import ConfigurationError
 
 __all__ = ["OPERATORS", "Condition", "parse_reference", "parse_condition", "INSTANCE_NAME"]
 
-#: Comparison operators of conditions, longest first (so ``>=`` is not read as ``>``).
-OPERATORS: dict[str, Callable[[Any, Any], bool]] = {">=": operator.ge, "<=": operator.le, ">": operator.gt,
-                                                    "<": operator.lt}
+#: Comparison operators of conditions, longest first (so ``>=`` is not read as ``>``); the stepping
+#: loop compares in C by the index in this tuple.
+OPERATORS = (">=", "<=", ">", "<")
 
 #: Pattern of an instance name.
 INSTANCE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
-_CONDITION = re.compile(r"^\s*(?P<var>[^\s<>=]+)\s*(?P<op>>=|<=|>|<)\s*(?P<value>\S+)\s*$")
+_CONDITION = re.compile(r"^\s*(?P<var>[^\s<>=]+)\s*(?P<op>" + "|".join(map(re.escape, OPERATORS))
+                        + r")\s*(?P<value>\S+)\s*$")
 
 
 def parse_reference(reference: Any) -> tuple[str, str]:
@@ -59,10 +59,6 @@ class Condition:
     variable: str
     operator: str
     threshold: float
-
-    def holds(self, value: float) -> bool:
-        """True if ``value`` satisfies the condition."""
-        return OPERATORS[self.operator](value, self.threshold)
 
     def __str__(self) -> str:
         return f"{self.variable} {self.operator} {self.threshold:g}"

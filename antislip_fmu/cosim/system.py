@@ -188,17 +188,6 @@ class System:
         target_variable = self.variable_with(target, ("input",), ("connect", "to"))
         src_fmu, src_name = parse_reference(source)
         dst_fmu, dst_name = parse_reference(target)
-        if source_variable.causality != "output":
-            raise ConfigurationError(
-                f"cannot connect from '{source}': its causality is '{source_variable.causality}', not 'output'; "
-                f"outputs of '{src_fmu}' are: {', '.join(self.outputs(src_fmu)) or '(none)'}", ("connect", "from")
-            )
-        if target_variable.causality != "input":
-            raise ConfigurationError(
-                f"cannot connect to '{target}': its causality is '{target_variable.causality}', not 'input'; "
-                f"inputs of '{dst_fmu}' are: "
-                f"{', '.join(self.inputs(dst_fmu)) or '(none)'}", ("connect", "to")
-            )
         src_kind, dst_kind = kind_of(source_variable), kind_of(target_variable)
         if src_kind != dst_kind:
             raise ConfigurationError(
