@@ -20,6 +20,7 @@ import tempfile
 from pathlib import Path
 from typing import Iterator
 
+from .cosim.recording import process_umask
 from .errors import OutputFolderError
 
 __all__ = ["claimed_output_folder", "replaced_folder"]
@@ -84,7 +85,7 @@ def replaced_folder(folder: str | os.PathLike) -> Iterator[Path]:
         fresh = Path(tempfile.mkdtemp(prefix=f".{folder.name}.new-", dir=folder.parent))
         try:
             yield fresh
-            fresh.chmod(0o777 & ~_umask())
+            fresh.chmod(0o777 & ~process_umask())
             old = None
             if folder.exists():
                 old = Path(tempfile.mkdtemp(prefix=f".{folder.name}.old-", dir=folder.parent))
@@ -95,9 +96,3 @@ def replaced_folder(folder: str | os.PathLike) -> Iterator[Path]:
         except BaseException:
             shutil.rmtree(fresh, ignore_errors=True)
             raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask

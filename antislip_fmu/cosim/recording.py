@@ -175,6 +175,24 @@ class Recorder:
         return Result(data, metadata, scenario)
 
 
+def process_umask() -> int:
+    """The process's file-mode creation mask (read without changing it)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def temporary_beside(path: str | os.PathLike) -> tuple[int, str]:
+    """A new temporary file in the folder of ``path``, to be renamed to it when complete:
+    ``(file descriptor, its path)``, with the permissions ``open()`` would give a new file (mkstemp
+    makes 0600)."""
+    path = os.fspath(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=".tmp",
+                               dir=os.path.dirname(os.path.abspath(path)))
+    os.chmod(tmp, 0o666 & ~process_umask())
+    return fd, tmp
+
+
 @contextlib.contextmanager
 def atomic_write(path: str | os.PathLike, mode: str = "w", **open_kwargs: Any) -> Iterator[IO[Any]]:
     """Open a temporary file next to ``path``; on success rename it to ``path`` (``os.replace``).
@@ -182,12 +200,7 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **open_kwargs: Any) -
     If the block raises, the temporary file is removed and ``path`` is left untouched, so a file
     with the target name is never half-written.
     """
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=".tmp", dir=folder)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the permissions open() would
+    fd, tmp = temporary_beside(path)
     try:
         with os.fdopen(fd, mode, **open_kwargs) as f:
             yield f

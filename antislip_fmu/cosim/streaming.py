@@ -13,14 +13,13 @@ rows in ``data``; ``metadata.result_file`` names the file with all of them.
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
 from ..timegrid import TimeGrid
-from .recording import Recorder, Result, ResultMetadata
+from .recording import Recorder, Result, ResultMetadata, temporary_beside
 
 __all__ = ["StreamingRecorder", "DEFAULT_CHUNK_ROWS"]
 
@@ -50,7 +49,7 @@ class StreamingRecorder(Recorder):
         self.rows = 0
         self.base = 0
         self._fill_times()
-        fd, self._temporary = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
+        fd, self._temporary = temporary_beside(self.path)
         self._file = os.fdopen(fd, "w", newline="")
         self._file.write(",".join(("time",) + self.columns) + "\n")
 
@@ -76,9 +75,6 @@ class StreamingRecorder(Recorder):
         self._file.flush()
         os.fsync(self._file.fileno())
         self._file.close()
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(self._temporary, 0o666 & ~umask)
         target = self.path if metadata.complete else self.path.with_name(self.path.stem + ".incomplete.csv")
         os.replace(self._temporary, target)
         metadata.n_rows = self.rows
