@@ -79,7 +79,12 @@ class TimeGrid:
 
     def times(self) -> np.ndarray:
         """All communication points ``t_0 .. t_n`` [s]."""
-        return self.start + np.arange(self.n_steps + 1, dtype=np.float64) * self.step
+        return self.points(0, self.n_steps + 1)
+
+    def points(self, first: int, count: int) -> np.ndarray:
+        """The points ``t_first .. t_(first + count - 1)`` [s] (also beyond ``t_n``), each computed as
+        ``start + k step`` like every time of this grid."""
+        return self.start + np.arange(first, first + count, dtype=np.float64) * self.step
 
     def index(self, time: float) -> int:
         """``k`` with ``t_k == time`` (within the tolerance).

@@ -126,6 +126,15 @@ class ExchangePlan:
                 self.gets[name].append(self._call(instance, instance.get_functions[kind], vrs, pointer, "get", label))
                 start = stop
 
+    def _set_call(self, name: str, kind: str, variables: Sequence[Any]) -> tuple[Any, Call]:
+        """A values array and the ``fmi2Set<kind>`` call of FMU ``name`` that sends it to ``variables``
+        (model variables of that kind, in the array's order)."""
+        instance = self.instances[name]
+        values = (CTYPES[kind] * len(variables))()
+        vrs = (c_uint * len(variables))(*[v.valueReference for v in variables])
+        label = f"fmi2Set{kind}({', '.join(v.name for v in variables)})"
+        return values, self._call(instance, instance.set_functions[kind], vrs, values, "set", label)
+
     def _sets(self, connections: Sequence[Connection]) -> list[Copy | Call]:
         """Gathers and set calls for ``connections``, grouped per target FMU and kind."""
         groups: dict[tuple[str, str], list[Connection]] = {}
@@ -135,14 +144,11 @@ class ExchangePlan:
         gathers: list[Copy | Call] = []
         sets: list[Copy | Call] = []
         for (name, kind), members in groups.items():
-            instance = self.instances[name]
-            values = (CTYPES[kind] * len(members))()
-            vrs = (c_uint * len(members))(*[self.system.variable(c.target).valueReference for c in members])
+            values, call = self._set_call(name, kind, [self.system.variable(c.target) for c in members])
             for j, connection in enumerate(members):
                 src_kind, i = self.read_index[connection.source]
                 gathers.append(Copy(values, j, self.buffers[src_kind], i, kind == REAL))
-            label = f"fmi2Set{kind}({', '.join(c.target_variable for c in members)})"
-            sets.append(self._call(instance, instance.set_functions[kind], vrs, values, "set", label))
+            sets.append(call)
         return gathers + sets
 
     def _build_exchanges(self) -> None:
@@ -179,17 +185,14 @@ class ExchangePlan:
             kind = kind_of(self.system.variable(target))
             groups.setdefault((parse_reference(target)[0], kind), []).append((target, external))
         for (name, kind), members in groups.items():
-            instance = self.instances[name]
-            values = (CTYPES[kind] * len(members))()
             variables = [self.system.variable(t) for t, _ in members]
-            vrs = (c_uint * len(members))(*[v.valueReference for v in variables])
+            values, call = self._set_call(name, kind, variables)
             for j, ((target, external), variable) in enumerate(zip(members, variables)):
                 if external.function is None:
                     sampled.append((values, j, external, kind, variable.variability == "discrete"))
                 else:
                     self.external_functions.append((values, j, external.function, target, kind))
-            label = f"fmi2Set{kind}({', '.join(parse_reference(t)[1] for t, _ in members)})"
-            self.external_sets.append(self._call(instance, instance.set_functions[kind], vrs, values, "set", label))
+            self.external_sets.append(call)
         self.samples = ExternalSamples(sampled, bool(self.external_functions), self.config.grid)
 
     def _build_events(self) -> None:
@@ -243,8 +246,7 @@ class ExternalSamples:
         n = self.grid.n_steps
         base = max(0, min(k, n + 1 - self.length))
         first = max(base - 1, 0)  # one point before the window: the change flag at its first point
-        points = np.arange(first, base + self.length, dtype=np.float64)
-        times = self.grid.start + points * self.grid.step  # as TimeGrid.times computes them
+        times = self.grid.points(first, base + self.length - first)
         changed = np.zeros(self.length, dtype=bool)
         for array, (_values, _j, external, kind, hold) in zip(self.arrays, self.entries):
             sampled = np.asarray(external.sample(times, kind, hold=hold), dtype=array.dtype)

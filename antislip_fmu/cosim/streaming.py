@@ -55,8 +55,7 @@ class StreamingRecorder(Recorder):
 
     def _fill_times(self) -> None:
         """Time column of the chunk starting at row :attr:`base` (the grid's values, exactly)."""
-        k = self.base + np.arange(len(self.buffer), dtype=np.float64)
-        self.buffer[:, 0] = self.grid.start + k * self.grid.step
+        self.buffer[:, 0] = self.grid.points(self.base, len(self.buffer))
         self.buffer[:, 1:] = np.nan
 
     def flush(self) -> None:
