@@ -86,8 +86,11 @@ def scenario_limit(scenario: Scenario, true: Mapping[str, Any] | None = None):
     if not true or scenario.command is None or scenario.command_target != DEFAULT_COMMAND_TARGET:
         return None
 
+    samples = scenario.command.sample(scenario.grid.times())  # once, at the run's points, as the master does
+    step = scenario.step_size
+
     def command(t: float) -> float:
-        return float(scenario.command.sample([t])[0])
+        return float(samples[round(t / step)])
 
     return traction_limit(PlantParameters(**scenario.plant), command, scenario.stop_time, scenario.step_size,
                           scenario.road)

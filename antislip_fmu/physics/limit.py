@@ -49,6 +49,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from ..timegrid import TIME_TOLERANCE
 from .dynamics import limited_command
 from .plant import Plant, PlantParameters
 
@@ -226,7 +227,7 @@ def traction_limit(plant_params: PlantParameters, command: Callable[[float], flo
     path: _PeakPath | None = None  # the tyre-limited path while on it
     for k in range(n + 1):
         t = k * step
-        while pending and _due(pending[0], t, plant.x):
+        while pending and _due(pending[0], t, plant.x, step):
             plant.set_parameter("surface", pending.pop(0).surface)
             if path is not None:
                 path = _enter_path(plant, path.s)
@@ -314,10 +315,11 @@ def _path_step(plant: Plant, path: _PeakPath, u_r: float, h: float, t_next: floa
     return _MOVED, x
 
 
-def _due(change, t: float, x: float) -> bool:
-    """Whether a road change applies at time ``t`` [s] and distance ``x`` [m]."""
+def _due(change, t: float, x: float, step: float) -> bool:
+    """Whether a road change applies at time ``t`` [s] and distance ``x`` [m]: a timed one from its
+    communication point on (within the grid's tolerance of ``step`` [s], as the runs apply it)."""
     if getattr(change, "at_time", None) is not None:
-        return t >= change.at_time - 1e-9 * max(1.0, abs(change.at_time))
+        return t >= change.at_time - TIME_TOLERANCE * step
     return x >= change.at_distance
 
 
