@@ -71,21 +71,17 @@ def _has_feedthrough(model_description) -> bool:
     return any(unknown.dependencies for unknown in model_description.outputs)
 
 
-def write_boundaries(result, scenario, out_dir: str | os.PathLike, fmu_dir: str | os.PathLike | None = None) -> list[Path]:
+def write_boundaries(result, config, out_dir: str | os.PathLike) -> list[Path]:
     """Write ``boundaries/<instance>_inputs.csv`` for each FMU and ``boundaries/replay.sh``.
 
     Args:
         result: the run's result (its ``time`` column and recorded outputs).
-        scenario: the scenario that produced it.
+        config: the :class:`~antislip_fmu.cosim.config.RunConfig` of the master that ran it.
         out_dir: the run's output folder.
-        fmu_dir: where the project's built FMUs are (as for the run).
 
     Returns:
         the files written.
     """
-    from .runner import scenario_master
-
-    config = scenario_master(scenario, fmu_dir).config
     folder = Path(out_dir) / FOLDER
     folder.mkdir(parents=True, exist_ok=True)
     times = np.asarray(result["time"], dtype=float)
@@ -102,7 +98,7 @@ def write_boundaries(result, scenario, out_dir: str | os.PathLike, fmu_dir: str 
         written.append(path)
         parameters = [str(part) for name, value in spec.parameters.items() for part in (name, value)]
         command = ["fmpy", "simulate", str(Path(spec.path).resolve()), "--input-file", path.name,
-                   "--step-size", repr(scenario.step_size), "--output-interval", repr(scenario.step_size),
+                   "--step-size", repr(config.grid.step), "--output-interval", repr(config.grid.step),
                    "--stop-time", repr(float(times[-1])), "--output-file", f"{instance}_replayed.csv",
                    *(["--start-values", *parameters] if parameters else [])]
         feedthrough = _has_feedthrough(config.system.model_description(instance))

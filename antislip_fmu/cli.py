@@ -70,7 +70,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .errors import RunError
     from .outputs import claimed_output_folder
     from .progress import ProgressBar
-    from .runner import run_scenario, write_run
+    from .runner import scenario_master, write_run
     from .scenario import load_scenario
 
     out_dir = args.output if args.output is not None else Path("out") / Path(args.scenario).stem
@@ -78,9 +78,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
         scenario = load_scenario(scenario_file(args.scenario))
         with claimed_output_folder(out_dir), deferred_interrupts() as interrupt:
             try:
-                result = run_scenario(scenario, fmu_dir=args.fmu_dir,
-                                      progress=None if args.quiet else ProgressBar(scenario.name),
-                                      profile=args.profile, stream_to=_stream_file(out_dir) if args.stream else None)
+                progress = None if args.quiet else ProgressBar(scenario.name)
+                master = scenario_master(scenario, args.fmu_dir, progress=progress, profile=args.profile,
+                                         stream_to=_stream_file(out_dir) if args.stream else None)
+                result = master.run(scenario)  # its configuration also serves --record-boundaries
             except RunError as exc:
                 code = _report("run", exc)
                 if exc.result is not None and len(exc.result):
@@ -94,7 +95,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
                 print(format_profile(result.metadata.profile), file=sys.stderr)
             if args.record_boundaries:
-                written += _write_boundaries(result, scenario, out_dir, args.fmu_dir)
+                written += _write_boundaries(result, master.config, out_dir)
             if interrupt.requested:  # Ctrl-C while writing: the result was finished first
                 print("antislip run: interrupted after the run; its results are complete", file=sys.stderr)
     except _known_failures() as exc:
@@ -104,13 +105,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return EXIT_INTERRUPTED if interrupt.requested else EXIT_OK
 
 
-def _write_boundaries(result, scenario, out_dir: Path, fmu_dir: Path | None) -> list[Path]:
+def _write_boundaries(result, config, out_dir: Path) -> list[Path]:
     """``--record-boundaries``: each FMU's inputs as FMPy input files and the commands that replay them."""
     from .boundaries import write_boundaries
     from .errors import InputError
 
     try:
-        return write_boundaries(result, scenario, out_dir, fmu_dir)
+        return write_boundaries(result, config, out_dir)
     except ValueError as exc:
         raise InputError(f"--record-boundaries: {exc}") from exc
 

@@ -118,15 +118,17 @@ def run_scenario(source: str | os.PathLike | Mapping[str, Any] | Scenario, fmu_d
         RunInterrupted: Ctrl-C; ``error.result`` holds the partial result.
     """
     scenario = source if isinstance(source, Scenario) else load_scenario(source)
-    return scenario_master(scenario, fmu_dir, progress, profile, stream_to).run(scenario)
+    return scenario_master(scenario, fmu_dir, progress=progress, profile=profile, stream_to=stream_to).run(scenario)
 
 
-def scenario_master(scenario: Scenario, fmu_dir: str | os.PathLike | None = None, *options: Any) -> Master:
+def scenario_master(scenario: Scenario, fmu_dir: str | os.PathLike | None = None,
+                    progress: Callable[[int, int], None] | None = None, profile: bool = False,
+                    stream_to: str | os.PathLike | None = None) -> Master:
     """The configured master of ``scenario`` (:func:`~antislip_fmu.preparation.make_master`), with the
     project's FMUs from ``fmu_dir`` (built there if missing or stale) for the instances that name no
-    FMU file. ``options`` are make_master's after the FMU paths (progress, profile, stream_to)."""
+    FMU file; ``progress``, ``profile`` and ``stream_to`` as for :func:`run_scenario`."""
     needs_build = any(instance.fmu is None for instance in scenario.instances)
-    return make_master(scenario, ensure_fmus(fmu_dir) if needs_build else {}, *options)
+    return make_master(scenario, ensure_fmus(fmu_dir) if needs_build else {}, progress, profile, stream_to)
 
 
 def run_metadata(result: Result) -> dict[str, Any]:
