@@ -51,7 +51,7 @@ from fmpy.fmi2 import (
 from ..errors import ConfigurationError, SimulationError
 from .variables import BOOLEAN, INTEGER, REAL, STRING, kind_of
 
-__all__ = ["FmuInstance", "extract_fmus", "STATUS_NAMES", "CTYPES", "DISCARD"]
+__all__ = ["FmuInstance", "extract_fmus", "STATUS_NAMES", "CTYPES"]
 
 FMU_LOGGER = logging.getLogger("antislip_fmu.cosim.fmu")
 
@@ -60,8 +60,6 @@ STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 
 _OK, _WARNING, _DISCARD, _ERROR, _FATAL = 0, 1, 2, 3, 4
 _FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
-DISCARD = _DISCARD
-"""fmi2Discard, the status with which an FMU may ask to end the simulation."""
 
 CTYPES = {REAL: c_double, INTEGER: c_int, BOOLEAN: c_int, STRING: c_char_p}
 """ctypes element type of each exchange kind (fmi2Boolean is an int)."""
@@ -239,6 +237,16 @@ class FmuInstance:
         (the C stepping loop counts them and goes on, as :meth:`check` does for one)."""
         self.warnings += count
         FMU_LOGGER.warning("%s: %s returned fmi2Warning %d time(s) up to t=%r s", self.name, function, count, time)
+
+    def ends_simulation(self, status: int, function: str) -> bool:
+        """True when ``function`` returned ``status`` because the FMU ends the simulation: fmi2Discard
+        from ``fmi2DoStep`` with a termination request (:meth:`termination_requested`). The instance is
+        then in the state :meth:`check` gives a discarded step (``"step failed"``), and the run ends
+        without a failure."""
+        if status == _DISCARD and function == "fmi2DoStep" and self.termination_requested():
+            self.state = "step failed"
+            return True
+        return False
 
     def termination_requested(self) -> bool:
         """True if the FMU asks to end the simulation: ``fmi2GetBooleanStatus(fmi2Terminated)``.

@@ -71,7 +71,7 @@ from ..errors import ConfigurationError, RunInterrupted, SimulationError
 from .config import ALGORITHMS, GAUSS_SEIDEL, JACOBI, RunConfig
 from .interrupts import InterruptFlag, deferred_interrupts
 from .kernel import DONE, FAILED, SteppingKernel
-from .loading import DISCARD, FmuInstance, extract_fmus
+from .loading import FmuInstance, extract_fmus
 from .plan import ExchangePlan
 from .profiling import profile_report
 from .recording import Recorder, Result, ResultMetadata
@@ -372,9 +372,8 @@ class Master:
             elif reason == FAILED:
                 site = kernel.sites[outcome.site]
                 recorder.rows = k_stop + 1 if site.category == "doStep" else k_stop
-                if site.category == "doStep" and outcome.status == DISCARD and site.instance.termination_requested():
+                if site.category == "doStep" and site.instance.ends_simulation(outcome.status, "fmi2DoStep"):
                     self._note_warnings(kernel, t_stop)  # an FMU ends the run: not a failure
-                    site.instance.state = "step failed"
                     return f"terminated by {site.instance.name}"
             else:  # a threshold fired at k_stop (its row is recorded): its events, then its doStep
                 recorder.rows = k_stop + 1

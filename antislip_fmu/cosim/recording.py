@@ -162,7 +162,7 @@ class Recorder:
         self.buffer = np.full((len(times), 1 + len(self.columns)), np.nan, dtype=np.float64)
         self.buffer[:, 0] = times
         self.rows = 0
-        self.dtype = np.dtype([("time", np.float64)] + [(c, np.float64) for c in self.columns])
+        self.dtype = row_dtype(self.columns)
 
     def flush(self) -> None:
         """Nothing to do: every row stays in memory (the buffer never fills before the run ends)."""
@@ -173,6 +173,11 @@ class Recorder:
         data = rows.view(self.dtype).reshape(self.rows)
         metadata.n_rows = self.rows
         return Result(data, metadata, scenario)
+
+
+def row_dtype(columns: Sequence[str]) -> np.dtype:
+    """The structured dtype of a result's rows: ``time``, then ``columns``, all float64."""
+    return np.dtype([("time", np.float64)] + [(c, np.float64) for c in columns])
 
 
 def process_umask() -> int:

@@ -19,7 +19,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..timegrid import TimeGrid
-from .recording import Recorder, Result, ResultMetadata, temporary_beside
+from .recording import Recorder, Result, ResultMetadata, row_dtype, temporary_beside
 
 __all__ = ["StreamingRecorder", "DEFAULT_CHUNK_ROWS"]
 
@@ -42,7 +42,7 @@ class StreamingRecorder(Recorder):
         if int(chunk_rows) < 1:
             raise ValueError(f"chunk_rows must be at least 1, got {chunk_rows!r}")
         self.columns = tuple(columns)
-        self.dtype = np.dtype([("time", np.float64)] + [(c, np.float64) for c in self.columns])
+        self.dtype = row_dtype(self.columns)
         self.grid = grid
         self.path = Path(path)
         self.buffer = np.full((min(int(chunk_rows), grid.n_steps + 1), 1 + len(self.columns)), np.nan)
@@ -54,9 +54,9 @@ class StreamingRecorder(Recorder):
         self._file.write(",".join(("time",) + self.columns) + "\n")
 
     def _fill_times(self) -> None:
-        """Time column of the chunk starting at row :attr:`base` (the grid's values, exactly)."""
+        """Time column of the chunk starting at row :attr:`base` (the grid's values, exactly); the other
+        columns of a row are all written before the row counts, so old values are never read."""
         self.buffer[:, 0] = self.grid.points(self.base, len(self.buffer))
-        self.buffer[:, 1:] = np.nan
 
     def flush(self) -> None:
         """Append the rows recorded since the last flush to the file; the chunk starts again."""
