@@ -105,9 +105,10 @@ def _functions() -> dict[str, Any]:
             "the master's C stepping loop (antislip_fmu.cosim._stepping) is not built: install the package "
             f"with pip (pip install -e . in a checkout), which compiles it ({exc})") from exc
     layout = PYFUNCTYPE(None, POINTER(c_size_t))(_stepping.layout)
-    sizes = (c_size_t * 5)()
+    mirrors = (_Op, _Stepper, _Column, _Threshold, _External, _Kernel, _Outcome)
+    sizes = (c_size_t * len(mirrors))()
     layout(sizes)
-    expected = [sizeof(s) for s in (_Op, _Stepper, _Column, _Threshold, _Kernel)]
+    expected = [sizeof(s) for s in mirrors]
     if list(sizes) != expected:  # pragma: no cover - only a stale build of stepping.c gets here
         raise ConfigurationError(f"antislip_fmu.cosim._stepping does not match its mirror (structure sizes "
                                  f"{list(sizes)} against {expected}): reinstall the package")

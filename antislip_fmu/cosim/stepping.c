@@ -154,6 +154,13 @@ static int checked(ks_kernel *kernel, int site, int status, ks_outcome *out)
     return status;
 }
 
+/* Profile: one call of `site` that started at `started` (now_seconds) has returned. */
+static void timed(ks_kernel *kernel, int site, double started)
+{
+    kernel->site_seconds[site] += now_seconds() - started;
+    kernel->site_calls[site] += 1;
+}
+
 /* Run `n` operations; nonzero (with `out` filled) when a call failed. */
 static int run_ops(ks_kernel *kernel, const ks_op *ops, size_t n, ks_outcome *out)
 {
@@ -163,15 +170,11 @@ static int run_ops(ks_kernel *kernel, const ks_op *ops, size_t n, ks_outcome *ou
             *(double *)op->target = *(const double *)op->source;
         } else if (op->kind == OP_COPY_INTEGER) {
             *(int *)op->target = *(const int *)op->source;
-        } else if (!kernel->profile) {
-            int status = op->function(op->component, op->value_references, op->count, op->target);
-            if (checked(kernel, op->site, status, out))
-                return 1;
         } else {
-            double started = now_seconds();
+            double started = kernel->profile ? now_seconds() : 0.0;
             int status = op->function(op->component, op->value_references, op->count, op->target);
-            kernel->site_seconds[op->site] += now_seconds() - started;
-            kernel->site_calls[op->site] += 1;
+            if (kernel->profile)
+                timed(kernel, op->site, started);
             if (checked(kernel, op->site, status, out))
                 return 1;
         }
@@ -250,15 +253,10 @@ void ks_run(ks_kernel *kernel, long long k_begin, long long k_end, int from_step
         double t = kernel->start + (double)k * kernel->step;
         for (size_t s = 0; s < kernel->n_steppers; ++s) {
             const ks_stepper *st = &kernel->steppers[s];
-            int status;
-            if (kernel->profile) {
-                double started = now_seconds();
-                status = st->do_step(st->component, t, kernel->step, 1);
-                kernel->site_seconds[st->site] += now_seconds() - started;
-                kernel->site_calls[st->site] += 1;
-            } else {
-                status = st->do_step(st->component, t, kernel->step, 1);
-            }
+            double started = kernel->profile ? now_seconds() : 0.0;
+            int status = st->do_step(st->component, t, kernel->step, 1);
+            if (kernel->profile)
+                timed(kernel, st->site, started);
             if (checked(kernel, st->site, status, out))
                 return;
         }
@@ -294,13 +292,15 @@ double ks_timer_overhead(long long repeats)
 }
 
 /* sizeof of each structure, so the ctypes mirror can be checked against this build. */
-void ks_layout(size_t sizes[5])
+void ks_layout(size_t sizes[7])
 {
     sizes[0] = sizeof(ks_op);
     sizes[1] = sizeof(ks_stepper);
     sizes[2] = sizeof(ks_column);
     sizes[3] = sizeof(ks_threshold);
-    sizes[4] = sizeof(ks_kernel);
+    sizes[4] = sizeof(ks_external);
+    sizes[5] = sizeof(ks_kernel);
+    sizes[6] = sizeof(ks_outcome);
 }
 
 /* The module only publishes the functions' addresses; Python calls them through ctypes. */
