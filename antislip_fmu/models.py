@@ -16,7 +16,7 @@ from .errors import ParameterError, closest_name, type_name
 from .parameters import check_value, describe
 
 __all__ = ["DEFAULT_INSTANCES", "DEFAULT_CONNECTIONS", "DEFAULT_COMMAND_TARGET", "parameter_type",
-           "check_parameter", "check_parameter_set"]
+           "check_parameter", "check_parameter_set", "check_step"]
 
 #: Default instance name -> model name of the FMU it runs.
 DEFAULT_INSTANCES = {"plant": "AntiSlipPlant", "controller": "AntiSlipController"}
@@ -60,9 +60,8 @@ def check_parameter(params_type: type, owner: str, name: str, value: Any) -> Any
     return check_value(name, value, meta["constraint"], f"{owner} parameter")
 
 
-def check_parameter_set(params_type: type, values: Mapping[str, Any], step_size: float) -> None:
-    """Check the values together (relations between parameters) and, for the controller, that the
-    communication step ``step_size`` [s] is a whole number of its sampling periods.
+def check_parameter_set(params_type: type, values: Mapping[str, Any]) -> Any:
+    """Check the values together (relations between parameters); return the parameters object.
 
     Raises:
         ParameterError: naming the parameters and what is allowed.
@@ -71,6 +70,16 @@ def check_parameter_set(params_type: type, values: Mapping[str, Any], step_size:
     validate = getattr(params, "validate", None)
     if validate is not None:
         validate()
+    return params
+
+
+def check_step(params: Any, step_size: float) -> None:
+    """For parameters of a sampled model (the controller), check that the communication step
+    ``step_size`` [s] is a whole number of its sampling periods.
+
+    Raises:
+        ParameterError: it is not; the message names the period.
+    """
     samples_per_step = getattr(params, "samples_per_step", None)
     if samples_per_step is not None:
         samples_per_step(step_size)

@@ -68,7 +68,7 @@ from .cosim.events import ThresholdEvent, TimedEvent
 from .cosim.references import INSTANCE_NAME, parse_condition, parse_reference
 from .errors import ConfigurationError, ParameterError, ScenarioError, closest_name, type_name
 from .models import DEFAULT_COMMAND_TARGET, DEFAULT_CONNECTIONS, DEFAULT_INSTANCES, check_parameter, \
-    check_parameter_set, parameter_type
+    check_parameter_set, check_step, parameter_type
 from .scenario_objects import Instance, RoadChange, Scenario, ScenarioEvent
 from .timegrid import TimeGrid
 from .tomlfiles import read_toml
@@ -122,10 +122,13 @@ def check_model_parameters(scenario: Scenario, instance: Instance, model: str) -
             if isinstance(item.event, TimedEvent) and item.event.time == 0.0:
                 values[variable] = value  # acts as a start value
     try:
-        check_parameter_set(params_type, values, scenario.step_size)
+        params = check_parameter_set(params_type, values)
     except ParameterError as exc:
-        where = "scenario.step_size" if "communication step" in str(exc) else instance.name
-        raise scenario.fail(where, str(exc)) from None
+        raise scenario.fail(instance.name, str(exc)) from None
+    try:
+        check_step(params, scenario.step_size)
+    except ParameterError as exc:
+        raise scenario.fail("scenario.step_size", str(exc)) from None
 
 
 def _sensor_follows_plant(instances: tuple[Instance, ...]) -> tuple[Instance, ...]:
