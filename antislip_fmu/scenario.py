@@ -74,7 +74,7 @@ from .timegrid import TimeGrid
 from .tomlfiles import read_toml
 
 __all__ = ["Scenario", "Instance", "ScenarioEvent", "RoadChange", "ScenarioError", "load_scenario",
-           "check_model_parameters", "DEFAULT_CONNECTIONS"]
+           "load_scenario_file", "check_model_parameters", "DEFAULT_CONNECTIONS"]
 
 _SECTIONS = ("scenario", "command", "road", "events", "connections", "fmus", "output")
 _HEAD_FIELDS = ("name", "description", "stop_time", "step_size", "algorithm", "order")
@@ -89,10 +89,19 @@ def load_scenario(source: str | os.PathLike | Mapping[str, Any], name: str | Non
     """
     if isinstance(source, Mapping):
         return _Reader("<mapping>", None).scenario(source, name or "scenario")
-    path = Path(source)
-    label = str(path)
+    return load_scenario_file(source, name)[0]
+
+
+def load_scenario_file(path: str | os.PathLike, name: str | None = None) -> tuple[Scenario, dict[str, Any]]:
+    """Load and validate a scenario file; also return the document it was read from (the parsed TOML,
+    for callers that derive other scenarios from it).
+
+    Raises:
+        ScenarioError: the file cannot be read or parsed, or any field is wrong.
+    """
+    path = Path(path)
     data = read_toml(path, ScenarioError, "scenario")
-    return _Reader(label, path.parent).scenario(data, name or path.stem)
+    return _Reader(str(path), path.parent).scenario(data, name or path.stem), data
 
 
 def check_model_parameters(scenario: Scenario, instance: Instance, model: str) -> None:

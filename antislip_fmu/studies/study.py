@@ -49,7 +49,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import type_name
-from ..scenario import Scenario, ScenarioError, load_scenario
+from ..scenario import Scenario, ScenarioError, load_scenario_file
 from ..tomlfiles import read_toml
 from .fields import FieldPathError, parse_field_path
 
@@ -188,8 +188,7 @@ class _StudyChecker:
         base_path = base_path if base_path.is_absolute() else self.folder / base_path
         if not base_path.is_file():
             self.fail("study.base", f"base scenario file {str(base_path)!r} does not exist")
-        base_scenario = load_scenario(base_path)  # its own errors name the base file and field
-        base_document = read_toml(base_path, ScenarioError, "scenario")  # parsed fine just above
+        base_scenario, base_document = load_scenario_file(base_path)  # its errors name the base file and field
         if not isinstance(doc["vary"], list) or not doc["vary"]:
             self.fail("vary", f"must be a non-empty array of tables ([[vary]]), got {type_name(doc['vary'])}")
         variations = tuple(self.variation(item, f"vary[{k}]") for k, item in enumerate(doc["vary"]))
