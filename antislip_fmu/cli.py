@@ -171,7 +171,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if report.failed:
         print(f"antislip sweep: {len(report.failed)} of {report.total} runs failed (status and error columns): "
               f"{', '.join(report.failed[:10])}{' ...' if len(report.failed) > 10 else ''}", file=sys.stderr)
-    for path in report.tables + report.figures:
+    for path in report.tables + report.summaries + report.figures:
         print(path)
     return EXIT_OK
 

@@ -55,6 +55,21 @@ def write(tmp_path: Path, text: str) -> Path:
     (HEAD + VARY_MODE + "[[figures]]\nx = 'plant.M'\ny = 'distance'\n", "figures[0].x",
      "'plant.M' is not a varied field; varied: controller.mode"),
     (HEAD + "[[vary]]\nfield = 'plant.M'\nvalues = [0.05, 0.05]\n", "vary[0].values[1]", "repeats an earlier value"),
+    (HEAD + VARY_MODE + "[[tables]]\nrows = ['plant.M']\ncells = 'distance'\n", "tables[0].rows[0]",
+     "'plant.M' is not a varied field; varied: controller.mode"),
+    (HEAD + VARY_MODE + "[[tables]]\nrows = 'controller.mode'\n", "tables[0].cells", "is required"),
+    (HEAD + VARY_MODE + "[[tables]]\nrows = []\ncells = 'distance'\n", "tables[0].rows",
+     "must name at least one varied field"),
+    (HEAD + VARY_MODE + "[[tables]]\nrows = 'controller.mode'\ncolumns = 'controller.mode'\ncells = 'distance'\n",
+     "tables[0].columns", "'controller.mode' is already a row field of this table"),
+    (HEAD + VARY_MODE + "[[tables]]\nrows = 'controller.mode'\ncells = ['distance', 'peak_slip']\ndigits = [1]\n",
+     "tables[0].digits", "must be an array of 2 integers, one per metric of cells"),
+    (HEAD + VARY_MODE + "[[tables]]\nrows = 'controller.mode'\ncells = 'distance'\ndigits = [13]\n",
+     "tables[0].digits[0]", "must be an integer from 0 to 12"),
+    (HEAD + VARY_MODE + "[[tables]]\nrows = 'controller.mode'\ncells = 'distance'\nwhere = {'plant.M' = 1}\n",
+     "tables[0].where.plant.M", "unknown field; allowed: controller.mode"),
+    (HEAD + VARY_MODE + "[[tables]]\nrows = 'controller.mode'\ncells = 'distance'\n" * 2, "tables[1].name",
+     "'distance' is the name of another entry of tables; names must differ"),
 ])
 def test_bad_study_files_name_the_file_the_field_and_what_is_allowed(tmp_path, text, field, message):
     path = write(tmp_path, text)
@@ -131,3 +146,31 @@ def test_an_output_folder_belongs_to_one_study(tmp_path):
     check_manifest(tmp_path / "out", {"runs": [{"run_id": "0000", "values": {"plant.M": 0.05}}]}, "a.toml")
     with pytest.raises(StudyError, match="holds the results of a different study"):
         check_manifest(tmp_path / "out", {"runs": [{"run_id": "0000", "values": {"plant.M": 0.06}}]}, "b.toml")
+
+
+def test_summary_table_marks_failed_and_missing_cells_and_unknown_metrics():
+    """Synthetic records: a cell whose runs all failed reads 'failed', a combination without a run '-',
+    a row without any run is left out, and a metric that no run reports reads nan with a note."""
+    from antislip_fmu.studies.pivot import summary_table
+    from antislip_fmu.studies.study import TableSpec
+
+    records = [
+        {"status": "ok", "m": "a", "u": 0.3, "s": "ice", "distance": 1.23456},
+        {"status": "failed", "m": "b", "u": 0.3, "s": "ice"},
+        {"status": "ok", "m": "a", "u": 1.0, "s": "ice", "distance": 2.0},
+        {"status": "ok", "m": "a", "u": 1.0, "s": "ice", "distance": 2.5},
+        {"status": "ok", "m": "b", "u": 1.0, "s": "snow", "distance": 3.0},
+    ]
+    spec = TableSpec(name="t", rows=("u", "s"), columns="m", cells=("distance", "slip"), digits=(2, 1))
+    text, notes = summary_table(spec, records, "study")
+    assert text.splitlines()[:3] == ["# study: t", "", "cells: distance / slip; columns: m"]
+    assert [line for line in text.splitlines() if line.startswith("|")] == [
+        "| u | s | a | b |", "|---|---|---|---|",
+        "| 0.3 | ice | 1.23 / nan | failed |",
+        "| 1 | ice | 2.00..2.50 / nan | - |",
+        "| 1 | snow | - | 3.00 / nan |",
+    ]  # (0.3, snow) has no run: no row
+    assert notes == ["table t: no run has the metric 'slip'; its entries read nan"]
+    only_a = TableSpec(name="t", rows=("s",), cells=("distance",), digits=(1,), where={"m": "a"})
+    lines = summary_table(only_a, records)[0].splitlines()
+    assert lines[0] == "# t (m = a)" and lines[-1] == "| ice | 1.2..2.5 |"

@@ -35,12 +35,18 @@ def fmu_dir(built_fmus) -> Path:
 
 
 @pytest.fixture(scope="module")
-def local_rows(fmu_dir, tmp_path_factory) -> list[dict]:
-    """The 12-run test study on the local pool of 2 workers, its rows."""
+def local_study(fmu_dir, tmp_path_factory):
+    """The 12-run test study on the local pool of 2 workers: its report."""
     out = tmp_path_factory.mktemp("local")
     report = run_study(STUDIES / "modes_masses_gains.toml", out, workers=2, fmu_dir=fmu_dir)
     assert report.total == report.ran == 12 and not report.failed
-    return read_table(out / "results.parquet")
+    return report
+
+
+@pytest.fixture(scope="module")
+def local_rows(local_study) -> list[dict]:
+    """The rows of the 12-run test study."""
+    return read_table(local_study.tables[0])
 
 
 def comparable(rows: list[dict]) -> list[dict]:
@@ -213,6 +219,30 @@ def test_summary_figure_draws_the_mean_over_the_fields_not_shown(local_rows):
     import matplotlib.pyplot as plt
 
     plt.close(figure)
+
+
+def test_summary_table_shows_each_cell_as_the_range_of_its_runs(local_study, local_rows):
+    """The study's Markdown table, against the rows: a row per mass, a column per mode, and in each cell
+    the smallest..largest of the two random gains' runs, with the study file's decimals."""
+    [path] = local_study.summaries
+    assert path.name == "slip_and_distance.md"
+    lines = path.read_text().splitlines()
+    assert lines[0] == "# modes_masses_gains: slip_and_distance"
+    table = [line for line in lines if line.startswith("|")]
+    assert table[0] == "| plant.M | open_loop | fixed | adaptive |"
+    assert len(table) == 4  # header, rule, two masses
+    for line, mass in zip(table[2:], (0.04, 0.08)):
+        cells = [cell.strip() for cell in line.strip("|").split("|")]
+        assert cells[0] == f"{mass:g}"
+        for mode, cell in zip(("open_loop", "fixed", "adaptive"), cells[1:]):
+            runs = [r for r in local_rows if r["controller.mode"] == mode and r["plant.M"] == mass]
+            assert len(runs) == 2
+            expected = []
+            for metric, digits in (("peak_slip_after_0.1s", 4), ("distance", 3)):
+                low, high = (f"{f([r[metric] for r in runs]):.{digits}f}" for f in (min, max))
+                expected.append(low if low == high else f"{low}..{high}")
+            assert cell == " / ".join(expected)
+    assert any(".." in line for line in table[2:])  # the random gains do differ somewhere
 
 
 def test_a_dask_task_that_kills_its_workers_becomes_a_failed_row(fmu_dir):

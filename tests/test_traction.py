@@ -418,3 +418,27 @@ def test_whole_steps_in_the_limit_agree_with_its_fine_steps_everywhere(surface, 
     switches = np.count_nonzero(np.diff(fine.tyre_limited.astype(int)))
     assert np.count_nonzero(fast.tyre_limited != fine.tyre_limited) <= switches
     assert fast.stopping_distance == pytest.approx(fine.stopping_distance, rel=1e-6, nan_ok=True)
+
+
+def test_the_shipped_evaluation_study_through_the_fmus_equals_the_in_process_evaluation(fmu_dir, tmp_path):
+    """``antislip sweep scenarios/studies/traction_surface_change.toml`` (the two FMUs through the master, in
+    worker processes) gives the metrics of the in-process evaluation of the same cases to 1e-9, and its
+    Markdown table reads them with the study file's decimals."""
+    from pathlib import Path
+
+    from antislip_fmu.studies import run_study
+    from antislip_fmu.studies.table import read_table
+
+    study = Path(__file__).resolve().parents[1] / "scenarios" / "studies" / "traction_surface_change.toml"
+    report = run_study(study, tmp_path, workers=2, fmu_dir=fmu_dir)
+    assert report.total == 6 and not report.failed
+    table = [line for line in report.summaries[0].read_text().splitlines() if line.startswith("| ")]
+    assert table[0] == "| command.amplitude | open_loop | adaptive | traction |"
+    rows = read_table(tmp_path / "results.parquet")
+    for row in rows:
+        expected = run_case(Case("surface_change", row["command.amplitude"], row["controller.mode"], stop_time=3.0))
+        for metric in ("distance_vs_limit", "peak_slip_after_0.1s", "distance", "limit_distance"):
+            assert row[metric] == pytest.approx(expected[metric], rel=1e-9, abs=1e-12), (row["run_id"], metric)
+        line = next(line for line in table if line.startswith(f"| {row['command.amplitude']:g} |"))
+        cell = line.strip("| ").split(" | ")[1 + ("open_loop", "adaptive", "traction").index(row["controller.mode"])]
+        assert cell == f"{expected['distance_vs_limit']:.1f} / {expected['peak_slip_after_0.1s']:.3f}"

@@ -3,7 +3,8 @@
 A study file names a base scenario and the fields to vary (:mod:`.study`); its runs are planned
 deterministically (:mod:`.expand`), executed by worker processes or a Dask cluster
 (:mod:`.executors`, one run = :mod:`.task`), recorded in an append-only, resumable table
-(:mod:`.table`) and summarised in figures (:mod:`.figures`); :mod:`.sweep` ties them together::
+(:mod:`.table`) and summarised in Markdown tables (:mod:`.pivot`) and figures (:mod:`.figures`), both
+reading the table's flat records (:mod:`.records`); :mod:`.sweep` ties them together::
 
     from antislip_fmu.studies import run_study
     report = run_study("scenarios/studies/modes_surfaces_masses.toml", "out/study", workers=2)

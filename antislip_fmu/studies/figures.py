@@ -8,33 +8,12 @@ out. Figures are returned, never shown; :func:`antislip_fmu.plots.save_figures` 
 
 from __future__ import annotations
 
-import math
 from typing import Any, Iterable, Mapping
 
 from ..plots import plt  # the plotting module selects the non-interactive backend
+from .records import distinct, matches, number
 from .study import FigureSpec
 from .task import OK
-
-
-def _distinct(values: Iterable[Any]) -> list[Any]:
-    """The distinct values in order of first appearance."""
-    seen: list[Any] = []
-    for value in values:
-        if value not in seen:
-            seen.append(value)
-    return seen
-
-
-def _matches(record: Mapping[str, Any], where: Mapping[str, Any]) -> bool:
-    for name, wanted in where.items():
-        allowed = wanted if isinstance(wanted, list) else [wanted]
-        if record.get(name) not in allowed:
-            return False
-    return True
-
-
-def _number(value: Any) -> float:
-    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else math.nan
 
 
 def summary_figure(spec: FigureSpec, records: list[Mapping[str, Any]], title: str = "") -> tuple[Any, list[str]]:
@@ -44,7 +23,7 @@ def summary_figure(spec: FigureSpec, records: list[Mapping[str, Any]], title: st
         the figure (None when no successful run matches), and notes on what was left out (a metric
         that no run reported).
     """
-    chosen = [r for r in records if r.get("status") == OK and _matches(r, spec.where)]
+    chosen = [r for r in records if r.get("status") == OK and matches(r, spec.where)]
     if not chosen:
         return None, [f"figure {spec.name}: no successful run matches it; not drawn"]
     notes = []
@@ -54,10 +33,10 @@ def summary_figure(spec: FigureSpec, records: list[Mapping[str, Any]], title: st
         notes.append(f"figure {spec.name}: no run has the metric {missing!r}; columns: {', '.join(known)}")
     if not metrics:
         return None, notes
-    panels = _distinct(r.get(spec.panels) for r in chosen) if spec.panels else [None]
-    lines = _distinct(r.get(spec.lines) for r in chosen) if spec.lines else [None]
+    panels = distinct(r.get(spec.panels) for r in chosen) if spec.panels else [None]
+    lines = distinct(r.get(spec.lines) for r in chosen) if spec.lines else [None]
     categorical = any(isinstance(r.get(spec.x), str) for r in chosen)
-    x_order = _distinct(r.get(spec.x) for r in chosen)
+    x_order = distinct(r.get(spec.x) for r in chosen)
     if not categorical:
         x_order.sort()
     fig, axes = plt.subplots(len(metrics), len(panels), squeeze=False, sharex=True, sharey="row",
@@ -68,7 +47,7 @@ def summary_figure(spec: FigureSpec, records: list[Mapping[str, Any]], title: st
         for column, panel in enumerate(panels):
             ax = axes[row][column]
             for line in lines:
-                groups = {x: [_number(r.get(metric)) for r in chosen
+                groups = {x: [number(r.get(metric)) for r in chosen
                               if r.get(spec.x) == x and (spec.panels is None or r.get(spec.panels) == panel)
                               and (spec.lines is None or r.get(spec.lines) == line)] for x in x_order}
                 xs = [x for x in x_order if groups[x]]

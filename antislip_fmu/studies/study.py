@@ -31,6 +31,14 @@ combination of values set::
     panels = "controller.mode"        # optional: one panel per value, side by side
     where = { "command.amplitude" = 0.3 }      # optional: only the runs with these values
 
+    [[tables]]                        # summary tables of the result table (Markdown)
+    name = "driving"                  # file name of the table (driving.md)
+    rows = ["command.amplitude", "plant.surface"]  # varied fields: a row per combination, first outermost
+    columns = "controller.mode"       # optional: a varied field, a column per value
+    cells = ["distance_vs_limit", "peak_slip_after_0.1s"]   # metrics in each cell, joined by " / "
+    digits = [1, 3]                   # optional: decimals per metric; default 3
+    where = { "plant.M" = 0.06 }      # optional: only the runs with these values
+
 Grid and list fields combine as a Cartesian product; random fields are drawn ``samples`` times and
 every grid point gets the same draws (common random numbers, so grid points differ by their values,
 not by their noise). Every problem raises :class:`StudyError` naming the file, the field and what is
@@ -56,10 +64,13 @@ from .fields import FieldPathError, parse_field_path
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "integers": ("low", "high"),
                  "choice": ("values",)}
 SPACINGS = ("linear", "log")
-_TOP_LEVEL = ("study", "vary", "figures")
+_TOP_LEVEL = ("study", "vary", "figures", "tables")
 _STUDY_FIELDS = ("name", "description", "base", "samples", "seed")
 _VARY_FIELDS = ("field", "values", "grid", "random")
 _FIGURE_FIELDS = ("name", "x", "y", "lines", "panels", "where")
+_TABLE_FIELDS = ("name", "rows", "columns", "cells", "digits", "where")
+#: Decimals of a table's numbers unless ``digits`` says otherwise, and the most allowed.
+DEFAULT_DIGITS, MAX_DIGITS = 3, 12
 
 
 class StudyError(ScenarioError):
@@ -103,6 +114,20 @@ class FigureSpec:
 
 
 @dataclass(frozen=True)
+class TableSpec:
+    """A summary table: a row per combination of the varied fields ``rows`` (first outermost), a column
+    per value of the varied field ``columns`` (or one column), and in each cell the metrics ``cells``
+    with ``digits`` decimals each, over the runs matching ``where``."""
+
+    name: str
+    rows: tuple[str, ...]
+    cells: tuple[str, ...]
+    digits: tuple[int, ...]
+    columns: str | None = None
+    where: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
 class Study:
     """A validated study file (see the module docstring).
 
@@ -121,6 +146,7 @@ class Study:
     seed: int | None = None
     description: str = ""
     figures: tuple[FigureSpec, ...] = ()
+    tables: tuple[TableSpec, ...] = ()
 
     @property
     def varied_fields(self) -> tuple[str, ...]:
@@ -208,17 +234,13 @@ class _StudyChecker:
                 self.fail("study.seed", "is required when a [[vary]] entry draws random values "
                                         "(so the study can be repeated and resumed)")
             seed = self.integer(head["seed"], "study.seed", 0)
-        if not isinstance(doc.get("figures", []), list):
-            self.fail("figures", f"must be an array of tables ([[figures]]), got {type_name(doc['figures'])}")
-        figures = tuple(self.figure(item, f"figures[{k}]", seen) for k, item in enumerate(doc.get("figures", [])))
-        names = [f.name for f in figures]
-        for k, name in enumerate(names):
-            if name in names[:k]:
-                self.fail(f"figures[{k}].name", f"{name!r} is the name of another figure; names must differ")
+        figures = self.summaries(doc, "figures", self.figure, seen)
+        tables = self.summaries(doc, "tables", self.table, seen)
         return Study(name=self.text(head.get("name", default_name), "study.name"), source=self.label,
                      base_path=base_path, base_document=base_document, base_scenario=base_scenario,
                      variations=variations, samples=samples, seed=seed,
-                     description=self.text(head.get("description", ""), "study.description"), figures=figures)
+                     description=self.text(head.get("description", ""), "study.description"), figures=figures,
+                     tables=tables)
 
     def variation(self, item: Any, where: str) -> Variation:
         entry = self.keys(item, where, _VARY_FIELDS, ("field",))
@@ -284,20 +306,63 @@ class _StudyChecker:
             self.fail(f"{where}.high", f"must be above low ({low!r}), got {high!r}")
         return distribution, settings
 
+    def summaries(self, doc: Mapping[str, Any], key: str, check, varied: Mapping[str, str]) -> tuple:
+        """The checked entries of the array of tables ``[[key]]`` (figures or tables), names distinct."""
+        entries = doc.get(key, [])
+        if not isinstance(entries, list):
+            self.fail(key, f"must be an array of tables ([[{key}]]), got {type_name(entries)}")
+        specs = tuple(check(item, f"{key}[{k}]", varied) for k, item in enumerate(entries))
+        names = [spec.name for spec in specs]
+        for k, name in enumerate(names):
+            if name in names[:k]:
+                self.fail(f"{key}[{k}].name", f"{name!r} is the name of another entry of {key}; names must differ")
+        return specs
+
+    def varied_field(self, value: Any, where: str, varied: Mapping[str, str]) -> str:
+        name = self.text(value, where)
+        if name not in varied:
+            self.fail(where, f"{name!r} is not a varied field; varied: {', '.join(varied)}")
+        return name
+
+    def metric_names(self, value: Any, where: str) -> tuple[str, ...]:
+        names = value if isinstance(value, list) else [value]
+        if not names or not all(isinstance(metric, str) for metric in names):
+            self.fail(where, f"must be a metric name or a non-empty array of them, got {value!r}")
+        return tuple(names)
+
+    def table(self, item: Any, where: str, varied: Mapping[str, str]) -> TableSpec:
+        entry = self.keys(item, where, _TABLE_FIELDS, ("rows", "cells"))
+        rows = entry["rows"] if isinstance(entry["rows"], list) else [entry["rows"]]
+        if not rows:
+            self.fail(f"{where}.rows", "must name at least one varied field")
+        rows = [self.varied_field(name, f"{where}.rows[{k}]", varied) for k, name in enumerate(rows)]
+        columns = self.varied_field(entry["columns"], f"{where}.columns", varied) if "columns" in entry else None
+        for k, name in enumerate(rows + [columns]):
+            if name is not None and name in rows[:k]:
+                self.fail(f"{where}.columns" if k == len(rows) else f"{where}.rows[{k}]",
+                          f"{name!r} is already a row field of this table")
+        cells = self.metric_names(entry["cells"], f"{where}.cells")
+        digits = entry.get("digits", [DEFAULT_DIGITS] * len(cells))
+        if not isinstance(digits, list) or len(digits) != len(cells):
+            self.fail(f"{where}.digits", f"must be an array of {len(cells)} integers, one per metric of cells, "
+                                         f"got {digits!r}")
+        for k, value in enumerate(digits):
+            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_DIGITS:
+                self.fail(f"{where}.digits[{k}]", f"must be an integer from 0 to {MAX_DIGITS}, got {value!r}")
+        where_values = self.keys(entry.get("where", {}), f"{where}.where", tuple(varied))
+        return TableSpec(name=self.text(entry.get("name", "_".join(cells)), f"{where}.name"), rows=tuple(rows),
+                         cells=cells, digits=tuple(digits), columns=columns, where=where_values)
+
     def figure(self, item: Any, where: str, varied: Mapping[str, str]) -> FigureSpec:
         entry = self.keys(item, where, _FIGURE_FIELDS, ("x", "y"))
         roles = {}
         for role in ("x", "lines", "panels"):
             if role in entry:
-                name = self.text(entry[role], f"{where}.{role}")
-                if name not in varied:
-                    self.fail(f"{where}.{role}", f"{name!r} is not a varied field; varied: {', '.join(varied)}")
+                name = self.varied_field(entry[role], f"{where}.{role}", varied)
                 if name in roles.values():
                     self.fail(f"{where}.{role}", f"{name!r} already has another role in this figure")
                 roles[role] = name
-        y = entry["y"] if isinstance(entry["y"], list) else [entry["y"]]
-        if not y or not all(isinstance(metric, str) for metric in y):
-            self.fail(f"{where}.y", f"must be a metric name or a non-empty array of them, got {entry['y']!r}")
+        y = self.metric_names(entry["y"], f"{where}.y")
         where_values = self.keys(entry.get("where", {}), f"{where}.where", tuple(varied))
         return FigureSpec(name=self.text(entry.get("name", f"{'_'.join(y)}_vs_{roles['x']}"), f"{where}.name"),
                           x=roles["x"], y=tuple(y), lines=roles.get("lines"), panels=roles.get("panels"),

@@ -28,8 +28,9 @@ class StudyReport:
     Attributes:
         total: runs in the study; ``ran``: run by this call; ``skipped``: found in the journal.
         failed: run ids whose row has status failed (this call's and earlier ones).
-        tables: the Parquet and CSV paths; ``figures``: the summary figure paths.
-        notes: remarks for the user (a figure's metric that no run has).
+        tables: the Parquet and CSV paths; ``summaries``: the summary tables' Markdown paths;
+        ``figures``: the summary figure paths.
+        notes: remarks for the user (a figure's or a summary table's metric that no run has).
     """
 
     total: int
@@ -37,6 +38,7 @@ class StudyReport:
     skipped: int
     failed: list[str]
     tables: list[Path]
+    summaries: list[Path] = field(default_factory=list)
     figures: list[Path] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
 
@@ -90,7 +92,8 @@ def run_study(source: str | os.PathLike | Study, out_dir: str | os.PathLike, wor
               scheduler: str | None = None, fmu_dir: str | os.PathLike | None = None,
               keep_results: bool = False, progress: Callable[[int, int], None] | None = None,
               stream: TextIO | None = None) -> StudyReport:
-    """Run (or resume) a study and write ``out_dir/results.parquet``, ``results.csv`` and the figures.
+    """Run (or resume) a study and write ``out_dir/results.parquet``, ``results.csv``, the summary tables
+    (``<name>.md``) and the figures.
 
     Args:
         source: a study file path, or a loaded :class:`Study`.
@@ -140,10 +143,24 @@ def run_study(source: str | os.PathLike | Study, out_dir: str | os.PathLike, wor
                 progress(done, len(runs))
     rows = [journal.rows[run.run_id] for run in runs]
     tables = write_tables(out_dir, table_columns(study.varied_fields, rows, study.is_random), rows)
-    figures, notes = _figures(study, rows, out_dir)
+    summaries, table_notes = _summary_tables(study, rows, out_dir)
+    figures, figure_notes = _figures(study, rows, out_dir)
     return StudyReport(total=len(runs), ran=len(tasks), skipped=len(runs) - len(tasks),
                        failed=[row["run_id"] for row in rows if row["status"] == FAILED],
-                       tables=tables, figures=figures, notes=notes)
+                       tables=tables, summaries=summaries, figures=figures, notes=table_notes + figure_notes)
+
+
+def _summary_tables(study: Study, rows: list[dict], out_dir: Path) -> tuple[list[Path], list[str]]:
+    from ..cosim.recording import atomic_write
+    from .pivot import summary_tables
+
+    texts, notes = summary_tables(study.tables, [flatten(row) for row in rows], study.name)
+    paths = []
+    for name, text in texts.items():
+        paths.append(out_dir / f"{name}.md")
+        with atomic_write(paths[-1], "w") as handle:
+            handle.write(text)
+    return paths, notes
 
 
 def _figures(study: Study, rows: list[dict], out_dir: Path) -> tuple[list[Path], list[str]]:
