@@ -174,3 +174,12 @@ def test_summary_table_marks_failed_and_missing_cells_and_unknown_metrics():
     only_a = TableSpec(name="t", rows=("s",), cells=("distance",), digits=(1,), where={"m": "a"})
     lines = summary_table(only_a, records)[0].splitlines()
     assert lines[0] == "# t (m = a)" and lines[-1] == "| ice | 1.2..2.5 |"
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).resolve().parents[1] / "scenarios" / "studies").glob("*.toml")),
+                         ids=lambda p: p.stem)
+def test_every_shipped_study_loads_and_plans(path):
+    """The shipped study files are valid: their base scenario, fields, values, figures and tables."""
+    study = load_study(path)
+    runs = plan_runs(study)
+    assert len(runs) == int(np.prod([len(v.values) for v in study.variations]))
