@@ -90,12 +90,11 @@ ENCODER_PHASES = (0.0, 0.25, 0.5, 0.75)
 
 @pytest.mark.parametrize("u_r", [0.3, 1.0])
 @pytest.mark.parametrize("surface", SURFACES)
-def test_with_the_encoder_and_speed_sensor_encoder_95_percent_except_on_ice(surface, u_r):
+def test_with_the_encoder_and_speed_sensor_encoder_95_percent(surface, u_r):
     """2000 pulse/rev encoder instead of the noisy speed, the controller told so by the one setting
     ``speed_sensor = "encoder"`` (nothing else), at four encoder phases: at 1 V slip <= 0.3 after
-    0.1 s at every phase; >= 95 % of the limit at every phase, except on ice, where the slip
-    regulated below 0.3 through the encoder reaches 93.8-97.0 % over eight phases (docs/results.md):
-    there >= 93 % at every phase and >= 95 % on their median."""
+    0.1 s at every phase; >= 95 % of the limit at every phase (on ice, the hardest surface, 95.2-97.7 %
+    at 0.3 V over 48 phases and 94.0-97.7 % at 1 V, 3 of the 48 below 95 %: docs/results.md)."""
     distances = []
     for phase in ENCODER_PHASES:
         m = run_case(Case(surface, u_r, "traction", encoder_ppr=2000, encoder_phase=phase,
@@ -103,10 +102,7 @@ def test_with_the_encoder_and_speed_sensor_encoder_95_percent_except_on_ice(surf
         distances.append(m["distance_vs_limit"])
         if u_r == 1.0:
             assert m["peak_slip_after_0.1s"] <= 0.3, phase
-    if surface == "ice":
-        assert min(distances) >= 93.0 and np.median(distances) >= 95.0, distances
-    else:
-        assert min(distances) >= 95.0, distances
+    assert min(distances) >= 95.0, distances
 
 
 def test_the_encoder_phase_is_the_initial_wheel_angle():
@@ -202,17 +198,14 @@ NOISE_SEEDS = (1, 2, 3)
 @pytest.mark.parametrize("surface, u_r", [("paper_snow", 0.3), ("paper_snow", 1.0), ("ice", 0.3), ("ice", 1.0)])
 def test_after_identification_other_masses_reach_95_percent(M, surface, u_r):
     """With the mass identified in a grip phase first, -50 %/+50 % vehicles reach >= 95 % of the limit
-    at each of three noise seeds, except the 0.03 kg vehicle on ice at 1 V, which reaches 94.0-96.7 %
-    over 12 seeds (docs/results.md): there >= 93.5 % at each seed and >= 95 % on the median."""
+    at each of three noise seeds (the closest case, the 0.03 kg vehicle on ice at 1 V, reaches
+    95.9-97.8 % over 12 seeds: docs/results.md)."""
     distances = []
     for seed in NOISE_SEEDS:
         m = run_case(Case(surface, u_r, "traction", M=M, identify=True, noise_seed=seed))
         distances.append(m["distance_vs_limit"])
         assert abs(m["start_M_hat"] - M) / M < 0.05 and m["start_speed"] < 1e-3
-    if (M, surface, u_r) == (0.03, "ice", 1.0):
-        assert min(distances) >= 93.5 and np.median(distances) >= 95.0, distances
-    else:
-        assert min(distances) >= 95.0, distances
+    assert min(distances) >= 95.0, distances
 
 
 def test_the_regulator_does_not_wind_up():

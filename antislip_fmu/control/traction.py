@@ -138,8 +138,12 @@ class TractionRegulator:
         low = self._lowest(s)
         self.u_int = low if u_int < low else magnitude if u_int > magnitude else u_int
         if not limiting:
-            self._count, self._sum, self._braking_run = 0, 0.0, 0
-            return
+            self._braking_run = 0
+            self._passed += 1
+            if self._passed >= self._period:  # the command passed on for a whole period: start afresh
+                self._count, self._sum, self._slip_sum = 0, 0.0, 0.0
+            return  # a brief touch of the command (noise) only pauses the seek period
+        self._passed = 0
         self._braking_run = self._braking_run + 1 if s * F_hat < 0.0 else 0
         self._f_smooth += self._smooth_gain * (s * F_hat - self._f_smooth)
         force = self._f_smooth
@@ -152,7 +156,7 @@ class TractionRegulator:
         if self._braking_run >= self._period // 4:  # the tyre brakes against the command
             self._premise_false(magnitude)
             return
-        mean = self._window(s * F_hat)
+        mean = self._window(s * F_hat, self._operating_slip(s, target, v_w))
         if mean is None:
             return
         if mean > self._f_max:
@@ -179,23 +183,50 @@ class TractionRegulator:
         self.premise_failed = False
         self._reset_episode()
 
-    def _window(self, force: float) -> float | None:
-        """Collect ``force`` [N]; at the end of a seek period return the mean of its second half."""
+    def _operating_slip(self, s: float, target: float, v_w: float) -> float:
+        """The slip ratio [-] of the wheel speed ``v_w`` [m/s] against the body speed that the wheel-speed
+        target ``target`` [m/s] was made from (law 2 inverted: the larger of two increasing functions of
+        the body speed has the smaller of their inverses as its inverse, driving; the reverse braking)."""
+        lam, floor = self.target, self.target * self.p.slip_speed_min
+        if s > 0.0:
+            v_pred = min(target * (1.0 - lam), target - floor)
+            return 1.0 - v_pred / v_w if v_w > 0.0 else 0.0
+        v_pred = max(target / (1.0 - lam), target + floor)
+        return 1.0 - v_w / v_pred if v_pred > 0.0 else 0.0
+
+    def _window(self, force: float, slip: float) -> float | None:
+        """Collect ``force`` [N] and the operating ``slip`` [-]; at the end of a seek period return the
+        force's mean over its second half (and keep the slip's in ``_slip_mean``)."""
         self._count += 1
         if self._count > self._period // 2:
             self._sum += force
+            self._slip_sum += slip
         if self._count < self._period:
             return None
-        mean = self._sum / (self._period - self._period // 2)
-        self._count, self._sum = 0, 0.0
+        half = self._period - self._period // 2
+        mean, self._slip_mean = self._sum / half, self._slip_sum / half
+        self._count, self._sum, self._slip_sum = 0, 0.0, 0.0
         return mean
 
     def _seek(self, mean: float) -> None:
-        """Perturb-and-observe step of the slip target on this period's mean tyre force ``mean`` [N]."""
+        """Perturb-and-observe step of the slip target on this period's mean tyre force ``mean`` [N].
+
+        The force is compared with the previous period's, and so is the slip the wheel actually ran
+        at: the step goes the way the slip moved if the force did not fall, else the other way. The
+        slip, not the target, is what the force answers to: after the break-away the wheel runs far
+        above the target, and as the regulator pulls it down the force falls on a surface whose peak
+        lies higher, which says "more slip", whichever way the target stepped. Where the slip moved by
+        less than a quarter step (noise), the target's own direction stands in for it. A period
+        averaged before the force estimate had risen (within two lags of the episode's start) is no
+        reference for the next one."""
         p = self.p
-        if self._last_mean is not None and mean < self._last_mean * (1.0 - p.seek_deadband):
-            self._seek_dir = -self._seek_dir
-        self._last_mean = mean
+        if self._last_mean is not None:
+            moved = self._slip_mean - self._last_slip
+            direction = (1.0 if moved > 0.0 else -1.0) if abs(moved) > 0.25 * p.seek_step else self._seek_dir
+            fell = mean < self._last_mean * (1.0 - p.seek_deadband)
+            self._seek_dir = -direction if fell else direction
+        rising = self._limited - (self._period - self._period // 2) < self._lag_samples
+        self._last_mean, self._last_slip = (None, 0.0) if rising else (mean, self._slip_mean)
         target = self.target + self._seek_dir * p.seek_step
         top = p.slip_target_max if self.direction > 0.0 else p.slip_target_max_braking
         self.target = min(max(target, p.slip_target_min), top)
@@ -214,6 +245,7 @@ class TractionRegulator:
         self._limited = 0
         self._probing = True
         self._braking_run = 0
-        self._count, self._sum = 0, 0.0
-        self._last_mean = None
+        self._count, self._sum, self._slip_sum = 0, 0.0, 0.0
+        self._passed = 0  # samples since the regulator last limited
+        self._last_mean, self._last_slip = None, 0.0
 
