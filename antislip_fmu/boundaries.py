@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .cosim.inputs import sampling_of
 from .cosim.recording import atomic_write
 
 FOLDER = "boundaries"
@@ -51,8 +52,8 @@ def boundary_inputs(result, config) -> dict[str, dict[str, np.ndarray]]:
         inputs.setdefault(c.target_fmu, {})[c.target_variable] = np.asarray(result[source], dtype=float)
     for target, external in config.external_inputs.items():
         instance, variable = target.split(".", 1)
-        kind = config.system.variable(target).type
-        inputs.setdefault(instance, {})[variable] = np.asarray(external.sample(times, kind), dtype=float)
+        applied = external.sample(times, *sampling_of(config.system.variable(target)))  # as the master applies it
+        inputs.setdefault(instance, {})[variable] = np.asarray(applied, dtype=float)
     return inputs
 
 

@@ -32,7 +32,9 @@ from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
 from . import __version__
+from .cosim.inputs import sampling_of
 from .cosim.recording import atomic_write
+from .cosim.variables import REAL
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -182,9 +184,9 @@ def export_ssp(scenario, target: str | os.PathLike, fmu_dir: str | os.PathLike |
     not_expressed: list[str] = []
     for target_name, external in config.external_inputs.items():
         instance, variable = target_name.split(".", 1)
-        kind = system.variable(target_name).type
-        samples = external.sample(grid.times(), kind)
-        values[instance][variable] = float(samples[0]) if kind == "Real" else samples[0]
+        kind, hold = sampling_of(system.variable(target_name))
+        samples = external.sample(grid.times(), kind, hold)  # as the master applies it
+        values[instance][variable] = float(samples[0]) if kind == REAL else samples[0]
         if any(sample != samples[0] for sample in samples):
             not_expressed.append(f"the input {target_name} changes after t = {t0} s (SSP 1.0 has no time-varying "
                                  f"input): exported as the constant {values[instance][variable]!r}")

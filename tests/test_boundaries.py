@@ -43,3 +43,23 @@ def test_replaying_the_boundaries_reproduces_each_fmu(built_fmus, tmp_path, algo
     for name in STATE_OUTPUTS:
         reference = result[f"controller.{name}"]
         np.testing.assert_allclose(controller[name], reference, rtol=0, atol=1e-12 * np.max(np.abs(reference)))
+
+
+def test_the_boundary_of_a_table_input_is_what_the_master_applied(cosim_fmus):
+    """A table on a discrete Real input is held between its points by the master, on a continuous one
+    interpolated: the recorded boundary of each is the value its FMU received, checked through the
+    FMUs' own outputs (Hold: y = u; Gain: y = k u)."""
+    from antislip_fmu.boundaries import boundary_inputs
+    from antislip_fmu.cosim import Master, System
+
+    system = System()
+    system.add_fmu("hold", cosim_fmus["Hold"])
+    system.add_fmu("gain", cosim_fmus["Gain"])
+    table = ([0.0, 0.045, 0.1], [1.0, 3.0, 5.0])
+    master = Master(system, 0.01, 0.1, external_inputs={"hold.u": table, "gain.u": table})
+    result = master.run()
+    inputs = boundary_inputs(result, master.config)
+    np.testing.assert_array_equal(inputs["hold"]["u"], result["hold.y"])
+    gain = result["gain.y"] / inputs["gain"]["u"]
+    np.testing.assert_allclose(gain, gain[0], rtol=1e-12)
+    assert not np.array_equal(inputs["hold"]["u"], inputs["gain"]["u"])  # held and interpolated differ

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import ConfigurationError
 from ..timegrid import TIME_TOLERANCE
-from .variables import BOOLEAN, INTEGER, REAL
+from .variables import BOOLEAN, INTEGER, REAL, kind_of
 
 __all__ = ["ExternalInput", "as_external_input"]
 
@@ -124,6 +124,13 @@ class ExternalInput:
         if kind == INTEGER:
             return [int(v) for v in held]
         return [bool(v) for v in held]
+
+
+def sampling_of(variable: Any) -> tuple[str, bool]:
+    """How a table or signal is applied to the FMU input ``variable`` (an fmpy ``ModelVariable``): its
+    exchange kind (:func:`~.variables.kind_of`) and whether table values hold between their points (a
+    discrete Real input) instead of being interpolated; the ``kind, hold`` of :meth:`ExternalInput.sample`."""
+    return kind_of(variable), variable.variability == "discrete"
 
 
 def as_external_input(target: str, source: Any) -> ExternalInput:

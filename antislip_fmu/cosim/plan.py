@@ -25,6 +25,7 @@ import numpy as np
 
 from .config import GAUSS_SEIDEL, RunConfig
 from .events import ThresholdEvent, TimedEvent
+from .inputs import sampling_of
 from .kernel import Call, CallSite, Copy, SteppingKernel
 from ..timegrid import TimeGrid
 from .loading import CTYPES, FmuInstance
@@ -189,7 +190,7 @@ class ExchangePlan:
             values, call = self._set_call(name, kind, variables)
             for j, ((target, external), variable) in enumerate(zip(members, variables)):
                 if external.function is None:
-                    sampled.append((values, j, external, kind, variable.variability == "discrete"))
+                    sampled.append((values, j, external, *sampling_of(variable)))
                 else:
                     self.external_functions.append((values, j, external.function, target, kind))
             self.external_sets.append(call)
