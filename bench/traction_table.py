@@ -1,7 +1,8 @@
 """The evaluation tables of docs/results.md: open loop, the paper's controller and the traction mode
 against the physical traction limit, on every surface and the surface-change road, at 0.3 V and 1 V,
 braking, the 2000 pulse/rev encoder (also at eight phases of its pulses at the start), and the
--50 %/+50 % mass vehicles; then the traction mode at eight noise seeds of the speed signal.
+-50 %/+50 % mass vehicles; then the traction mode at eight noise seeds of the speed signal, and what a
+probe for grip costs where the motor binds.
 
 Run: ``python bench/traction_table.py [--workers N]`` (in-process closed loop, about 30 s on two
 cores). Every figure is a ratio against the limit computed in the same run
@@ -75,6 +76,26 @@ def noise_seed_cases() -> list[Case]:
     groups += [Case(s, u, "traction", M=M, identify=True) for M in (0.03, 0.09) for s in ("paper_snow", "ice")
                for u in (0.3, 1.0)]
     return [dataclasses.replace(case, noise_seed=seed) for case in groups for seed in NOISE_SEEDS]
+
+
+#: Probes of the probe-cost table: fraction of the torque cut [-] and duration [s].
+PROBE_DEPTHS, PROBE_DURATIONS = (0.1, 0.3, 0.5, 1.0), (0.01, 0.02, 0.03, 0.04)
+
+
+def probe_cost(depth: float, duration: float, start: float = 0.005) -> float:
+    """Distance lost [% of open loop's] in 2 s by the light vehicle (0.03 kg) on the paper's snow at 0.3 V
+    when the command is cut by the fraction ``depth`` for ``duration`` [s] from ``start`` [s]: what a
+    probe for grip costs where the motor binds (open-loop plant, the paper's noise)."""
+    from antislip_fmu.physics.plant import Plant, PlantParameters
+
+    def distance(cut: float) -> float:
+        plant = Plant(PlantParameters(surface="paper_snow", M=0.03))
+        for k in range(2000):
+            t = k * 1e-3
+            plant.step(0.3 * (1.0 - cut) if start <= t < start + duration else 0.3, 1e-3, t)
+        return plant.x
+
+    return 100.0 * (1.0 - distance(depth) / distance(0.0))
 
 
 def _spread(runs: list[dict]) -> str:
@@ -151,6 +172,12 @@ def main(argv=None) -> int:
         what = f"M = {first.M:g} kg, identified first" if first.identify else "nominal"
         print(_row([what, first.surface, f"{first.u_r:g}", _spread(runs),
                     f"{max(m['peak_slip_after_0.1s'] for m in runs):.3f}"]))
+    print("\nWhat a probe for grip costs: distance lost in 2 s [% of open loop], light vehicle (0.03 kg), the "
+          "paper's snow, 0.3 V, the command cut by a fraction for a time from 5 ms (open-loop plant)")
+    print(_row(["cut"] + [f"{1e3 * duration:.0f} ms" for duration in PROBE_DURATIONS]))
+    print(_row(["---"] * (1 + len(PROBE_DURATIONS))))
+    for depth in PROBE_DEPTHS:
+        print(_row([f"{depth:g}"] + [f"{probe_cost(depth, duration):.2f} %" for duration in PROBE_DURATIONS]))
     print(f"\n{len(cases)} runs in {elapsed:.0f} s ({args.workers} workers)")
     return 0
 
