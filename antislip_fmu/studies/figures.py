@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import Any, Iterable, Mapping
 
 from ..plots import plt  # the plotting module selects the non-interactive backend
-from .records import distinct, matches, number
+from .records import describe_selection, distinct, matches, number
 from .study import FigureSpec
 from .task import OK
 
@@ -74,7 +74,7 @@ def summary_figure(spec: FigureSpec, records: list[Mapping[str, Any]], title: st
         fig.legend(*axes[0][0].get_legend_handles_labels(), loc="outside right upper", fontsize="small")
     heading = title or spec.name
     if spec.where:
-        heading += " (" + ", ".join(f"{k} = {v}" for k, v in spec.where.items()) + ")"
+        heading += f" ({describe_selection(spec.where)})"
     if aggregated:
         heading += "\nline: mean, band: range over the runs that differ in fields not shown"
     fig.suptitle(heading, fontsize="medium")

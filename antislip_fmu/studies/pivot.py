@@ -14,7 +14,7 @@ import math
 from itertools import product
 from typing import Any, Iterable, Mapping
 
-from .records import distinct, matches, number
+from .records import describe_selection, distinct, matches, number, value_text
 from .study import TableSpec
 from .task import OK
 
@@ -38,10 +38,6 @@ def _cell(spec: TableSpec, runs: list[Mapping[str, Any]]) -> str:
                       for metric, digits in zip(spec.cells, spec.digits))
 
 
-def _text(value: Any) -> str:
-    return f"{value:g}" if isinstance(value, float) else str(value)
-
-
 def summary_table(spec: TableSpec, records: list[Mapping[str, Any]], title: str = "") -> tuple[str, list[str]]:
     """One summary table from the study's records (flat rows: field and metric columns), as Markdown.
 
@@ -59,10 +55,10 @@ def summary_table(spec: TableSpec, records: list[Mapping[str, Any]], title: str 
     column_values = distinct(r.get(spec.columns) for r in chosen) if spec.columns else [None]
     heading = f"# {title}: {spec.name}" if title else f"# {spec.name}"
     if spec.where:
-        heading += " (" + ", ".join(f"{k} = {v}" for k, v in spec.where.items()) + ")"
+        heading += f" ({describe_selection(spec.where)})"
     lines = [heading, "", "cells: " + " / ".join(spec.cells)
              + (f"; columns: {spec.columns}" if spec.columns else ""), ""]
-    header = list(spec.rows) + ([_text(v) for v in column_values] if spec.columns else ["/".join(spec.cells)])
+    header = list(spec.rows) + ([value_text(v) for v in column_values] if spec.columns else ["/".join(spec.cells)])
     lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for key in product(*row_values):
         in_row = [r for r in chosen if all(r.get(name) == value for name, value in zip(spec.rows, key))]
@@ -70,7 +66,7 @@ def summary_table(spec: TableSpec, records: list[Mapping[str, Any]], title: str 
             continue
         cells = [_cell(spec, [r for r in in_row if spec.columns is None or r.get(spec.columns) == column])
                  for column in column_values]
-        lines.append("| " + " | ".join([_text(v) for v in key] + cells) + " |")
+        lines.append("| " + " | ".join([value_text(v) for v in key] + cells) + " |")
     if not chosen:
         notes.append(f"table {spec.name}: no run matches it; written without rows")
     return "\n".join(lines) + "\n", notes

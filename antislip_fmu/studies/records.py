@@ -28,3 +28,14 @@ def matches(record: Mapping[str, Any], where: Mapping[str, Any]) -> bool:
 def number(value: Any) -> float:
     """A metric's value as a float; NaN for a missing or non-numeric one."""
     return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else math.nan
+
+
+def value_text(value: Any) -> str:
+    """A field's value as a table or heading shows it: ``0.3``, ``1``, ``ice``."""
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def describe_selection(where: Mapping[str, Any]) -> str:
+    """The runs a ``where`` selects, for a heading: ``command.amplitude = 0.3, plant.M in 0.03 | 0.06``."""
+    return ", ".join(f"{name} in {' | '.join(value_text(v) for v in wanted)}" if isinstance(wanted, list)
+                     else f"{name} = {value_text(wanted)}" for name, wanted in where.items())
