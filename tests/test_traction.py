@@ -435,3 +435,47 @@ def test_the_shipped_evaluation_study_through_the_fmus_equals_the_in_process_eva
         line = next(line for line in table if line.startswith(f"| {row['command.amplitude']:g} |"))
         cell = line.strip("| ").split(" | ")[1 + ("open_loop", "adaptive", "traction").index(row["controller.mode"])]
         assert cell == f"{expected['distance_vs_limit']:.1f} / {expected['peak_slip_after_0.1s']:.3f}"
+
+
+def _drive_regulator(reg, samples, slip_of, force_of, touch=()):
+    """Feed the regulator ``samples`` samples at 1 V with the body estimate at 1 m/s: the wheel runs at
+    the operating slip ``slip_of(k)`` against the body speed the target is made from, the force
+    estimate is ``force_of(k)`` [N]; at the samples in ``touch`` the wheel drops below its target for
+    one sample (the regulator passes the command on). Returns the slip target after each sample."""
+    targets = []
+    for k in range(samples):
+        F = force_of(k)
+        v_pred = 1.0 + (reg.p.T2 + reg.p.T3) * F / 0.06
+        v_w = v_pred * 0.9 if k in touch else v_pred / (1.0 - slip_of(k))
+        u, target, limiting = reg.command(1.0, v_w, 1.0, F, 0.06)
+        assert limiting == (k not in touch), k
+        reg.advance(1.0, target, v_w, F, limiting)
+        targets.append(reg.target)
+    return targets
+
+
+def test_the_peak_seeking_steps_the_way_the_slip_moved():
+    """After a break-away the regulator pulls the slip down from 0.6 towards its target while the force
+    falls (a surface whose peak lies higher): every seek step then goes up, although each step of the
+    target was up and the force fell (stepping by the target alone would reverse at every period)."""
+    reg = TractionRegulator(ControllerParameters(mode="traction"))
+    period = int(round(reg.p.seek_period / reg.p.T))
+    targets = _drive_regulator(reg, 5 * period + 1, lambda k: 0.6 - 0.3 * k / (5 * period),
+                               lambda k: 0.07 - 0.01 * k / (5 * period))
+    steps = [targets[k] for k in range(period, 5 * period + 1, period)]  # sample 0 starts the episode
+    assert steps == pytest.approx([reg.p.slip_target0 + reg.p.seek_step * (n + 1) for n in range(5)]), steps
+
+
+def test_a_brief_touch_of_the_command_pauses_the_seek_period():
+    """One sample in which the regulator passes the command on (a noise spike) pauses the seek period:
+    the first step comes one sample later, not a whole period after the touch; a whole period passed
+    on starts the period afresh."""
+    p = ControllerParameters(mode="traction")
+    period = int(round(p.seek_period / p.T))
+    first_step = {}
+    for touch in ((), (15,), tuple(range(15, 15 + period))):
+        targets = _drive_regulator(TractionRegulator(p), 3 * period, lambda k: 0.4, lambda k: 0.06, touch)
+        first_step[len(touch)] = next(k for k, t in enumerate(targets) if t != p.slip_target0)
+    assert first_step[0] == period  # sample 0 starts the episode
+    assert first_step[1] == period + 1
+    assert first_step[period] == 15 + 2 * period - 1

@@ -247,5 +247,5 @@ class TractionRegulator:
         self._braking_run = 0
         self._count, self._sum, self._slip_sum = 0, 0.0, 0.0
         self._passed = 0  # samples since the regulator last limited
-        self._last_mean, self._last_slip = None, 0.0
+        self._last_mean, self._last_slip, self._slip_mean = None, 0.0, 0.0
 
