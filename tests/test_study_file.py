@@ -70,6 +70,10 @@ def write(tmp_path: Path, text: str) -> Path:
      "tables[0].where.plant.M", "unknown field; allowed: controller.mode"),
     (HEAD + VARY_MODE + "[[tables]]\nrows = 'controller.mode'\ncells = 'distance'\n" * 2, "tables[1].name",
      "'distance' is the name of another entry of tables; names must differ"),
+    (HEAD + VARY_MODE + "[[figures]]\nname = '../up'\nx = 'controller.mode'\ny = 'distance'\n", "figures[0].name",
+     "'../up' is not a file name"),
+    (HEAD + VARY_MODE + "[[tables]]\nname = 'a/b'\nrows = 'controller.mode'\ncells = 'distance'\n", "tables[0].name",
+     "'a/b' is not a file name"),
 ])
 def test_bad_study_files_name_the_file_the_field_and_what_is_allowed(tmp_path, text, field, message):
     path = write(tmp_path, text)

@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -69,6 +70,8 @@ _STUDY_FIELDS = ("name", "description", "base", "samples", "seed")
 _VARY_FIELDS = ("field", "values", "grid", "random")
 _FIGURE_FIELDS = ("name", "x", "y", "lines", "panels", "where")
 _TABLE_FIELDS = ("name", "rows", "columns", "cells", "digits", "where")
+#: A summary's name is the name of its file in the output folder.
+_FILE_NAME = re.compile(r"^[A-Za-z0-9_-][A-Za-z0-9_.-]*$")
 #: Decimals of a table's numbers unless ``digits`` says otherwise, and the most allowed.
 DEFAULT_DIGITS, MAX_DIGITS = 3, 12
 
@@ -314,6 +317,9 @@ class _StudyChecker:
         specs = tuple(check(item, f"{key}[{k}]", varied) for k, item in enumerate(entries))
         names = [spec.name for spec in specs]
         for k, name in enumerate(names):
+            if not _FILE_NAME.match(name):
+                self.fail(f"{key}[{k}].name", f"{name!r} is not a file name: use letters, digits, '_', '-' and '.', "
+                                              f"not starting with '.'")
             if name in names[:k]:
                 self.fail(f"{key}[{k}].name", f"{name!r} is the name of another entry of {key}; names must differ")
         return specs
