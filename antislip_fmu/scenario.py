@@ -143,10 +143,12 @@ def check_model_parameters(scenario: Scenario, instance: Instance, model: str) -
 def _sensor_follows_plant(instances: tuple[Instance, ...]) -> tuple[Instance, ...]:
     """The AntiSlip pair: unless the scenario sets the project controller's ``speed_sensor``, it follows the
     plant's ``encoder_ppr`` (an encoder selects the controller's encoder tuning), so the sensor is
-    stated once. A wrong ``encoder_ppr`` is left for the parameter check to report."""
+    stated once. The pair's files may be given (``[fmus]``, as a study sends them to its workers): they
+    are the project's models all the same. A wrong ``encoder_ppr`` is left for the parameter check to
+    report."""
     plant, controller = (next(i for i in instances if i.name == name) for name in ("plant", "controller"))
     ppr = plant.parameters.get("encoder_ppr", 0)
-    if (controller.fmu is not None or "speed_sensor" in controller.parameters or isinstance(ppr, bool)
+    if ("speed_sensor" in controller.parameters or isinstance(ppr, bool)
             or not isinstance(ppr, int) or speed_sensor_of(ppr) == "speed_signal"):
         return instances
     parameters = dict(controller.parameters, speed_sensor=speed_sensor_of(ppr))

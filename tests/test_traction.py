@@ -132,12 +132,15 @@ def test_speed_sensor_encoder_selects_the_tuning_and_explicit_values_win():
 
 def test_a_scenario_with_the_plants_encoder_gets_the_controllers_encoder_setting():
     """The shipped encoder scenario states the encoder once (plant.encoder_ppr); the controller's
-    speed_sensor follows it, unless the scenario sets it; a plant without an encoder adds nothing."""
+    speed_sensor follows it, unless the scenario sets it, also where the pair's files are given; a plant
+    without an encoder adds nothing."""
     from antislip_fmu.demo import SCENARIO_DIR
     from antislip_fmu.scenario import load_scenario
 
     assert load_scenario(SCENARIO_DIR / "traction_encoder.toml").controller["speed_sensor"] == "encoder"
     base = {"scenario": {"stop_time": 1.0, "step_size": 1e-3}, "plant": {"encoder_ppr": 2000}}
+    given = {"plant": "AntiSlipPlant.fmu", "controller": "AntiSlipController.fmu"}  # the pair's files, as a study
+    assert load_scenario({**base, "fmus": given}).controller == {"speed_sensor": "encoder"}  # sends them
     explicit = load_scenario({**base, "controller": {"speed_sensor": "speed_signal"}})
     assert explicit.controller == {"speed_sensor": "speed_signal"}
     assert "speed_sensor" not in load_scenario({"scenario": base["scenario"]}).controller
@@ -479,3 +482,16 @@ def test_a_brief_touch_of_the_command_pauses_the_seek_period():
     assert first_step[0] == period  # sample 0 starts the episode
     assert first_step[1] == period + 1
     assert first_step[period] == 15 + 2 * period - 1
+
+
+@pytest.mark.parametrize("surface", SURFACES)
+def test_raw_encoder_counts_do_not_stall_the_vehicle(surface):
+    """The encoder's raw counts with the paper's speed-signal tuning (a controller not told the sensor):
+    at walking speed they read the wheel as standing and then as jumping by a count, the regulator cuts
+    and finds the premise false again and again; after the third lost grip it passes the command on,
+    so at 0.3 V the vehicle reaches >= 95 % of the limit, within 3 points of open loop (regulating on
+    the counts throughout kept it at about 1 %)."""
+    raw = (("speed_sensor", "speed_signal"),)
+    m = run_case(Case(surface, 0.3, "traction", encoder_ppr=2000, controller=raw))
+    open_loop = run_case(Case(surface, 0.3, "open_loop", encoder_ppr=2000))
+    assert m["distance_vs_limit"] >= 95.0 and m["distance_vs_limit"] >= open_loop["distance_vs_limit"] - 3.0, m

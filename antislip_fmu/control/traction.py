@@ -43,7 +43,10 @@ Law, per sample T, with ``s = sign(u_r)`` (+1 driving, -1 braking):
    :attr:`TractionRegulator.premise_failed`; its owner then corrects the body-speed estimate (the
    controller lowers ``M_hat`` to the mass the tyre impulse and the wheel speed allow) or, where it
    cannot (braking), calls :meth:`TractionRegulator.release`: the command is then passed on
-   untouched until it changes direction or returns to zero, as open loop.
+   untouched until it changes direction or returns to zero, as open loop. The same happens driving
+   at the :data:`LOST_GRIPS_TO_RELEASE`-th lost grip in one direction of the command: estimates that
+   are wrong again after their correction cannot be trusted (raw encoder counts at walking speed),
+   and open loop is the graceful failure.
    Later in an episode a drop below ``new_road_ratio`` times the largest mean is taken for what it
    then usually is, a road with less grip (the regulator keeps the wheel at its target, so the two
    cannot be told apart by the wheel's motion): the seeking restarts fast from the new force level.
@@ -53,6 +56,13 @@ Plain floats, no FMI.
 """
 
 from __future__ import annotations
+
+#: Lost grips (law 5) in one direction of the command after which the regulator stops regulating and
+#: passes the command on until the command changes direction or returns to zero. Every evaluated run
+#: of a working setup has at most one (the unidentified light vehicle's first cut); many mean that
+#: the estimates cannot be trusted at all, e.g. raw encoder counts at walking speed, which read the
+#: wheel as standing and then as jumping by a count: regulating on them stalls the vehicle.
+LOST_GRIPS_TO_RELEASE = 3
 
 
 class TractionRegulator:
@@ -86,6 +96,7 @@ class TractionRegulator:
         self._sum = 0.0
         self.released = False  # the command is passed on until it changes direction
         self.premise_failed = False  # cutting torque lost grip: the owner corrects its estimate or calls release
+        self.lost_grips = 0  # in the command's present direction
         self._reset_episode()
 
     def command(self, u_r: float, v_w: float, v_hat: float, F_hat: float, M_hat: float) -> tuple[float, float, bool]:
@@ -125,7 +136,7 @@ class TractionRegulator:
         s = 1.0 if u_r > 0.0 else -1.0 if u_r < 0.0 else 0.0
         magnitude = abs(u_r)
         if s != self.direction:  # new direction or no command: restart at the command
-            self.direction, self.u_int, self.released = s, magnitude, False
+            self.direction, self.u_int, self.released, self.lost_grips = s, magnitude, False, 0
             self._reset_episode()
             return
         if s == 0.0:
@@ -172,10 +183,15 @@ class TractionRegulator:
 
     def _premise_false(self, magnitude: float) -> None:
         """Cutting torque lost grip: restart at the command (of size ``magnitude`` [V]) and flag it in
-        :attr:`premise_failed`; the owner either corrects its body-speed estimate or calls :meth:`release`."""
+        :attr:`premise_failed`; the owner either corrects its body-speed estimate or calls :meth:`release`.
+        The :data:`LOST_GRIPS_TO_RELEASE`-th time in one direction the command is passed on from then on
+        (:attr:`released`; the flag stays up for the owner's correction)."""
         self.premise_failed = True
         self.u_int = magnitude
+        self.lost_grips += 1
         self._reset_episode()
+        if self.lost_grips >= LOST_GRIPS_TO_RELEASE:
+            self.released = True
 
     def release(self) -> None:
         """Pass the command on until it changes direction (or returns to zero)."""
