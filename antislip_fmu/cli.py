@@ -220,7 +220,7 @@ def make_parser() -> argparse.ArgumentParser:
     demo.set_defaults(handler=_cmd_demo)
 
     sweep = commands.add_parser("sweep", help="run a study (sweep or Monte Carlo): one row of metrics per run, "
-                                              "figures; resumes an interrupted study")
+                                              "summary tables and figures; resumes an interrupted study")
     sweep.add_argument("study", help="study TOML file (see scenarios/studies/)")
     sweep.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: out/<study>)")
     sweep.add_argument("--workers", type=int, default=None, help="local worker processes (default: CPUs)")
