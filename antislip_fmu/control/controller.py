@@ -149,6 +149,7 @@ class _Sample(NamedTuple):
     v_wf: float  #: wheel speed lagged like v_hat [m/s]
     v_raw: float  #: v_hat before it is taken as the estimate [m/s]
     target: float  #: traction mode: the regulator's wheel-speed target [m/s] (r w in other modes)
+    v_pred: float  #: traction mode: the body speed the target is made from [m/s] (v_hat in other modes)
     limiting: bool  #: traction mode: the regulator holds the slip this sample
     w: float  #: the wheel speed the controller works with (:meth:`AntiSlipController._wheel_speed`) [rad/s]
 
@@ -379,14 +380,14 @@ class AntiSlipController:
         v_w = p.r * w
         slip_hat = (v_w - v_hat) / max(abs(v_w), abs(v_hat), p.v_eps)
         if self._traction is not None:
-            u, target, limiting = self._traction.command(u_r, v_w, v_hat, F, M_hat)
+            u, target, v_pred, limiting = self._traction.command(u_r, v_w, v_hat, F, M_hat)
         else:
             correction = self._feedback * (v_w - v_hat)
             lim = p.u_fb_max
             u = u_r - (lim if correction > lim else -lim if correction < -lim else correction)
-            target, limiting = v_w, False
+            target, v_pred, limiting = v_w, v_hat, False
         return _new_sample(_Sample, (u, tau, F, v_hat, slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1,
-                                     px, moving, v_wf, v_raw, target, limiting, w))
+                                     px, moving, v_wf, v_raw, target, v_pred, limiting, w))
 
     def outputs(self) -> ControllerOutputs:
         """Outputs at the current sample for the inputs set (computed once per inputs and state;
@@ -439,7 +440,7 @@ class AntiSlipController:
         i, w_measured, u_r = self._inputs
         # the fields of _Sample, in its declared order; w is the speed the rest of the update works on
         (_u, tau, F, _v_hat, _slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1, px, moving, v_wf,
-         v_raw, target, limiting, w) = s
+         v_raw, target, v_pred, limiting, w) = s
         if self._speed_observer is not None:
             self._speed_observer.advance(w_measured, i)
         p = self.params
@@ -447,7 +448,7 @@ class AntiSlipController:
         # the traction mode while moving finds it)
         self._impulse += p.T * (F - p.C * self._v)
         if self._traction is not None:
-            self._traction.advance(u_r, target, p.r * w, F, limiting)
+            self._traction.advance(u_r, target, v_pred, p.r * w, F, limiting)
             # evidence that the body is not slower than the wheel: a lost grip, or tyre and motor braking
             if self._traction.premise_failed or (u_r > 0.0 and F < 0.0 and f1 < 0.0):
                 self._bound_mass(u_r, v_wf)

@@ -99,8 +99,10 @@ class TractionRegulator:
         self.lost_grips = 0  # in the command's present direction
         self._reset_episode()
 
-    def command(self, u_r: float, v_w: float, v_hat: float, F_hat: float, M_hat: float) -> tuple[float, float, bool]:
-        """``(u [V], target wheel speed v_w* [m/s], limiting)`` for this sample; no state change.
+    def command(self, u_r: float, v_w: float, v_hat: float, F_hat: float,
+                M_hat: float) -> tuple[float, float, float, bool]:
+        """``(u [V], target wheel speed v_w* [m/s], body speed v_pred [m/s] it is made from, limiting)``
+        for this sample; no state change.
 
         Args:
             u_r: driver's command [V]; v_w: measured wheel circumferential speed r w [m/s];
@@ -108,7 +110,7 @@ class TractionRegulator:
         """
         s = 1.0 if u_r > 0.0 else -1.0 if u_r < 0.0 else 0.0
         if s == 0.0:
-            return u_r, v_w, False
+            return u_r, v_w, v_hat, False
         p = self.p
         v_pred = v_hat + self._lead * F_hat / M_hat
         lam = self.target
@@ -120,19 +122,20 @@ class TractionRegulator:
         magnitude = abs(u_r)
         integral = self.u_int if s == self.direction else magnitude
         if self.released and s == self.direction:
-            return u_r, target, False
+            return u_r, target, v_pred, False
         level = integral + p.K_slip * error
         low = self._lowest(s)
         level = low if level < low else magnitude if level > magnitude else level
-        return s * level, target, level < magnitude
+        return s * level, target, v_pred, level < magnitude
 
     def _lowest(self, s: float) -> float:
         """Lower bound of ``s u`` [V]: 0 while driving (the motor never brakes a spinning wheel, which
         would also tell the speed estimator that the tyre brakes), ``-u_reverse_max`` while braking."""
         return 0.0 if s > 0.0 else -self.p.u_reverse_max
 
-    def advance(self, u_r: float, target: float, v_w: float, F_hat: float, limiting: bool) -> None:
-        """Advance one sample with this sample's command [V], target and wheel speed [m/s], F_hat [N]."""
+    def advance(self, u_r: float, target: float, v_pred: float, v_w: float, F_hat: float, limiting: bool) -> None:
+        """Advance one sample with this sample's command [V], target, body speed and wheel speed [m/s]
+        (:meth:`command`'s), F_hat [N]."""
         s = 1.0 if u_r > 0.0 else -1.0 if u_r < 0.0 else 0.0
         magnitude = abs(u_r)
         if s != self.direction:  # new direction or no command: restart at the command
@@ -167,7 +170,7 @@ class TractionRegulator:
         if self._braking_run >= self._period // 4:  # the tyre brakes against the command
             self._premise_false(magnitude)
             return
-        mean = self._window(s * F_hat, self._operating_slip(s, target, v_w))
+        mean = self._window(s * F_hat, s, v_pred, v_w)
         if mean is None:
             return
         if mean > self._f_max:
@@ -199,24 +202,17 @@ class TractionRegulator:
         self.premise_failed = False
         self._reset_episode()
 
-    def _operating_slip(self, s: float, target: float, v_w: float) -> float:
-        """The slip ratio [-] of the wheel speed ``v_w`` [m/s] against the body speed that the wheel-speed
-        target ``target`` [m/s] was made from (law 2 inverted: the larger of two increasing functions of
-        the body speed has the smaller of their inverses as its inverse, driving; the reverse braking)."""
-        lam, floor = self.target, self.target * self.p.slip_speed_min
-        if s > 0.0:
-            v_pred = min(target * (1.0 - lam), target - floor)
-            return 1.0 - v_pred / v_w if v_w > 0.0 else 0.0
-        v_pred = max(target / (1.0 - lam), target + floor)
-        return 1.0 - v_w / v_pred if v_pred > 0.0 else 0.0
-
-    def _window(self, force: float, slip: float) -> float | None:
-        """Collect ``force`` [N] and the operating ``slip`` [-]; at the end of a seek period return the
+    def _window(self, force: float, s: float, v_pred: float, v_w: float) -> float | None:
+        """Collect ``force`` [N] and the slip the wheel runs at (wheel speed ``v_w`` against the body
+        speed ``v_pred`` [m/s], in the command's direction ``s``); at the end of a seek period return the
         force's mean over its second half (and keep the slip's in ``_slip_mean``)."""
         self._count += 1
         if self._count > self._period // 2:
             self._sum += force
-            self._slip_sum += slip
+            if s > 0.0:
+                self._slip_sum += 1.0 - v_pred / v_w if v_w > 0.0 else 0.0
+            else:
+                self._slip_sum += 1.0 - v_w / v_pred if v_pred > 0.0 else 0.0
         if self._count < self._period:
             return None
         half = self._period - self._period // 2
