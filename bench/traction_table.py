@@ -82,20 +82,24 @@ def noise_seed_cases() -> list[Case]:
 PROBE_DEPTHS, PROBE_DURATIONS = (0.1, 0.3, 0.5, 1.0), (0.01, 0.02, 0.03, 0.04)
 
 
-def probe_cost(depth: float, duration: float, start: float = 0.005) -> float:
-    """Distance lost [% of open loop's] in 2 s by the light vehicle (0.03 kg) on the paper's snow at 0.3 V
-    when the command is cut by the fraction ``depth`` for ``duration`` [s] from ``start`` [s]: what a
-    probe for grip costs where the motor binds (open-loop plant, the paper's noise)."""
+def _probed_distance(depth: float, duration: float, start: float = 0.005) -> float:
+    """Distance [m] in 2 s of the light vehicle (0.03 kg) on the paper's snow at 0.3 V with the command cut
+    by the fraction ``depth`` for ``duration`` [s] from ``start`` [s] (open-loop plant, the paper's noise)."""
     from antislip_fmu.physics.plant import Plant, PlantParameters
 
-    def distance(cut: float) -> float:
-        plant = Plant(PlantParameters(surface="paper_snow", M=0.03))
-        for k in range(2000):
-            t = k * 1e-3
-            plant.step(0.3 * (1.0 - cut) if start <= t < start + duration else 0.3, 1e-3, t)
-        return plant.x
+    plant = Plant(PlantParameters(surface="paper_snow", M=0.03))
+    for k in range(2000):
+        t = k * 1e-3
+        plant.step(0.3 * (1.0 - depth) if start <= t < start + duration else 0.3, 1e-3, t)
+    return plant.x
 
-    return 100.0 * (1.0 - distance(depth) / distance(0.0))
+
+def probe_costs() -> dict[tuple[float, float], float]:
+    """(depth, duration [s]) -> distance lost [% of open loop's] by each probe of :data:`PROBE_DEPTHS` x
+    :data:`PROBE_DURATIONS`: what a probe for grip costs where the motor binds."""
+    open_loop = _probed_distance(0.0, 0.0)
+    return {(depth, duration): 100.0 * (1.0 - _probed_distance(depth, duration) / open_loop)
+            for depth in PROBE_DEPTHS for duration in PROBE_DURATIONS}
 
 
 def _spread(runs: list[dict]) -> str:
@@ -176,8 +180,9 @@ def main(argv=None) -> int:
           "paper's snow, 0.3 V, the command cut by a fraction for a time from 5 ms (open-loop plant)")
     print(_row(["cut"] + [f"{1e3 * duration:.0f} ms" for duration in PROBE_DURATIONS]))
     print(_row(["---"] * (1 + len(PROBE_DURATIONS))))
+    costs = probe_costs()
     for depth in PROBE_DEPTHS:
-        print(_row([f"{depth:g}"] + [f"{probe_cost(depth, duration):.2f} %" for duration in PROBE_DURATIONS]))
+        print(_row([f"{depth:g}"] + [f"{costs[depth, duration]:.2f} %" for duration in PROBE_DURATIONS]))
     print(f"\n{len(cases)} runs in {elapsed:.0f} s ({args.workers} workers)")
     return 0
 
