@@ -343,10 +343,11 @@ class _StudyChecker:
             self.fail(f"{where}.rows", "must name at least one varied field")
         rows = [self.varied_field(name, f"{where}.rows[{k}]", varied) for k, name in enumerate(rows)]
         columns = self.varied_field(entry["columns"], f"{where}.columns", varied) if "columns" in entry else None
-        for k, name in enumerate(rows + [columns]):
-            if name is not None and name in rows[:k]:
-                self.fail(f"{where}.columns" if k == len(rows) else f"{where}.rows[{k}]",
-                          f"{name!r} is already a row field of this table")
+        for k, name in enumerate(rows):
+            if name in rows[:k]:
+                self.fail(f"{where}.rows[{k}]", f"{name!r} is already a row field of this table")
+        if columns in rows:
+            self.fail(f"{where}.columns", f"{columns!r} is already a row field of this table")
         cells = self.metric_names(entry["cells"], f"{where}.cells")
         digits = entry.get("digits", [DEFAULT_DIGITS] * len(cells))
         if not isinstance(digits, list) or len(digits) != len(cells):
