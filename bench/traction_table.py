@@ -1,8 +1,9 @@
 """The evaluation tables of docs/results.md: open loop, the paper's controller and the traction mode
 against the physical traction limit, on every surface and the surface-change road, at 0.3 V and 1 V,
 braking, the 2000 pulse/rev encoder (also at eight phases of its pulses at the start), and the
--50 %/+50 % mass vehicles; then the traction mode at eight noise seeds of the speed signal, and what a
-probe for grip costs where the motor binds.
+-50 %/+50 % mass vehicles; then the traction mode at eight noise seeds of the speed signal, what a
+probe for grip costs where the motor binds, and what the controller measures of a light vehicle that
+grips beside a nominal one that spins (the twin table).
 
 Run: ``python bench/traction_table.py [--workers N]`` (in-process closed loop, about 30 s on two
 cores). Every figure is a ratio against the limit computed in the same run
@@ -82,16 +83,40 @@ def noise_seed_cases() -> list[Case]:
 PROBE_DEPTHS, PROBE_DURATIONS = (0.1, 0.3, 0.5, 1.0), (0.01, 0.02, 0.03, 0.04)
 
 
+def _open_loop_plant(M: float, command, steps: int, noise_enabled: bool = True):
+    """The open-loop plant on the paper's snow with mass ``M`` [kg] after each of ``steps`` steps of 1 ms
+    under ``command(t)`` [V] (t [s] at the step's start): yields ``(t_end [s], plant)``."""
+    from antislip_fmu.physics.plant import Plant, PlantParameters
+
+    plant = Plant(PlantParameters(surface="paper_snow", M=M, noise_enabled=noise_enabled))
+    for k in range(steps):
+        plant.step(command(k * 1e-3), 1e-3, k * 1e-3)
+        yield (k + 1) * 1e-3, plant
+
+
 def _probed_distance(depth: float, duration: float, start: float = 0.005) -> float:
     """Distance [m] in 2 s of the light vehicle (0.03 kg) on the paper's snow at 0.3 V with the command cut
     by the fraction ``depth`` for ``duration`` [s] from ``start`` [s] (open-loop plant, the paper's noise)."""
-    from antislip_fmu.physics.plant import Plant, PlantParameters
-
-    plant = Plant(PlantParameters(surface="paper_snow", M=0.03))
-    for k in range(2000):
-        t = k * 1e-3
-        plant.step(0.3 * (1.0 - depth) if start <= t < start + duration else 0.3, 1e-3, t)
+    for _t, plant in _open_loop_plant(0.03, lambda t: 0.3 * (1.0 - depth) if start <= t < start + duration else 0.3,
+                                      2000):
+        pass
     return plant.x
+
+
+#: Times [s] of the twin table.
+TWIN_TIMES = (0.01, 0.02, 0.04, 0.06, 0.1)
+
+
+def twin_signals() -> dict[float, tuple]:
+    """time [s] -> ``(light, nominal)``, each ``(slip [-], w [rad/s], i [A], F [N])``: the light vehicle
+    (0.03 kg) and the nominal one (0.06 kg) on the paper's snow at 0.3 V, open loop, without noise, at
+    :data:`TWIN_TIMES`. The first grips, the second spins; the controller sees ``w`` and ``i``."""
+    traces = {}
+    for M in (0.03, 0.06):
+        for t, plant in _open_loop_plant(M, lambda _t: 0.3, int(round(max(TWIN_TIMES) / 1e-3)), noise_enabled=False):
+            if any(abs(t - when) < 1e-9 for when in TWIN_TIMES):
+                traces.setdefault(round(t, 6), []).append((plant.slip, plant.w, plant.i, plant.F))
+    return {t: tuple(pair) for t, pair in traces.items()}
 
 
 def probe_costs() -> dict[tuple[float, float], float]:
@@ -183,6 +208,14 @@ def main(argv=None) -> int:
     costs = probe_costs()
     for depth in PROBE_DEPTHS:
         print(_row([f"{depth:g}"] + [f"{costs[depth, duration]:.2f} %" for duration in PROBE_DURATIONS]))
+    print("\nTwins: the light vehicle (0.03 kg, gripping) and the nominal one (0.06 kg, spinning) on the paper's "
+          "snow at 0.3 V, open loop, no noise: what the controller measures (w, i) and the tyre force")
+    print(_row(["t [ms]", "slip light / nominal", "w [rad/s] light / nominal", "i [A] light / nominal",
+                "F [N] light / nominal"]))
+    print(_row(["---"] * 5))
+    for t, (light, nominal) in twin_signals().items():
+        print(_row([f"{1e3 * t:.0f}"] + [f"{a:.3f} / {b:.3f}" if k else f"{a:.2f} / {b:.2f}"
+                                         for k, (a, b) in enumerate(zip(light, nominal))]))
     print(f"\n{len(cases)} runs in {elapsed:.0f} s ({args.workers} workers)")
     return 0
 
