@@ -33,12 +33,15 @@ SPEED_SENSORS = ("speed_signal", "encoder")
 #: Tuning each speed sensor needs, in place of the defaults: a 2000 pulse/rev encoder read every 1 ms
 #: resolves 0.094 m/s of wheel speed, more than the slip velocity at the friction peak of a slow vehicle,
 #: so it is read through the wheel-speed observer (300 rad/s) with a higher slip gain, a dead band
-#: against the observer's quantisation noise in the peak seeking, and a lower grip ratio: the
+#: against the observer's quantisation noise in the peak seeking (and a small one where the slip has not
+#: moved: the counted slip often reads unmoved while it falls, and the force's fall is then the one
+#: sign of it), and a lower grip ratio: the
 #: quantisation makes the force estimate swing by a third on ice, which the default 0.7 took for a
 #: lost grip (docs/controller.md).
 SENSOR_TUNING = {
     "speed_signal": {},
-    "encoder": {"w_observer": 300.0, "K_slip": 4.0, "seek_deadband": 0.003, "grip_ratio": 0.5},
+    "encoder": {"w_observer": 300.0, "K_slip": 4.0, "seek_deadband": 0.003, "seek_still_deadband": 0.01,
+                "grip_ratio": 0.5},
 }
 
 #: The encoder's tuning as text, for the parameter's description.
@@ -80,6 +83,9 @@ class ControllerParameters:
     seek_step: float = parameter(0.02, "1", "traction mode: step of the slip target per seek period", "positive")
     seek_deadband: float = parameter(0.0, "1", "traction mode: relative drop of the mean force that reverses the "
                                      "peak seeking (smaller drops count as noise)", "nonnegative")
+    seek_still_deadband: float = parameter(1.0, "1", "traction mode: during the fast peak seeking, relative drop "
+                                           "of the mean force that reverses the seeking where the slip has not "
+                                           "moved (the estimates settling; 1: only a vanished force)", "fraction")
     seek_period: float = parameter(0.04, "s", "traction mode: period of the peak seeking", "positive")
     seek_fast_steps: int = parameter(6, "1", "traction mode: steps of the peak seeking at seek_period at the start "
                                      "of an episode", "nonnegative")

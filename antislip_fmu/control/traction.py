@@ -28,8 +28,9 @@ Law, per sample T, with ``s = sign(u_r)`` (+1 driving, -1 braking):
 4. Peak seeking (perturb and observe): while the regulator holds the torque below the command, every
    ``seek_period`` (after the first ``seek_fast_steps`` steps of an episode every
    ``seek_period_settled``, which averages longer against noise near the peak) the mean ``s F_hat`` of the second half of the period is compared with that of the
-   previous period; ``lambda*`` moves by ``seek_step`` in the same direction unless the force fell by
-   more than ``seek_deadband`` (relative), else in the opposite one, within
+   previous period; ``lambda*`` moves by ``seek_step`` the way the wheel's slip moved unless the force
+   fell by more than ``seek_deadband`` (relative; during the fast steps ``seek_still_deadband`` where the
+   slip has not moved), else in the opposite one, within
    ``[slip_target_min, slip_target_max]`` (braking: ``slip_target_max_braking``). The force estimate
    does not depend on the mass, so this finds the slip of the largest force even where ``v_hat`` is
    biased.
@@ -70,7 +71,8 @@ class TractionRegulator:
 
     Args:
         p: a :class:`~.parameters.ControllerParameters` (``K_slip`` [V s/m], ``Ti_slip`` [s],
-            ``slip_target0`` and its bounds [-], ``seek_step``, ``seek_deadband`` [-], ``seek_period``, ``seek_period_settled`` [s],
+            ``slip_target0`` and its bounds [-], ``seek_step``, ``seek_deadband``, ``seek_still_deadband`` [-],
+            ``seek_period``, ``seek_period_settled`` [s],
             ``seek_fast_steps``, ``grip_ratio``,
             ``release_ratio``, ``new_road_ratio`` [-], ``u_reverse_max`` [V], ``T``, ``T2``, ``T3`` [s], ``r`` [m],
             ``slip_speed_min`` [m/s]).
@@ -228,14 +230,23 @@ class TractionRegulator:
         slip, not the target, is what the force answers to: after the break-away the wheel runs far
         above the target, and as the regulator pulls it down the force falls on a surface whose peak
         lies higher, which says "more slip", whichever way the target stepped. Where the slip moved by
-        less than a quarter step (noise), the target's own direction stands in for it. A period
+        less than a quarter step (noise), the target's own direction stands in for it, and during the
+        fast steps the force must then fall by ``seek_still_deadband`` to reverse: a force that changes
+        while the slip stays put says little about the curve's slope, and early in an episode it is
+        mostly the estimates still settling after the break-away. A period
         averaged before the force estimate had risen (within two lags of the episode's start) is no
         reference for the next one."""
         p = self.p
         if self._last_mean is not None:
             moved = self._slip_mean - self._last_slip
-            direction = (1.0 if moved > 0.0 else -1.0) if abs(moved) > 0.25 * p.seek_step else self._seek_dir
-            fell = mean < self._last_mean * (1.0 - p.seek_deadband)
+            deadband = p.seek_deadband
+            if abs(moved) > 0.25 * p.seek_step:
+                direction = 1.0 if moved > 0.0 else -1.0
+            else:
+                direction = self._seek_dir
+                if self._steps < p.seek_fast_steps:  # early in the episode: mostly the estimates settling
+                    deadband = max(deadband, p.seek_still_deadband)
+            fell = mean < self._last_mean * (1.0 - deadband)
             self._seek_dir = -direction if fell else direction
         rising = self._limited - (self._period - self._period // 2) < self._lag_samples
         self._last_mean, self._last_slip = (None, 0.0) if rising else (mean, self._slip_mean)
