@@ -84,21 +84,21 @@ PROBE_DEPTHS, PROBE_DURATIONS = (0.1, 0.3, 0.5, 1.0), (0.01, 0.02, 0.03, 0.04)
 
 
 def _open_loop_plant(M: float, command, steps: int, noise_enabled: bool = True):
-    """The open-loop plant on the paper's snow with mass ``M`` [kg] after each of ``steps`` steps of 1 ms
-    under ``command(t)`` [V] (t [s] at the step's start): yields ``(t_end [s], plant)``."""
+    """The open-loop plant on the paper's snow with mass ``M`` [kg], yielded after each of ``steps`` steps
+    of 1 ms under ``command(t)`` [V] (t [s] at the step's start)."""
     from antislip_fmu.physics.plant import Plant, PlantParameters
 
     plant = Plant(PlantParameters(surface="paper_snow", M=M, noise_enabled=noise_enabled))
     for k in range(steps):
         plant.step(command(k * 1e-3), 1e-3, k * 1e-3)
-        yield (k + 1) * 1e-3, plant
+        yield plant
 
 
 def _probed_distance(depth: float, duration: float, start: float = 0.005) -> float:
     """Distance [m] in 2 s of the light vehicle (0.03 kg) on the paper's snow at 0.3 V with the command cut
     by the fraction ``depth`` for ``duration`` [s] from ``start`` [s] (open-loop plant, the paper's noise)."""
-    for _t, plant in _open_loop_plant(0.03, lambda t: 0.3 * (1.0 - depth) if start <= t < start + duration else 0.3,
-                                      2000):
+    for plant in _open_loop_plant(0.03, lambda t: 0.3 * (1.0 - depth) if start <= t < start + duration else 0.3,
+                                  2000):
         pass
     return plant.x
 
@@ -111,11 +111,12 @@ def twin_signals() -> dict[float, tuple]:
     """time [s] -> ``(light, nominal)``, each ``(slip [-], w [rad/s], i [A], F [N])``: the light vehicle
     (0.03 kg) and the nominal one (0.06 kg) on the paper's snow at 0.3 V, open loop, without noise, at
     :data:`TWIN_TIMES`. The first grips, the second spins; the controller sees ``w`` and ``i``."""
-    traces = {}
+    at_step = {int(round(t / 1e-3)): t for t in TWIN_TIMES}  # steps done -> time [s]
+    traces = {t: [] for t in TWIN_TIMES}
     for M in (0.03, 0.06):
-        for t, plant in _open_loop_plant(M, lambda _t: 0.3, int(round(max(TWIN_TIMES) / 1e-3)), noise_enabled=False):
-            if any(abs(t - when) < 1e-9 for when in TWIN_TIMES):
-                traces.setdefault(round(t, 6), []).append((plant.slip, plant.w, plant.i, plant.F))
+        for done, plant in enumerate(_open_loop_plant(M, lambda _t: 0.3, max(at_step), noise_enabled=False), 1):
+            if done in at_step:
+                traces[at_step[done]].append((plant.slip, plant.w, plant.i, plant.F))
     return {t: tuple(pair) for t, pair in traces.items()}
 
 
@@ -214,8 +215,8 @@ def main(argv=None) -> int:
                 "F [N] light / nominal"]))
     print(_row(["---"] * 5))
     for t, (light, nominal) in twin_signals().items():
-        print(_row([f"{1e3 * t:.0f}"] + [f"{a:.3f} / {b:.3f}" if k else f"{a:.2f} / {b:.2f}"
-                                         for k, (a, b) in enumerate(zip(light, nominal))]))
+        print(_row([f"{1e3 * t:.0f}"] + [f"{a:.{digits}f} / {b:.{digits}f}"
+                                         for digits, a, b in zip((2, 3, 3, 3), light, nominal)]))
     print(f"\n{len(cases)} runs in {elapsed:.0f} s ({args.workers} workers)")
     return 0
 

@@ -475,13 +475,12 @@ def test_a_force_that_falls_while_the_slip_stays_put_does_not_reverse_the_fast_s
     the cap). With the encoder's tuning (``seek_still_deadband`` 0.01) the same fall of 2 % per period
     reverses them at the first compared period (the third: the first two are averaged while the force
     estimate rises)."""
-    falling = lambda k, period: 0.07 * (1.0 - 0.02 * k / period)  # noqa: E731
     for params, expected in ((ControllerParameters(mode="traction"), (0.18, 0.20, 0.22, 0.24, 0.26, 0.28)),
                              (ControllerParameters(mode="traction", speed_sensor="encoder").for_sensor(),
                               (0.18, 0.20, 0.18))):
         period = int(round(params.seek_period / params.T))
         targets = _drive_regulator(TractionRegulator(params), len(expected) * period + 1, lambda k: 0.3,
-                                   lambda k: falling(k, period))
+                                   lambda k: 0.07 * (1.0 - 0.02 * k / period))
         steps = [targets[k] for k in range(period, len(expected) * period + 1, period)]
         assert steps == pytest.approx(expected), (params.speed_sensor, steps)
 
