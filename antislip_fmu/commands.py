@@ -64,6 +64,7 @@ class ConstantCommand(Command):
     value: float = _number()
 
     def sample(self, times: np.ndarray) -> np.ndarray:
+        """``value`` at each of ``times`` [s]."""
         return np.full(len(times), self.value, dtype=float)
 
 
@@ -77,6 +78,7 @@ class StepCommand(Command):
     initial: float = _number("finite", 0.0)
 
     def sample(self, times: np.ndarray) -> np.ndarray:
+        """``amplitude`` at the ``times`` [s] from ``start`` on (a point on the edge included), else ``initial``."""
         t = np.asarray(times, dtype=float)
         return np.where(t >= self.start - self._edge(t), self.amplitude, self.initial)
 
@@ -92,6 +94,8 @@ class PulseCommand(Command):
     initial: float = _number("finite", 0.0)
 
     def sample(self, times: np.ndarray) -> np.ndarray:
+        """``amplitude`` at the ``times`` [s] in ``[start, start + width)`` (a point just before an edge,
+        within the time tolerance, counts as on it), else ``initial``."""
         t = np.asarray(times, dtype=float)
         edge = self._edge(t)
         on = (t >= self.start - edge) & (t < self.start + self.width - edge)
@@ -109,10 +113,12 @@ class RampCommand(Command):
     initial: float = _number("finite", 0.0)
 
     def sample(self, times: np.ndarray) -> np.ndarray:
+        """The ramp at ``times`` [s]: ``initial``, linear from ``start`` to ``end``, then ``final``."""
         fraction = np.clip((np.asarray(times, dtype=float) - self.start) / (self.end - self.start), 0.0, 1.0)
         return self.initial + fraction * (self.final - self.initial)
 
     def relation_error(self) -> tuple[str, str] | None:
+        """``end`` must come after ``start``."""
         if not self.end > self.start:
             return "end", f"must be after command.start ({self.start!r} s)"
         return None
@@ -128,6 +134,8 @@ class TableCommand(Command):
     interpolation: str = field(default="linear", metadata={"check": ("linear", "hold")})
 
     def sample(self, times: np.ndarray) -> np.ndarray:
+        """The table at ``times`` [s]: interpolated linearly, or held from each table time on (a point on
+        its edge included); the first or last value outside the table."""
         t = np.asarray(times, dtype=float)
         table_times, values = np.asarray(self.times, float), np.asarray(self.values, float)
         if self.interpolation == "linear":
@@ -136,6 +144,7 @@ class TableCommand(Command):
         return values[np.clip(index, 0, len(values) - 1)]
 
     def relation_error(self) -> tuple[str, str] | None:
+        """As many values as times, the times strictly increasing."""
         if len(self.times) != len(self.values):
             return "values", f"needs as many entries as command.times ({len(self.times)})"
         if any(b <= a for a, b in zip(self.times, self.times[1:])):

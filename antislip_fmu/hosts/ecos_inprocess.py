@@ -18,6 +18,7 @@ VARIABLES = ("plant::w", "plant::v", "plant::slip", "plant::i", "plant::u", "con
 
 
 def main():
+    """Run the SSP in Ecos as the module docstring says."""
     ssp, steps, step_size, out = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
     EcosLib.set_log_level("warn")
     rows = []

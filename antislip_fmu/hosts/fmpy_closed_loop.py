@@ -21,6 +21,8 @@ H = 1e-3
 
 
 def open_fmu(path, name):
+    """Instantiate the FMU at ``path`` as ``name``, experiment set up from t = 0; returns it and its
+    value references by variable name."""
     description = read_model_description(path)
     fmu = FMU2Slave(guid=description.guid, unzipDirectory=extract(path), instanceName=name,
                     modelIdentifier=description.coSimulation.modelIdentifier)
@@ -30,6 +32,7 @@ def open_fmu(path, name):
 
 
 def main():
+    """Run the coupled FMUs as the module docstring says."""
     plant_path, controller_path, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
     plant, pv = open_fmu(plant_path, "plant")
     controller, cv = open_fmu(controller_path, "controller")

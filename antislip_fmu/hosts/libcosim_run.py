@@ -22,6 +22,7 @@ VARIABLES = (("plant", "w"), ("plant", "v"), ("plant", "slip"), ("plant", "i"), 
 
 
 def main():
+    """Run the SSP in libcosim as the module docstring says."""
     ssp, steps, step_size, out = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
     log_output_level(CosimLogLevel.WARNING)
     step_ns = round(step_size * 1e9)
