@@ -85,7 +85,8 @@ class ControllerParameters:
                                      "peak seeking (smaller drops count as noise)", "nonnegative")
     seek_still_deadband: float = parameter(1.0, "1", "traction mode: during the fast peak seeking, relative drop "
                                            "of the mean force that reverses the seeking where the slip has not "
-                                           "moved (the estimates settling; 1: only a vanished force)", "fraction")
+                                           "moved (the estimates settling; 1: only a vanished force; 0: as "
+                                           "seek_deadband)", "nonnegative")
     seek_period: float = parameter(0.04, "s", "traction mode: period of the peak seeking", "positive")
     seek_fast_steps: int = parameter(6, "1", "traction mode: steps of the peak seeking at seek_period at the start "
                                      "of an episode", "nonnegative")
