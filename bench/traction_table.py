@@ -83,24 +83,22 @@ def noise_seed_cases() -> list[Case]:
 PROBE_DEPTHS, PROBE_DURATIONS = (0.1, 0.3, 0.5, 1.0), (0.01, 0.02, 0.03, 0.04)
 
 
-def _open_loop_plant(M: float, command, steps: int, noise_enabled: bool = True):
-    """The open-loop plant on the paper's snow with mass ``M`` [kg], yielded after each of ``steps`` steps
-    of 1 ms under ``command(t)`` [V] (t [s] at the step's start)."""
-    from antislip_fmu.physics.plant import Plant, PlantParameters
+def _open_loop(M: float, command, stop_time: float, noise_enabled: bool = True):
+    """The open-loop run (controller mode ``open_loop``: u = u_r) of the vehicle of mass ``M`` [kg] on the
+    paper's snow under ``command(t)`` [V] for ``stop_time`` [s]: its recorded rows, one per 1 ms."""
+    from antislip_fmu.control.parameters import ControllerParameters
+    from antislip_fmu.inprocess import run_closed_loop
+    from antislip_fmu.physics.plant import PlantParameters
 
-    plant = Plant(PlantParameters(surface="paper_snow", M=M, noise_enabled=noise_enabled))
-    for k in range(steps):
-        plant.step(command(k * 1e-3), 1e-3, k * 1e-3)
-        yield plant
+    return run_closed_loop(PlantParameters(surface="paper_snow", M=M, noise_enabled=noise_enabled),
+                           ControllerParameters(mode="open_loop"), command, stop_time).data
 
 
 def _probed_distance(depth: float, duration: float, start: float = 0.005) -> float:
     """Distance [m] in 2 s of the light vehicle (0.03 kg) on the paper's snow at 0.3 V with the command cut
-    by the fraction ``depth`` for ``duration`` [s] from ``start`` [s] (open-loop plant, the paper's noise)."""
-    for plant in _open_loop_plant(0.03, lambda t: 0.3 * (1.0 - depth) if start <= t < start + duration else 0.3,
-                                  2000):
-        pass
-    return plant.x
+    by the fraction ``depth`` for ``duration`` [s] from ``start`` [s] (open loop, the paper's noise)."""
+    rows = _open_loop(0.03, lambda t: 0.3 * (1.0 - depth) if start <= t < start + duration else 0.3, 2.0)
+    return float(rows["plant.x"][-1])
 
 
 #: Times [s] of the twin table.
@@ -111,13 +109,10 @@ def twin_signals() -> dict[float, tuple]:
     """time [s] -> ``(light, nominal)``, each ``(slip [-], w [rad/s], i [A], F [N])``: the light vehicle
     (0.03 kg) and the nominal one (0.06 kg) on the paper's snow at 0.3 V, open loop, without noise, at
     :data:`TWIN_TIMES`. The first grips, the second spins; the controller sees ``w`` and ``i``."""
-    at_step = {int(round(t / 1e-3)): t for t in TWIN_TIMES}  # steps done -> time [s]
-    traces = {t: [] for t in TWIN_TIMES}
-    for M in (0.03, 0.06):
-        for done, plant in enumerate(_open_loop_plant(M, lambda _t: 0.3, max(at_step), noise_enabled=False), 1):
-            if done in at_step:
-                traces[at_step[done]].append((plant.slip, plant.w, plant.i, plant.F))
-    return {t: tuple(pair) for t, pair in traces.items()}
+    runs = [_open_loop(M, 0.3, max(TWIN_TIMES), noise_enabled=False) for M in (0.03, 0.06)]
+    columns = ("plant.slip", "plant.w", "plant.i", "plant.F")
+    return {t: tuple(tuple(float(rows[c][int(round(t / 1e-3))]) for c in columns) for rows in runs)
+            for t in TWIN_TIMES}
 
 
 def probe_costs() -> dict[tuple[float, float], float]:

@@ -217,10 +217,14 @@ class TractionRegulator:
                 self._slip_sum += 1.0 - v_w / v_pred if v_pred > 0.0 else 0.0
         if self._count < self._period:
             return None
-        half = self._period - self._period // 2
+        half = self._averaged_samples()
         mean, self._slip_mean = self._sum / half, self._slip_sum / half
         self._count, self._sum, self._slip_sum = 0, 0.0, 0.0
         return mean
+
+    def _averaged_samples(self) -> int:
+        """Samples of the present seek period that its means average (its second half)."""
+        return self._period - self._period // 2
 
     def _seek(self, mean: float) -> None:
         """Perturb-and-observe step of the slip target on this period's mean tyre force ``mean`` [N].
@@ -248,7 +252,7 @@ class TractionRegulator:
                     deadband = max(deadband, p.seek_still_deadband)
             fell = mean < self._last_mean * (1.0 - deadband)
             self._seek_dir = -direction if fell else direction
-        rising = self._limited - (self._period - self._period // 2) < self._lag_samples
+        rising = self._limited - self._averaged_samples() < self._lag_samples
         self._last_mean, self._last_slip = (None, 0.0) if rising else (mean, self._slip_mean)
         target = self.target + self._seek_dir * p.seek_step
         top = p.slip_target_max if self.direction > 0.0 else p.slip_target_max_braking
