@@ -7,11 +7,14 @@ subclass) into an FMI 2.0 Co-Simulation FMU:
   with SI units and their ``UnitDefinitions``, and a ``ModelStructure`` with the ``Outputs``' real
   input dependencies (empty for the plant, whose outputs depend on its state only; the controller's
   ``u`` depends on its inputs) and the ``InitialUnknowns`` pythonfmu leaves out;
-* ``binaries/linux64/<model>.so``: the project's own native layer (:mod:`antislip_fmu.native`),
-  compiled for this FMU; it links libpython and records the interpreter to start;
+* ``binaries/linux64/<model>.so`` and ``binaries/linux64/<model>/``: the project's own native layer
+  (:mod:`antislip_fmu.native`), compiled for this FMU, and the Python runtime it starts in a host
+  without Python (:mod:`antislip_fmu.native.runtime`); in a Python host it uses the host's
+  interpreter instead;
 * ``resources/<private package>/``: the modules the adapter imports, under a package name private to
   this model and build (:mod:`antislip_fmu.bundle`);
-* ``documentation/index.html``: the interface, units and how to run the FMU.
+* ``documentation/index.html``: the interface, units and how to run the FMU, and in
+  ``documentation/licenses/`` the licence texts of what the FMU bundles.
 
 The FMU is written to a temporary file and moved into place, so a failed build never leaves a
 half-written ``.fmu`` behind.
@@ -23,6 +26,7 @@ import importlib.util
 import inspect
 import json
 import os
+import platform
 import tempfile
 import zipfile
 from pathlib import Path
@@ -34,26 +38,23 @@ from pythonfmu import Fmi2Slave
 from pythonfmu import __version__ as PYTHONFMU_VERSION
 
 from . import __version__
-from .bundle import bytecode_files, make_bundle
+from .bundle import Bundle, bytecode_files, make_bundle, write_sources
 from .documentation import documentation_files
 from .cosim.recording import atomic_write
 from .errors import BuildError
 from .locations import FMU_SOURCE_DIR, PACKAGE_DIR, default_fmu_dir
 from .native import compiler
+from .native.runtime import RuntimeFiles, bundled_runtime, traced_modules
 
 #: Model names of the project's FMUs, in build order.
 MODEL_NAMES = ("AntiSlipPlant", "AntiSlipController")
 #: The Python entry of every FMU's private package (its ``__init__.py``).
 ENTRY_SOURCE = PACKAGE_DIR / "native" / "fmu_entry.py"
-#: PythonFMU 0.7.0's own Windows binary, shipped in each FMU as ``binaries/win64/<model>.dll``. This
-#: project's layer is built for Linux only; on Windows the FMUs run through PythonFMU's binary, with
-#: its known defects (docs/native.md), entered through ``resources/slavemodule.txt`` and a one-line
-#: module that imports the model class from the private package.
-WINDOWS_BINARY = Path(pythonfmu.__file__).resolve().parent / "resources" / "binaries" / "win64" / "pythonfmu-export.dll"
 #: Archive path of the record of the Python runtime an FMU was built for (:func:`build_record`).
 BUILD_RECORD = "resources/antislip_build.json"
-#: Capability flags written into the model description (all others as pythonfmu declares them).
-MODEL_OPTIONS = {"needsExecutionTool": True, "canHandleVariableCommunicationStepSize": True,
+#: Capability flags written into the model description (all others as pythonfmu declares them). An
+#: FMU carries its Python runtime, so it needs no execution tool.
+MODEL_OPTIONS = {"needsExecutionTool": False, "canHandleVariableCommunicationStepSize": True,
                  "canInterpolateInputs": False, "canBeInstantiatedOnlyOncePerProcess": False,
                  "canGetAndSetFMUstate": False, "canSerializeFMUstate": False}
 
@@ -131,66 +132,100 @@ def model_description(slave) -> bytes:
                                       declared.output_dependencies if declared else None)
 
 
-def build_fmu(script: str | os.PathLike, dest_dir: str | os.PathLike) -> Path:
-    """Build one FMU from an adapter script into ``dest_dir``; return the path of the ``.fmu``.
+def _adapter_bundle(script: Path) -> tuple[type, Bundle]:
+    """The adapter class of ``script`` and the Python side its FMU carries."""
+    adapter = _load_adapter(script)
+    return adapter, make_bundle(script, adapter.__name__, ENTRY_SOURCE.read_text(encoding="utf-8"))
+
+
+def carried_runtime(scripts: list[Path]) -> RuntimeFiles:
+    """The Python runtime the FMUs of ``scripts`` carry: one for all of them, covering every model,
+    so whichever of them starts it in a process, the others find what they need in it.
 
     Raises:
-        BuildError: the script is missing or invalid, or the native layer cannot be compiled.
+        BuildError: a model does not run on the standard library alone, or the runtime cannot be
+            assembled (see :func:`antislip_fmu.native.runtime.bundled_runtime`).
+    """
+    python = compiler.build_runtime()
+    with tempfile.TemporaryDirectory(prefix="antislip_trace_") as work:
+        bundles = []
+        for script in scripts:
+            adapter, bundle = _adapter_bundle(script)
+            write_sources(bundle, Path(work))
+            bundles.append((Path(work), bundle.package, bundle.module, adapter.__name__))
+        return bundled_runtime(python.library, python.version, traced_modules(bundles))
+
+
+def _project_scripts(source_dir: Path | None = None) -> list[Path]:
+    """The adapter scripts of :data:`MODEL_NAMES` found in ``source_dir`` (default ``fmus/``)."""
+    source_dir = Path(source_dir) if source_dir is not None else FMU_SOURCE_DIR
+    return [source_dir / f"{name}.py" for name in MODEL_NAMES if (source_dir / f"{name}.py").is_file()]
+
+
+def build_fmu(script: str | os.PathLike, dest_dir: str | os.PathLike, runtime: RuntimeFiles | None = None) -> Path:
+    """Build one FMU from an adapter script into ``dest_dir``; return the path of the ``.fmu``.
+
+    Args:
+        script: the adapter script (one ``Fmi2Slave`` subclass).
+        dest_dir: the folder to write ``<model>.fmu`` into.
+        runtime: the Python runtime to carry (default: :func:`carried_runtime` of this script and
+            the project's adapters).
+
+    Raises:
+        BuildError: the script is missing or invalid, or the native layer or the runtime cannot be
+            built.
     """
     script = Path(script).resolve()
     if not script.is_file():
         raise BuildError(f"FMU script {script} does not exist")
     dest_dir = Path(dest_dir)
     dest_dir.mkdir(parents=True, exist_ok=True)
-    adapter = _load_adapter(script)
+    adapter, bundle = _adapter_bundle(script)
     model = adapter.__name__
     slave = adapter(instance_name="build", resources=str(script.parent))
     description = model_description(slave)
     guid = ET.fromstring(description).get("guid")
-    bundle = make_bundle(script, model, ENTRY_SOURCE.read_text(encoding="utf-8"))
-    runtime = compiler.build_runtime()
+    python = compiler.build_runtime()
+    if runtime is None:
+        runtime = carried_runtime([script] + [s for s in _project_scripts() if s.resolve() != script])
+    binaries = f"binaries/{compiler.PLATFORM}"
+    runtime_dir = f"{binaries}/{model}/python{python.version}"
     with tempfile.TemporaryDirectory(prefix="antislip_build_") as work:
-        library = compiler.compile_layer(Path(work) / f"{model}.so", model_identifier=model, module=bundle.module,
-                                         package=bundle.package, guid=guid, runtime=runtime)
+        libraries = compiler.compile_layer(Path(work) / "binaries", model_identifier=model, module=bundle.module,
+                                           package=bundle.package, guid=guid, runtime=python)
         target = dest_dir / f"{model}.fmu"
         with atomic_write(target, "wb") as handle, zipfile.ZipFile(handle, "w", zipfile.ZIP_DEFLATED) as fmu:
             fmu.writestr("modelDescription.xml", description)
-            fmu.write(library, f"binaries/{compiler.PLATFORM}/{model}.so")
+            for path, library in libraries.items():
+                fmu.write(library, f"{binaries}/{path}")
+            for path, data in sorted(runtime.files.items()):
+                fmu.writestr(f"{runtime_dir}/{path}", data)
             for path, text in sorted(bundle.files.items()):
                 fmu.writestr(f"resources/{bundle.package}/{path}", text)
             for path, code in sorted(bytecode_files(bundle, Path(work) / "bytecode").items()):
                 fmu.writestr(f"resources/{bundle.package}/{path}", code)
-            for path, data in {**windows_entry(bundle, model),
-                               **documentation_files(model, script.parent, description),
-                               BUILD_RECORD: build_record(runtime)}.items():
+            for name, text in sorted(runtime.licences.items()):
+                fmu.writestr(f"documentation/licenses/{name}", text)
+            for path, data in {**documentation_files(model, script.parent, description),
+                               BUILD_RECORD: build_record(python, runtime, runtime_dir)}.items():
                 fmu.writestr(path, data)
     return target
 
 
-def build_record(runtime: compiler.PythonRuntime) -> str:
-    """The JSON text of :data:`BUILD_RECORD`: the Python runtime the native layer starts and links.
+def build_record(python: compiler.PythonRuntime, runtime: RuntimeFiles, runtime_dir: str) -> str:
+    """The JSON text of :data:`BUILD_RECORD`: what the FMU carries of Python, read by ``antislip doctor``.
 
-    Keys: ``python_home`` (prefix holding ``lib/pythonX.Y``), ``python_version`` (``"X.Y"``),
-    ``libpython`` (soname) and ``libpython_dir`` (the RUNPATH the layer finds it through), and
-    the project's version; read by ``antislip doctor``.
+    Keys: ``python_version`` (``"X.Y"``) and ``python`` (the full version), ``runtime`` (its folder
+    in the archive), ``glibc`` (the build machine's: the oldest the runtime is known to run on),
+    ``stdlib_modules``, ``extension_modules``, ``left_out`` (modules not carried, with why), and the
+    project's version. No path of the build machine.
     """
-    return json.dumps({"python_home": runtime.home, "python_version": runtime.version, "libpython": runtime.soname,
-                       "libpython_dir": runtime.library_dir, "antislip_fmu": __version__}, indent=2) + "\n"
-
-
-def windows_entry(bundle, model: str) -> dict[str, bytes | str]:
-    """The files through which PythonFMU's Windows binary finds the model (archive path -> content).
-
-    That binary puts ``resources/`` on ``sys.path``, imports the module named in
-    ``resources/slavemodule.txt`` and instantiates the class named like the model from it.
-    """
-    if not WINDOWS_BINARY.is_file():
-        return {}
-    return {f"binaries/win64/{model}.dll": WINDOWS_BINARY.read_bytes(),
-            "resources/slavemodule.txt": bundle.module,
-            f"resources/{bundle.module}.py": f'"""Entry of PythonFMU\'s Windows binary: the model from this FMU\'s '
-                                              f'private package."""\n'
-                                              f"from {bundle.package}.{bundle.module} import {model}  # noqa: F401\n"}
+    libc, libc_version = platform.libc_ver()
+    return json.dumps({"python_version": python.version, "python": platform.python_version(),
+                       "runtime": runtime_dir, "libpython": python.soname,
+                       "glibc": libc_version if libc == "glibc" else "", "stdlib_modules": list(runtime.modules),
+                       "extension_modules": list(runtime.extension_modules), "left_out": runtime.left_out,
+                       "antislip_fmu": __version__}, indent=2) + "\n"
 
 
 def build_all(dest_dir: str | os.PathLike | None = None, source_dir: str | os.PathLike | None = None) -> list[Path]:
@@ -202,9 +237,10 @@ def build_all(dest_dir: str | os.PathLike | None = None, source_dir: str | os.Pa
     Raises:
         BuildError: no adapter scripts found, or a build failed.
     """
-    source_dir = Path(source_dir) if source_dir is not None else FMU_SOURCE_DIR
     dest_dir = Path(dest_dir) if dest_dir is not None else default_fmu_dir()
-    scripts = [source_dir / f"{name}.py" for name in MODEL_NAMES if (source_dir / f"{name}.py").is_file()]
+    scripts = _project_scripts(source_dir)
     if not scripts:
-        raise BuildError(f"no FMU scripts ({', '.join(n + '.py' for n in MODEL_NAMES)}) in {source_dir}")
-    return [build_fmu(script, dest_dir) for script in scripts]
+        raise BuildError(f"no FMU scripts ({', '.join(n + '.py' for n in MODEL_NAMES)}) in "
+                         f"{source_dir if source_dir is not None else FMU_SOURCE_DIR}")
+    runtime = carried_runtime(scripts)
+    return [build_fmu(script, dest_dir, runtime) for script in scripts]

@@ -33,6 +33,10 @@ from .errors import BuildError
 
 #: Top-level packages an adapter may use from outside the standard library; each is bundled.
 BUNDLED_ROOTS = ("antislip_fmu", "pythonfmu")
+#: Modules of the bundled roots an FMU never carries: PythonFMU's FMU builders, build tools that its
+#: package ``__init__`` imports. Their imports are removed from the bundled ``__init__`` files, so a
+#: running FMU loads none of their standard-library dependencies (argparse, zipfile, shutil, ...).
+LEFT_OUT_MODULES = ("pythonfmu.builder", "pythonfmu.csvbuilder")
 #: Name prefix of every FMU's private package.
 PRIVATE_PREFIX = "_antislip_"
 
@@ -78,7 +82,7 @@ def imported_modules(script: Path) -> dict[str, Path]:
     with tempfile.TemporaryDirectory(prefix="antislip_roots_") as roots:
         for package in _root_packages():
             (Path(roots) / package.name).symlink_to(package, target_is_directory=True)
-        finder = ModuleFinder(path=[roots])
+        finder = ModuleFinder(path=[roots], excludes=list(LEFT_OUT_MODULES))
         finder.run_script(str(script))
         found = {name: Path(module.__file__).resolve() for name, module in finder.modules.items()
                  if name.split(".")[0] in BUNDLED_ROOTS and module.__file__}
@@ -101,12 +105,19 @@ def rewrite_imports(text: str, package: str, where: str) -> str:
     """Point the absolute imports of :data:`BUNDLED_ROOTS` in ``text`` into ``package``.
 
     ``from root... import x`` statements are rewritten in place; plain ``import root...`` would bind
-    another name and is refused.
+    another name and is refused. A module-level import from one of :data:`LEFT_OUT_MODULES` is
+    commented out.
 
     Raises:
         BuildError: a plain ``import`` of a bundled root (``where`` names the file).
     """
     lines = text.splitlines(keepends=True)
+    package_of_file = ".".join(Path(where).parent.parts)
+    for node in ast.parse(text, filename=where).body:  # a left-out module's import at module level goes
+        if isinstance(node, ast.ImportFrom) and _absolute(node, package_of_file) in LEFT_OUT_MODULES:
+            if node.lineno != node.end_lineno:
+                raise BuildError(f"{where}:{node.lineno}: cannot remove the import of {node.module}")
+            lines[node.lineno - 1] = f"# (left out of the FMU: {lines[node.lineno - 1].strip()})\n"
     for node in ast.walk(ast.parse(text, filename=where)):
         if isinstance(node, ast.Import) and any(a.name.split(".")[0] in BUNDLED_ROOTS for a in node.names):
             raise BuildError(f"{where}:{node.lineno}: write 'from {node.names[0].name} import ...' instead of "
@@ -119,6 +130,16 @@ def rewrite_imports(text: str, package: str, where: str) -> str:
                 raise BuildError(f"{where}:{node.lineno}: cannot rewrite the import of {node.module}")
             lines[node.lineno - 1] = head + tail
     return "".join(lines)
+
+
+def _absolute(node: ast.ImportFrom, package: str) -> str:
+    """The absolute name of the module that a ``from ... import`` statement in a module of
+    ``package`` imports from."""
+    if node.level == 0:
+        return node.module or ""
+    parts = package.split(".") if package else []
+    base = parts[:len(parts) - node.level + 1]
+    return ".".join(base + ([node.module] if node.module else []))
 
 
 def make_bundle(script: Path, model_identifier: str, entry_source: str) -> Bundle:
@@ -142,6 +163,16 @@ def make_bundle(script: Path, model_identifier: str, entry_source: str) -> Bundl
     return Bundle(package=package, module=script.stem, files=files)
 
 
+def write_sources(bundle: Bundle, folder: Path) -> Path:
+    """Write the bundle's sources as ``folder/<package>/...``; return the package's folder."""
+    root = folder / bundle.package
+    for path, text in bundle.files.items():
+        source = root / path
+        source.parent.mkdir(parents=True, exist_ok=True)
+        source.write_text(text, encoding="utf-8")
+    return root
+
+
 def bytecode_files(bundle: Bundle, work: Path) -> dict[str, bytes]:
     """Bytecode of every module of ``bundle`` for the running interpreter, checked against the hash
     of its source when imported.
@@ -155,12 +186,10 @@ def bytecode_files(bundle: Bundle, work: Path) -> dict[str, bytes]:
         -> the ``.pyc`` bytes.
     """
     compiled = {}
-    for path, text in bundle.files.items():
-        source = work / path
-        source.parent.mkdir(parents=True, exist_ok=True)
-        source.write_text(text, encoding="utf-8")
+    root = write_sources(bundle, work)
+    for path in bundle.files:
         cached = importlib.util.cache_from_source(path)
-        py_compile.compile(str(source), cfile=str(work / cached), dfile=path, doraise=True,
+        py_compile.compile(str(root / path), cfile=str(root / cached), dfile=path, doraise=True,
                            invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
-        compiled[Path(cached).as_posix()] = (work / cached).read_bytes()
+        compiled[Path(cached).as_posix()] = (root / cached).read_bytes()
     return compiled

@@ -2,10 +2,13 @@
 
 For the FMUs at hand it reports
 
-* the Python runtime each FMU starts in a host that runs no Python (home and version, as the
-  build recorded them in ``resources/antislip_build.json``) and whether that home holds the
-  standard library;
-* whether the FMU's libpython resolves (``ldd`` on its binary, from a bare environment);
+* per FMU, which Python runtime a host uses: in a host without Python the interpreter the FMU
+  carries (its version and size, as the build recorded them in ``resources/antislip_build.json``),
+  in a Python host that host's own; and the archive's size;
+* per FMU, whether it starts with no Python visible: a C program steps it alone from a bare
+  environment, with every Python installation of this machine hidden in a private mount namespace
+  (:mod:`antislip_fmu.hosts.isolation`; where that cannot be made, not root, it runs from
+  ``env -i`` with Python still on disk, and says so);
 * for each host (:mod:`antislip_fmu.hosts`): FMPy (the two FMUs coupled in one process), Ecos
   in-process, the ``ecos`` program and libcosim (the SSP of the paper's adaptive scenario), and a
   C program that dlopens each FMU (compiled on the fly when a C compiler exists): whether it loads
@@ -22,6 +25,7 @@ import json
 import os
 import subprocess
 import tempfile
+import time
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,43 +60,51 @@ def build_record(fmu: Path) -> dict | None:
         return json.loads(archive.read(BUILD_RECORD))
 
 
+def _mib(size: int) -> str:
+    return f"{size / 2**20:.1f} MiB"
+
+
 def check_runtime(model: str, fmu: Path) -> Check:
-    """The Python runtime an FMU starts in a host without Python, and whether its standard library is there."""
+    """Which Python runtime a host uses for an FMU, its version and size, and the archive's size."""
     record = build_record(fmu)
-    if record is None:
-        return Check(f"{model}: Python runtime", FAILED, "no resources/antislip_build.json: rebuild the FMU "
-                                                         "(antislip build)")
-    home, version = record["python_home"], record["python_version"]
-    stdlib = Path(home) / "lib" / f"python{version}" / "os.py"
-    override = os.environ.get("ANTISLIP_PYTHONHOME")
-    where = f"Python {version} at {home}" + (f" (overridden by ANTISLIP_PYTHONHOME={override})" if override else "")
-    if not override and not stdlib.is_file():
-        return Check(f"{model}: Python runtime", FAILED, f"{where}: standard library missing ({stdlib} not found); "
-                                                         f"set ANTISLIP_PYTHONHOME to a Python {version} prefix")
-    return Check(f"{model}: Python runtime", OK, where)
+    if record is None or "runtime" not in record:
+        return Check(f"{model}: Python runtime", FAILED, "the FMU carries no Python runtime (built by an older "
+                                                         "antislip-fmu): rebuild it (antislip build)")
+    with zipfile.ZipFile(fmu) as archive:
+        carried = sum(info.file_size for info in archive.infolist() if info.filename.startswith(record["runtime"] + "/"))
+    if not carried:
+        return Check(f"{model}: Python runtime", FAILED, f"{record['runtime']}/ is missing from the archive")
+    glibc = f", glibc >= {record['glibc']}" if record.get("glibc") else ""
+    return Check(f"{model}: Python runtime", OK,
+                 f"host without Python: the bundled Python {record['python']} ({_mib(carried)} unpacked{glibc}); "
+                 f"Python host: the host's own interpreter (3.10 or newer); archive {_mib(fmu.stat().st_size)}")
 
 
-def check_libpython(model: str, fmu: Path, workdir: Path) -> Check:
-    """Whether the dynamic loader resolves the FMU binary's libpython (``ldd`` from a bare environment)."""
+def check_without_python(model: str, fmu: Path, program: Path, workdir: Path) -> Check:
+    """Whether the FMU starts and steps in a C host with no Python visible (see the module docstring)."""
+    from fmpy import extract, read_model_description
+
+    from .hosts import isolation
     from .native.compiler import PLATFORM
 
-    record = build_record(fmu) or {}
-    soname = record.get("libpython", "libpython")
-    member = f"binaries/{PLATFORM}/{model}.so"
-    with zipfile.ZipFile(fmu) as archive:
-        library = Path(archive.extract(member, workdir / model))
+    description = read_model_description(str(fmu))
+    folder = Path(extract(str(fmu), unzipdir=str(workdir / f"bare_{model}")))
+    vr = {v.name: v.valueReference for v in description.modelVariables}
+    output = "w" if model == "AntiSlipPlant" else "u"
+    command = hosts.c_host_command(program, folder / "binaries" / PLATFORM / f"{model}.so",
+                                   (folder / "resources").as_uri(), description.guid, CHECK_STEPS, H, [vr[output]])
     try:
-        done = subprocess.run(["ldd", str(library)], capture_output=True, text=True, env=hosts.BARE_ENV, timeout=60)
-    except FileNotFoundError:
-        return Check(f"{model}: libpython", FAILED, "ldd not found (install libc-bin)")
-    lines = [line.strip() for line in done.stdout.splitlines() if "libpython" in line]
-    if done.returncode != 0 or not lines:
-        return Check(f"{model}: libpython", FAILED, f"ldd {member}: {(done.stderr or done.stdout).strip()[-300:]}")
-    if any("not found" in line for line in lines):
-        return Check(f"{model}: libpython", FAILED, f"{'; '.join(lines)} (install Python {record.get('python_version')} "
-                                                    f"with a shared libpython, or rebuild the FMUs here)")
-    resolved = lines[0].split("=>")[-1].split("(")[0].strip()
-    return Check(f"{model}: libpython", OK, f"{soname} => {resolved}")
+        command, where = isolation.without_python(command), "with every Python installation of this machine hidden"
+    except isolation.NamespaceUnavailable as why:
+        where = f"from env -i, Python not hidden ({why})"
+    start = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, text=True, env=hosts.BARE_ENV, timeout=hosts.TIMEOUT)
+    wall = time.perf_counter() - start
+    values = hosts.parse_c_host_output(done.stdout)
+    subject = f"{model}: no Python visible"
+    if done.returncode != 0 or vr[output] not in values:
+        return Check(subject, FAILED, f"the C host failed {where}: " + " ".join(done.stderr.split())[-400:])
+    return Check(subject, OK, f"{CHECK_STEPS} steps in {wall:.2f} s {where}: {output} = {values[vr[output]]:.6g}")
 
 
 def _host_check(name: str, run: Callable[[], str]) -> Check:
@@ -146,9 +158,14 @@ def diagnose(fmu_dir: str | os.PathLike | None = None) -> list[Check]:
     checks: list[Check] = []
     with tempfile.TemporaryDirectory(prefix="antislip_doctor_") as scratch:
         work = Path(scratch)
+        try:
+            program = hosts.compile_c_host(work)
+        except (hosts.HostUnavailable, hosts.HostFailed) as missing:
+            program, why = None, str(missing)
         for model, fmu in fmus.items():
             checks.append(check_runtime(model, fmu))
-            checks.append(check_libpython(model, fmu, work))
+            checks.append(check_without_python(model, fmu, program, work) if program else
+                          Check(f"{model}: no Python visible", NOT_INSTALLED, f"needs a C host: {why}"))
         ssp = export_ssp(SCENARIO_DIR / "paper_adaptive.toml", work / "paper_adaptive.ssp", fmu_dir=paths["plant"].parent).path
 
         def folder(name: str) -> Path:

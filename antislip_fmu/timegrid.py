@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
 
 __all__ = ["TIME_TOLERANCE", "MAX_STEPS", "TimeGrid", "whole_multiple"]
 
@@ -84,6 +86,10 @@ class TimeGrid:
     def points(self, first: int, count: int) -> np.ndarray:
         """The points ``t_first .. t_(first + count - 1)`` [s] (also beyond ``t_n``), each computed as
         ``start + k step`` like every time of this grid."""
+        # numpy only where arrays are made: the controller FMU uses this module's tolerance and runs
+        # on the standard library alone (its bundled runtime has no numpy)
+        import numpy as np
+
         return self.start + np.arange(first, first + count, dtype=np.float64) * self.step
 
     def index(self, time: float) -> int:

@@ -36,6 +36,21 @@ def compile_c_host(dest: Path) -> Path:
         require(False, str(missing))
 
 
+def compile_test_host(name: str, dest: Path) -> Path:
+    """Compile ``tests/native/<name>.c`` (a C host of the tests) into ``dest``; return the executable."""
+    import shutil
+
+    from antislip_fmu.native.compiler import NATIVE_DIR, WARNINGS, fmi_header_dir
+
+    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    require(compiler is not None, "no C compiler (set CC, or install gcc)")
+    exe = dest / name
+    done = subprocess.run([compiler, *WARNINGS, f"-I{fmi_header_dir()}", f"-I{NATIVE_DIR}", str(HERE / "native" / f"{name}.c"),
+                           "-o", str(exe), "-ldl", "-lpthread"], capture_output=True, text=True)
+    assert done.returncode == 0 and not done.stderr, done.stderr
+    return exe
+
+
 class ExtractedFMU:
     """An FMU unpacked into a folder: its library, resource URI, GUID and value references."""
 
@@ -73,14 +88,22 @@ def pyenv_python(version: str) -> Path | None:
 def fmpy_only_venv(version: str, cache: Path) -> Path:
     """A venv of Python ``version`` with only FMPy installed (not this project); its python.
 
-    Created once under ``cache`` (pip needs the package index).
+    Created once under ``cache`` (pip needs the package index) and reused. Two test runs on one
+    machine may ask for it at once: creation holds a lock on ``cache/<name>.lock``, and a venv
+    counts as ready only once FMPy is installed in it (a marker file written last), so a run never
+    uses a venv that another run is still filling.
     """
+    import fcntl
+
     base = pyenv_python(version) if version != "current" else Path(sys.executable)
     require(base is not None, f"no Python {version} (pyenv) on this machine")
     venv = cache / f"fmpy-only-{version}"
-    python = venv / "bin" / "python"
-    if not python.is_file():
-        subprocess.run([str(base), "-m", "venv", "--clear", str(venv)], check=True, capture_output=True)
-        done = subprocess.run([str(python), "-m", "pip", "install", "-q", "fmpy"], capture_output=True, text=True)
-        require(done.returncode == 0, f"pip install fmpy into a Python {version} venv failed: {done.stderr[-500:]}")
+    python, ready = venv / "bin" / "python", venv / ".fmpy-installed"
+    with open(cache / f"fmpy-only-{version}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not ready.is_file():
+            subprocess.run([str(base), "-m", "venv", "--clear", str(venv)], check=True, capture_output=True)
+            done = subprocess.run([str(python), "-m", "pip", "install", "-q", "fmpy"], capture_output=True, text=True)
+            require(done.returncode == 0, f"pip install fmpy into a Python {version} venv failed: {done.stderr[-500:]}")
+            ready.write_text("fmpy installed\n")
     return python

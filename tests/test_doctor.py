@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import importlib.util
+import os
+import platform
 import shutil
 import subprocess
 import sys
@@ -31,15 +33,17 @@ def _doctor(fmu_dir: Path, cwd: Path):
                           cwd=cwd, timeout=900)
 
 
-def test_doctor_reports_the_runtime_libpython_and_every_host_as_working(built_fmus, tmp_path):
+def test_doctor_reports_the_runtime_a_start_without_python_and_every_host_as_working(built_fmus, tmp_path):
     done = _doctor(built_fmus["AntiSlipPlant"].parent, tmp_path)
     assert done.returncode == 0, done.stdout + done.stderr
     rows = _rows(done.stdout)
-    version = "%d.%d" % sys.version_info[:2]
     for model in ("AntiSlipPlant", "AntiSlipController"):
-        assert rows[f"{model}: Python runtime"] == ("ok", f"Python {version} at {sys.base_prefix}")
-        status, detail = rows[f"{model}: libpython"]
-        assert status == "ok" and f"libpython{version}.so" in detail and "=> /" in detail
+        status, detail = rows[f"{model}: Python runtime"]
+        assert status == "ok" and f"the bundled Python {platform.python_version()} (" in detail, detail
+        assert "Python host: the host's own interpreter" in detail and "archive " in detail
+        status, detail = rows[f"{model}: no Python visible"]
+        require(os.geteuid() == 0, "hiding Python needs root (unshare -m)")
+        assert status == "ok" and "with every Python installation of this machine hidden" in detail, detail
     for subject, module in HOST_ROWS.items():
         status, detail = rows[subject]
         if module is not None and importlib.util.find_spec(module) is None:
@@ -51,7 +55,8 @@ def test_doctor_reports_the_runtime_libpython_and_every_host_as_working(built_fm
 
 
 def test_doctor_exits_1_and_names_the_failure_when_an_fmu_binary_is_broken(built_fmus, tmp_path):
-    """The plant's binary replaced by a truncated copy: libpython and every host fail, exit code 1."""
+    """The plant's binary replaced by a truncated copy: its start without Python and every host fail,
+    exit code 1."""
     broken = tmp_path / "fmus"
     broken.mkdir()
     shutil.copy(built_fmus["AntiSlipController"], broken)
@@ -64,8 +69,8 @@ def test_doctor_exits_1_and_names_the_failure_when_an_fmu_binary_is_broken(built
     done = _doctor(broken, tmp_path)
     assert done.returncode == 1, done.stdout + done.stderr
     rows = _rows(done.stdout)
-    assert rows["AntiSlipPlant: libpython"][0] == "FAILED"
-    assert rows["AntiSlipController: libpython"][0] == "ok"
+    assert rows["AntiSlipPlant: no Python visible"][0] == "FAILED"
+    assert rows["AntiSlipController: no Python visible"][0] == "ok"
     assert rows["host fmpy"][0] == "FAILED"
 
 
@@ -73,7 +78,7 @@ def test_a_host_that_is_not_installed_is_reported_but_is_not_a_failure():
     def missing():
         raise hosts.HostUnavailable("ecos: the Python module ecospy is not installed (pip install ecospy)")
 
-    checks = [doctor.Check("AntiSlipPlant: libpython", doctor.OK, "resolved"), doctor._host_check("ecos", missing)]
+    checks = [doctor.Check("AntiSlipPlant: Python runtime", doctor.OK, "bundled"), doctor._host_check("ecos", missing)]
     assert checks[1] == doctor.Check("host ecos", doctor.NOT_INSTALLED, "ecos: the Python module ecospy is not "
                                                                          "installed (pip install ecospy)")
     assert not doctor.failed(checks)

@@ -66,16 +66,19 @@ def test_a_c_program_runs_each_fmu_from_a_bare_environment(c_host, built_fmus, t
     assert values == expected
 
 
-@pytest.mark.parametrize("version", ["3.10", "3.13"])
+@pytest.mark.parametrize("version", ["3.10", "3.12", "3.13"])
 def test_python_hosts_of_other_versions_give_identical_results(built_fmus, host_venvs, tmp_path, version):
-    """The FMUs (built for this Python) in FMPy on Python 3.10 and 3.13: the closed loop's trajectory
-    is bit-identical to the same loop in this interpreter."""
+    """The FMUs (built for this Python) in FMPy on Python 3.10, 3.12 and 3.13: the closed loop's
+    trajectory is bit-identical to the same loop in this interpreter (each shares its host's
+    interpreter; none loads the bundled libpython)."""
     python = fmpy_only_venv(version, host_venvs)
     here, there = tmp_path / "here.csv", tmp_path / "there.csv"
     mine = _closed_loop(sys.executable, built_fmus, 300, here)
     other = _closed_loop(python, built_fmus, 300, there)
     assert mine.returncode == 0 and other.returncode == 0, mine.stderr + other.stderr
-    assert json.loads(other.stdout)["python"] == version
+    report = json.loads(other.stdout)
+    assert report["python"] == version
+    assert not [path for path in report["libpython"] if "binaries/linux64" in path or "python3.11" in path]
     assert here.read_text() == there.read_text()
 
 
@@ -237,47 +240,45 @@ def test_special_characters_in_the_temporary_folder(built_fmus, tmp_path):
         assert len(np.genfromtxt(out, delimiter=",", names=True)) == 51
 
 
-def test_a_missing_python_runtime_fails_cleanly_in_a_c_host(c_host, built_fmus, tmp_path):
+@pytest.mark.parametrize("damage,message", [
+    ("missing", "the FMU's Python runtime is incomplete"),
+    ("truncated", "cannot load the FMU's Python runtime: "),
+    ("garbage", "cannot load the FMU's Python runtime: "),
+    ("unresolvable", "cannot load the FMU's Python runtime (Linux x86-64 with a glibc at least as new as the "
+                     "build machine's is needed): "),
+])
+def test_a_runtime_that_cannot_start_is_an_error_in_the_log_not_a_crash(c_host, built_fmus, tmp_path, damage,
+                                                                         message):
+    """The bundled libpython removed, cut to its first 4 KiB (the loader would die of SIGBUS
+    mapping it), replaced by bytes that are no library, or by a library whose symbols the loader
+    cannot resolve (here the layer, which needs Python's; on a machine with an older glibc it is
+    glibc's versioned symbols): fmi2Instantiate logs why through the FMI logger and returns NULL."""
     fmu = ExtractedFMU(built_fmus["AntiSlipPlant"], tmp_path / "fmu")
-    env = {**BARE_ENV, "ANTISLIP_PYTHONHOME": str(tmp_path / "no-python-here")}
-    done, _ = run_c_host(c_host, fmu, 1, 1e-3, ["w"], env=env)
-    assert done.returncode == 1
+    own = fmu.folder / "binaries" / "linux64" / "AntiSlipPlant"
+    library = next(own.glob("python3.*/libpython3*.so*"))
+    if damage == "missing":
+        library.unlink()
+    elif damage == "truncated":
+        library.write_bytes(library.read_bytes()[:4096])
+    elif damage == "garbage":
+        library.write_bytes(b"not a library\n" * 1000)
+    else:
+        library.write_bytes((own / "layer.so").read_bytes())
+    done, _ = run_c_host(c_host, fmu, 1, 1e-3, ["w"])
+    assert done.returncode == 1, done.stdout + done.stderr
     assert "fmi2Instantiate returned NULL" in done.stderr
-    assert "runtime this FMU needs is missing" in done.stderr and "no-python-here" in done.stderr
+    assert "[host|3|logStatusError] fmi2Instantiate: " + message in done.stderr, done.stderr
 
 
-WINDOWS_ENTRY = r"""
-import sys
-from fmpy import simulate_fmu
-print("w", simulate_fmu(sys.argv[1], stop_time=0.2)["w"][-1], flush=True)
-"""
-
-
-def test_the_windows_entry_works_with_pythonfmus_binary(built_fmus, tmp_path):
-    """Each FMU also carries PythonFMU 0.7.0's win64 DLL and the entry files it reads. The same C++
-    code built for Linux, put in place of this project's layer, runs the plant to the same result:
-    so the Windows entry finds the model (the DLL itself cannot run here)."""
+def test_the_fmus_declare_only_the_binaries_built_and_tested_here_and_need_no_execution_tool(built_fmus):
     import zipfile
 
-    import pythonfmu
-
-    plant = built_fmus["AntiSlipPlant"]
-    with zipfile.ZipFile(plant) as original:
-        assert "binaries/win64/AntiSlipPlant.dll" in original.namelist()
-        legacy = tmp_path / "AntiSlipPlant.fmu"
-        linux_build = Path(pythonfmu.__file__).parent / "resources" / "binaries" / "linux64" / "libpythonfmu-export.so"
-        with zipfile.ZipFile(legacy, "w") as swapped:
-            for item in original.infolist():
-                data = original.read(item.filename)
-                if item.filename == "binaries/linux64/AntiSlipPlant.so":
-                    data = linux_build.read_bytes()
-                swapped.writestr(item, data)
-    script = tmp_path / "windows_entry.py"
-    script.write_text(WINDOWS_ENTRY)
-    # PythonFMU's binary may abort at interpreter exit (its use-after-free): only its output counts
-    done = subprocess.run([sys.executable, str(script), str(legacy)], capture_output=True, text=True, timeout=300)
-    ours = float(simulate_fmu(str(plant), stop_time=0.2)["w"][-1])
-    assert f"w {ours!r}" in done.stdout, done.stdout + done.stderr[-2000:]
+    for model, path in built_fmus.items():
+        with zipfile.ZipFile(path) as fmu:
+            platforms = {name.split("/")[1] for name in fmu.namelist() if name.startswith("binaries/")}
+            description = fmu.read("modelDescription.xml").decode()
+        assert platforms == {"linux64"}, model
+        assert 'needsExecutionTool="false"' in description, model
 
 
 @pytest.mark.parametrize("model,own,foreign", [

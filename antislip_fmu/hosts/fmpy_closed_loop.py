@@ -5,7 +5,8 @@ usage: python fmpy_closed_loop.py PLANT.fmu CONTROLLER.fmu STEPS [TRAJECTORY.csv
 Gauss-Seidel at h = 1 ms, plant first: at each t_k = k h read the plant's current and measured
 speed, set them as the controller's inputs, read the controller's u and set it as the plant's
 input, then step both. The command u_r is the controller input's start value (0.3 V). Prints one
-JSON line with the Python version and the final plant outputs; with a fourth argument, writes
+JSON line with the Python version, the libpython files mapped into the process (the host's own,
+when the FMUs share its interpreter) and the final plant outputs; with a fourth argument, writes
 ``time,w,v,slip,i,u,controller_u`` at every point (the plant's outputs, the input ``u`` it steps
 with and the controller's output ``u``, equal under this order). The controller runs its start
 values (mode ``adaptive``). Needs only FMPy (any Python from 3.10); imports nothing of antislip-fmu.
@@ -18,6 +19,15 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 H = 1e-3
+
+
+def mapped_libpythons():
+    """The shared libpython files mapped into this process (from /proc/self/maps; [] elsewhere)."""
+    try:
+        with open("/proc/self/maps") as maps:
+            return sorted({line.split(None, 5)[-1].strip() for line in maps if "libpython" in line})
+    except OSError:
+        return []
 
 
 def open_fmu(path, name):
@@ -64,7 +74,7 @@ def main():
         with open(sys.argv[4], "w") as out:
             out.write("time,w,v,slip,i,u,controller_u\n")
             out.writelines(",".join(repr(x) for x in row) + "\n" for row in rows)
-    print(json.dumps({"python": "%d.%d" % sys.version_info[:2], **final}))
+    print(json.dumps({"python": "%d.%d" % sys.version_info[:2], "libpython": mapped_libpythons(), **final}))
 
 
 if __name__ == "__main__":

@@ -1,9 +1,14 @@
-"""Compile the FMUs' native layer (``fmi2_layer.c`` + ``interpreter.c``) for one FMU.
+"""Compile the FMUs' native layer: three small libraries per FMU (see ``layer.h``).
 
-The layer links the shared libpython of the interpreter that runs the build and records that
-interpreter's home, so the FMU starts the same Python in a host that runs none (an environment
-variable, ``ANTISLIP_PYTHONHOME``, overrides the home). The FMI 2.0 headers come from the installed
-FMPy (``fmpy/c-code``), so no copy of them lives in this project.
+* ``<model>.so`` (``fmi2_entry.c``): what a host loads; links only the C library;
+* ``<model>/layer.so`` (``fmi2_layer.c``): the FMI functions, on Python's stable ABI; it links no
+  libpython, its Python symbols bind to the interpreter that runs when the entry loads it;
+* ``<model>/runtime.so`` (``runtime.c``): starts the interpreter the FMU carries; compiled against
+  that interpreter's headers, it links no libpython either.
+
+The FMI 2.0 headers come from the installed FMPy (``fmpy/c-code``), so no copy of them lives in
+this project. The build needs a C compiler and the headers and shared libpython of the Python that
+runs it (the FMU carries that libpython, see :mod:`antislip_fmu.native.runtime`).
 """
 
 from __future__ import annotations
@@ -18,10 +23,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import BuildError
+from .runtime import stdlib_zip_name
 
 NATIVE_DIR = Path(__file__).resolve().parent
-#: The C sources of the layer, compiled together into one shared library.
-SOURCES = ("fmi2_layer.c", "interpreter.c")
+#: The libraries of an FMU's native layer: archive path (``{model}`` is the model identifier) -> its
+#: C source, and whether it calls Python's C API (then its Python symbols stay unresolved at link).
+LIBRARIES = {"{model}.so": ("fmi2_entry.c", False), "{model}/layer.so": ("fmi2_layer.c", True),
+             "{model}/runtime.so": ("runtime.c", False)}
 #: Warnings are errors: the layer must compile clean.
 WARNINGS = ("-Wall", "-Wextra", "-Werror")
 #: FMI platform folder of this machine (only Linux x86-64 is built here).
@@ -33,14 +41,12 @@ class PythonRuntime:
     """The interpreter an FMU is built for.
 
     Attributes:
-        home: its prefix (``sys.base_prefix``), where ``lib/pythonX.Y`` holds the standard library.
         version: ``"major.minor"``.
         include_dir: its C headers.
         library_dir: the folder of its shared libpython.
         soname: the shared libpython's file name, e.g. ``libpython3.11.so.1.0``.
     """
 
-    home: str
     version: str
     include_dir: str
     library_dir: str
@@ -50,6 +56,11 @@ class PythonRuntime:
     def link_name(self) -> str:
         """``python3.11`` for ``-lpython3.11``."""
         return "python" + self.version + (sys.abiflags or "")
+
+    @property
+    def library(self) -> Path:
+        """The shared libpython."""
+        return Path(self.library_dir) / self.soname
 
 
 def build_runtime() -> PythonRuntime:
@@ -69,7 +80,7 @@ def build_runtime() -> PythonRuntime:
     if not (Path(include_dir) / "Python.h").is_file():
         raise BuildError(f"the FMUs' native layer needs the Python {version} C headers: {include_dir}/Python.h "
                          f"not found (Debian: apt-get install python{version}-dev)")
-    return PythonRuntime(home=sys.base_prefix, version=version, include_dir=include_dir,
+    return PythonRuntime(version=version, include_dir=include_dir,
                          library_dir=library_dir, soname=soname)
 
 
@@ -97,36 +108,46 @@ def _c_string(value: str) -> str:
     return f'"{escaped}"'
 
 
-def compile_layer(output: Path, *, model_identifier: str, module: str, package: str, guid: str,
-                  runtime: PythonRuntime | None = None) -> Path:
-    """Compile the native layer of one FMU into ``output`` (the ``<model>.so`` file).
+def compile_layer(output_dir: Path, *, model_identifier: str, module: str, package: str, guid: str,
+                  runtime: PythonRuntime | None = None) -> dict[str, Path]:
+    """Compile the native layer of one FMU (:data:`LIBRARIES`) into ``output_dir``.
 
     Args:
-        output: path of the shared library to write.
+        output_dir: folder to write the libraries into, laid out as in ``binaries/linux64/``.
         model_identifier: the model identifier, also the ``Fmi2Slave`` class name.
         module: name of the adapter module inside the private package.
         package: the FMU's private package name.
         guid: the GUID of the FMU's model description.
-        runtime: the interpreter to link and record (default: :func:`build_runtime`).
+        runtime: the interpreter whose headers are used and which the FMU carries (default:
+            :func:`build_runtime`).
+
+    Returns:
+        archive path inside ``binaries/linux64/`` -> the compiled library.
 
     Raises:
-        BuildError: the compiler failed (its output is in the message).
+        BuildError: the compiler failed or warned (its output is in the message).
     """
     runtime = runtime or build_runtime()
     definitions = {
         "ANTISLIP_MODEL_IDENTIFIER": model_identifier, "ANTISLIP_MODULE": module, "ANTISLIP_PACKAGE": package,
-        "ANTISLIP_GUID": guid, "ANTISLIP_PYTHON_HOME": runtime.home, "ANTISLIP_PYTHON_VERSION": runtime.version,
-        "ANTISLIP_LIBPYTHON": runtime.soname,
+        "ANTISLIP_GUID": guid, "ANTISLIP_PYTHON_VERSION": runtime.version, "ANTISLIP_LIBPYTHON": runtime.soname,
+        "ANTISLIP_STDLIB_ZIP": stdlib_zip_name(runtime.version),
     }
-    command = [c_compiler(), "-std=gnu11", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", *WARNINGS,
-               f"-I{runtime.include_dir}", f"-I{fmi_header_dir()}", f"-I{NATIVE_DIR}",
-               *(f"-D{name}={_c_string(value)}" for name, value in definitions.items()),
-               *(str(NATIVE_DIR / source) for source in SOURCES),
-               "-o", str(output), f"-L{runtime.library_dir}", f"-l{runtime.link_name}",
-               f"-Wl,-rpath,{runtime.library_dir}", "-ldl", "-lpthread"]
-    output.parent.mkdir(parents=True, exist_ok=True)
-    done = subprocess.run(command, capture_output=True, text=True)
-    if done.returncode != 0 or done.stderr.strip():
-        raise BuildError(f"compiling the native layer of {model_identifier} failed:\n{shlex.join(command)}\n"
-                         f"{done.stdout}{done.stderr}")
-    return output
+    built = {}
+    for name, (source, uses_python) in LIBRARIES.items():
+        path = name.format(model=model_identifier)
+        output = output_dir / path
+        output.parent.mkdir(parents=True, exist_ok=True)
+        # the layer binds its Python symbols at load time, and to its own functions first (-Bsymbolic);
+        # the other two must resolve everything they call without Python (--no-undefined)
+        linking = ["-Wl,-Bsymbolic"] if uses_python else ["-Wl,--no-undefined"]
+        command = [c_compiler(), "-std=gnu11", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", *WARNINGS,
+                   f"-ffile-prefix-map={NATIVE_DIR}=.", f"-I{runtime.include_dir}", f"-I{fmi_header_dir()}",
+                   f"-I{NATIVE_DIR}", *(f"-D{key}={_c_string(value)}" for key, value in definitions.items()),
+                   str(NATIVE_DIR / source), "-o", str(output), *linking, "-ldl", "-lpthread"]
+        done = subprocess.run(command, capture_output=True, text=True)
+        if done.returncode != 0 or done.stderr.strip():
+            raise BuildError(f"compiling the native layer of {model_identifier} failed:\n{shlex.join(command)}\n"
+                             f"{done.stdout}{done.stderr}")
+        built[path] = output
+    return built

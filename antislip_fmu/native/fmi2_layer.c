@@ -14,9 +14,11 @@
  *     fmi2FreeInstance; at library unload it touches nothing of Python (the host may have
  *     finalised its interpreter by then).
  *
- * Once an interpreter runs, the layer uses only the stable ABI of Python 3.10 (Py_LIMITED_API), so
- * a host of a newer Python (3.10 to 3.13 tested) is never driven through another version's struct
- * layouts. Starting an interpreter, when the host runs none, is interpreter.c's job.
+ * The layer links no libpython: its Python symbols are those of the interpreter that runs when the
+ * FMU's entry library (fmi2_entry.c) loads it, the host's own or the runtime the FMU carries
+ * (runtime.c starts that one). It uses only the stable ABI of Python 3.10 (Py_LIMITED_API), so a
+ * host of a newer Python (3.10 to 3.13 tested) is never driven through another version's struct
+ * layouts.
  *
  * Per-call cost is kept low: bound methods are looked up once, value-reference lists are cached
  * and reused while a host asks for the same references, value lists are reused.
@@ -32,8 +34,11 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* The FMI names of this library are those of the entry library (fmi2_entry.c), which loads it
+ * RTLD_LOCAL and looks them up in it alone; linked -Bsymbolic, its own calls stay inside it. */
 #include "fmi2Functions.h"
 #include "layer.h"
+#include "log_text.h"
 
 /* ---- states, methods, types --------------------------------------------------------------- */
 
@@ -116,20 +121,11 @@ static int wants(const Instance *c, fmi2Status status, const char *category) {
     return (k >= 0 && (c->enabled_categories >> k & 1u)) || (all >= 0 && (c->enabled_categories >> all & 1u));
 }
 
-/* Send one message, already formatted, to the host: as data, never as a format. The logger's
- * message argument is a printf format, but hosts that cannot read variadic arguments (ctypes
- * callbacks such as FMPy's) print it as it is. So the text goes there with every '%' doubled: a
- * format without conversions, which a printf-style host shows as the text itself, and a verbatim
- * host as the text with its (rare) percent signs doubled; no text can make a host read arguments. */
+/* Send one message, already formatted, to the host: as data, never as a format (log_text.h). */
 static void send(const Instance *c, fmi2Status status, const char *category, const char *message) {
     if (!c->logger || !wants(c, status, category)) return;
     char escaped[2 * MESSAGE_SIZE];
-    size_t n = 0;
-    for (const char *p = message; *p && n + 2 < sizeof escaped; p++) {
-        if (*p == '%') escaped[n++] = '%';
-        escaped[n++] = *p;
-    }
-    escaped[n] = '\0';
+    antislip_escape_percent(message, escaped, sizeof escaped);
     c->logger(c->environment, c->name, status, category, escaped);
 }
 
@@ -566,8 +562,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         say(c, fmi2Error, "logStatusError", "fmi2Instantiate: %s", why);
         goto fail;
     }
-    if (antislip_ensure_python(why, sizeof why) != 0) {
-        say(c, fmi2Error, "logStatusError", "fmi2Instantiate: %s", why);
+    if (!Py_IsInitialized()) { /* the entry starts or finds one before it loads this layer */
+        say(c, fmi2Error, "logStatusError", "fmi2Instantiate: no Python interpreter runs in this process");
         goto fail;
     }
     PyGILState_STATE gil = PyGILState_Ensure();

@@ -9,6 +9,7 @@ calls is a method of the model's ``Fmi2Slave`` instance.
 It needs only the Python standard library and runs on Python 3.10 and newer.
 """
 
+import gc
 import importlib
 import sys
 
@@ -67,10 +68,13 @@ def release():
 
 
 def _forget_package():
-    """Remove this package and its submodules from ``sys.modules``."""
+    """Remove this package and its submodules from ``sys.modules``, and reclaim them now: a module's
+    classes and functions and its namespace refer to each other, so without a collection a host that
+    creates and frees instances in a loop would grow until the collector's next full pass."""
     prefix = __name__ + "."
     for name in [n for n in sys.modules if n == __name__ or n.startswith(prefix)]:
         del sys.modules[name]
+    gc.collect()
 
 
 #: This package's module object, kept for re-registration after :func:`_forget_package`.

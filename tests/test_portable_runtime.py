@@ -1,0 +1,178 @@
+"""FMUs that carry their Python runtime: they run on a machine with no Python installed.
+
+A C host (``antislip_fmu/native/fmu_host.c`` and the hosts in ``tests/native/``) runs the FMUs'
+bundled code and bundled interpreter; "Python hidden" means a private mount namespace in which
+every Python installation of this machine is covered (``antislip_fmu.hosts.isolation``), entered
+from ``env -i``. Making the namespace needs root; under ``CI=true`` a namespace that cannot be made
+is a failure, never a skip.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import zipfile
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+from antislip_fmu.hosts import c_host_command, parse_c_host_output
+from antislip_fmu.hosts.isolation import NamespaceUnavailable, python_installations, without_python
+from antislip_fmu.native.runtime import build_paths
+from native_hosts import BARE_ENV, ExtractedFMU, compile_c_host, compile_test_host, require, run_c_host
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+MODELS = ("AntiSlipPlant", "AntiSlipController")
+OUTPUTS = {"AntiSlipPlant": ["w", "v", "slip", "i", "x"], "AntiSlipController": ["u", "v_hat", "tau_f_hat", "M_hat"]}
+#: The FMUs' test venvs of other Python versions: covered too.
+HOST_VENVS = Path(os.environ.get("ANTISLIP_HOST_VENVS", Path.home() / ".cache" / "antislip-host-venvs"))
+#: Largest FMU archive allowed [bytes].
+MAX_ARCHIVE = 8 * 2**20
+
+
+@pytest.fixture(scope="module")
+def c_host(tmp_path_factory) -> Path:
+    return compile_c_host(tmp_path_factory.mktemp("c_host"))
+
+
+def hidden(command: list[str], home: Path | None = None) -> list[str]:
+    """``command`` with every Python of this machine hidden (fails under CI when that cannot be done)."""
+    try:
+        return without_python(command, home=home, also_hide=(HOST_VENVS,))
+    except NamespaceUnavailable as why:
+        require(False, str(why))
+
+
+def _c_host_values(c_host: Path, fmu: ExtractedFMU, steps: int, names: list[str], wrap=lambda c: c):
+    command = wrap(c_host_command(c_host, fmu.library, fmu.resource_uri, fmu.guid, steps, 1e-3,
+                                  [fmu.vr[n] for n in names]))
+    done = subprocess.run(command, capture_output=True, text=True, env=BARE_ENV, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    values = parse_c_host_output(done.stdout)
+    return {n: values[fmu.vr[n]] for n in names}
+
+
+# ---- no Python visible ----------------------------------------------------------------------------
+
+def test_the_namespace_hides_every_python_installation(tmp_path):
+    """Inside it: no interpreter starts, the covered folders are empty, every libpython is empty."""
+    folders, files = python_installations()
+    assert Path(sys.base_prefix).resolve().as_posix() in folders or any(
+        Path(sys.base_prefix).resolve().is_relative_to(f) for f in folders)
+    probe = ("for d in \"$@\"; do [ -z \"$(ls -A \"$d\")\" ] || { echo \"not empty: $d\"; exit 1; }; done; "
+             "for f in " + " ".join(f"'{f}'" for f in files) + "; do [ ! -s \"$f\" ] || { echo \"not empty: $f\"; "
+             "exit 1; }; done; if python3 -c pass 2>/dev/null; then echo 'python3 runs'; exit 1; fi; "
+             f"if '{sys.executable}' -c pass 2>/dev/null; then echo 'this python runs'; exit 1; fi; echo hidden")
+    done = subprocess.run(hidden(["sh", "-c", probe, "probe", *folders]), capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and done.stdout.strip() == "hidden", done.stdout + done.stderr
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_each_fmu_steps_with_every_python_hidden_as_with_python_visible(c_host, built_fmus, tmp_path, model):
+    """The C host steps each FMU 500 times: the same values, to the last bit, with every Python of
+    the machine hidden as from a bare environment with Python visible (both run the bundled runtime)."""
+    fmu = ExtractedFMU(built_fmus[model], tmp_path / "fmu")
+    visible = _c_host_values(c_host, fmu, 500, OUTPUTS[model])
+    assert _c_host_values(c_host, fmu, 500, OUTPUTS[model], wrap=hidden) == visible
+
+
+# ---- memory, descriptors, threads ---------------------------------------------------------------
+
+@pytest.mark.parametrize("model", MODELS)
+def test_the_bundled_runtime_under_valgrind_has_no_invalid_access_and_no_definite_leak(c_host, built_fmus, tmp_path,
+                                                                                        model):
+    """Start of the bundled interpreter, 50 steps, free and unload in a C host under memcheck. The
+    interpreter is never finalised (docs/native.md), so its memory is still reachable at exit."""
+    valgrind = shutil.which("valgrind")
+    require(valgrind is not None, "valgrind is not installed (apt-get install valgrind)")
+    fmu = ExtractedFMU(built_fmus[model], tmp_path / "fmu")
+    log = tmp_path / "memcheck.log"
+    command = [valgrind, "--tool=memcheck", "--leak-check=full", f"--suppressions={HERE / 'native' / 'valgrind.supp'}",
+               f"--log-file={log}", *c_host_command(c_host, fmu.library, fmu.resource_uri, fmu.guid, 50, 1e-3,
+                                                    [fmu.vr[OUTPUTS[model][0]]])]
+    done = subprocess.run(command, capture_output=True, text=True, env=BARE_ENV, timeout=600)
+    report = log.read_text()
+    assert done.returncode == 0, done.stderr[-3000:]
+    for kind in ("Invalid read", "Invalid write", "Invalid free", "Mismatched free", "uninitialised",
+                 "Process terminating"):
+        assert kind not in report, report[report.find(kind) - 200:report.find(kind) + 3000]
+    assert re.search(r"definitely lost: 0 bytes in 0 blocks", report), report[-3000:]
+    assert re.search(r"indirectly lost: 0 bytes in 0 blocks", report), report[-3000:]
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_three_hundred_cycles_in_one_c_process_keep_memory_descriptors_and_temporary_files(built_fmus, tmp_path,
+                                                                                           model):
+    """Instantiate, initialise, step, free 300 times with the bundled runtime: resident memory grows
+    by less than 1 MiB per 100 cycles after 100 cycles of warm-up, the open descriptors stay as they
+    were after the first cycle, and the temporary folder stays empty."""
+    host = compile_test_host("cycles_host", tmp_path)
+    fmu = ExtractedFMU(built_fmus[model], tmp_path / "fmu")
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    done = subprocess.run([str(host), str(fmu.library), fmu.resource_uri, fmu.guid, "300", "100"],
+                          capture_output=True, text=True, env={**BARE_ENV, "TMPDIR": str(scratch)}, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    report = json.loads(done.stdout)
+    assert (report["rss_end_kib"] - report["rss_after_warmup_kib"]) / 2 < 1024, report
+    assert report["fds_end"] == report["fds_after_first"], report
+    assert list(scratch.iterdir()) == []
+
+
+def test_the_plant_and_the_controller_instantiated_at_once_from_two_threads_start_one_runtime(built_fmus, tmp_path):
+    """Two threads wait at a barrier, then each instantiates one FMU (each FMU carries its own copy
+    of the runtime): the first start takes the process-wide lock, the second finds the running
+    interpreter. 30 processes, every one succeeds."""
+    host = compile_test_host("threads_host", tmp_path)
+    fmus = [ExtractedFMU(built_fmus[model], tmp_path / model) for model in MODELS]
+    command = [str(host), *(str(a) for f in fmus for a in (f.library, f.resource_uri, f.guid))]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        runs = list(pool.map(lambda _: subprocess.run(command, capture_output=True, text=True, env=BARE_ENV,
+                                                      timeout=120), range(30)))
+    failures = [(r.returncode, r.stdout, r.stderr[-1000:]) for r in runs if r.returncode != 0]
+    assert not failures, failures[:3]
+
+
+# ---- what an archive holds --------------------------------------------------------------------------
+
+def _members(fmu: Path):
+    """(name, bytes) of every member of an FMU archive and of the zip archives inside it."""
+    with zipfile.ZipFile(fmu) as archive:
+        for name in archive.namelist():
+            data = archive.read(name)
+            yield name, data
+            if name.endswith(".zip"):
+                with zipfile.ZipFile(__import__("io").BytesIO(data)) as inner:
+                    for inside in inner.namelist():
+                        yield f"{name}/{inside}", inner.read(inside)
+
+
+def test_the_archives_name_no_folder_of_the_build_machine(built_fmus):
+    """Neither the FMU nor the zips inside it name the build's home, its Python prefixes, its Python
+    build folder, this checkout or the temporary folder the build used."""
+    import tempfile
+
+    folders = {str(Path.home()) + "/", *build_paths(), str(ROOT), tempfile.gettempdir() + "/antislip_"}
+    for model, path in built_fmus.items():
+        for name, data in _members(path):
+            for folder in folders:
+                assert folder.encode() not in data, f"{model}: {name} names {folder}"
+
+
+def test_each_archive_is_at_most_8_mib_and_carries_the_runtime_and_its_licences(built_fmus):
+    for model, path in built_fmus.items():
+        assert path.stat().st_size <= MAX_ARCHIVE, (model, path.stat().st_size)
+        with zipfile.ZipFile(path) as archive:
+            names = set(archive.namelist())
+        runtime = f"binaries/linux64/{model}/python{sys.version_info.major}.{sys.version_info.minor}"
+        for member in (f"{runtime}/libpython{sys.version_info.major}.{sys.version_info.minor}.so.1.0",
+                       f"{runtime}/python{sys.version_info.major}{sys.version_info.minor}.zip",
+                       f"binaries/linux64/{model}/layer.so", f"binaries/linux64/{model}/runtime.so",
+                       "documentation/licenses/CPython.txt", "documentation/licenses/PythonFMU.txt"):
+            assert member in names, (model, member)
