@@ -116,12 +116,78 @@ def test_an_invalid_combination_fails_at_the_end_of_initialisation(controller_fm
         assert any("J0 = 0.0005 must lie in [J_min, J_max]" in m for m in fmu.messages), fmu.messages
 
 
-def test_a_step_that_is_not_a_multiple_of_the_sampling_period_is_refused(controller_fmu):
+OUTPUT_NAMES = STATE_OUTPUTS + FEEDTHROUGH_OUTPUTS
+
+
+def _fmu_outputs(fmu):
+    return dict(zip(OUTPUT_NAMES, fmu.get(*OUTPUT_NAMES)))
+
+
+def _reference_outputs(ctrl):
+    out = ctrl.outputs()
+    return {name: getattr(out, name) for name in OUTPUT_NAMES}
+
+
+def _set_inputs(fmu, inputs):
+    for name, value in zip(("i", "w", "u_r"), inputs):
+        fmu.set(name, value)
+
+
+def test_a_step_short_of_a_period_by_round_off_then_its_remainder_at_the_end(controller_fmu):
+    """A host's last steps T (1 - 1e-13) and T 1e-13: one sample, then none (the remainder was an FMI
+    error before: not a whole multiple of T)."""
+    T, ctrl = 1e-3, AntiSlipController()
     with logged_fmu(controller_fmu) as fmu:
         fmu.initialize()
-        with pytest.raises(FMICallException):
-            fmu.fmu.doStep(0.0, 1.5e-3)
-        assert any("communication step must be T or a whole multiple" in m for m in fmu.messages), fmu.messages
+        _set_inputs(fmu, (0.2, 10.0, 0.3))
+        ctrl.set_inputs(0.2, 10.0, 0.3)
+        fmu.fmu.doStep(0.0, T * (1 - 1e-13))
+        fmu.fmu.doStep(T * (1 - 1e-13), T * 1e-13)
+        ctrl.advance()
+        assert _fmu_outputs(fmu) == _reference_outputs(ctrl), fmu.messages
+
+
+def test_omsimulators_summed_clock_runs_to_the_stop_time(controller_fmu):
+    """2000 steps of (t + T) - t with t summed (1.9999999999998905 s at the end), then the 1.09e-13 s
+    left to 2 s: every sample as with steps of exactly T, and the remainder succeeds (it was an FMI
+    error before), holding the outputs."""
+    T, ctrl = 1e-3, AntiSlipController()
+    inputs = np.genfromtxt(EXAMPLE_INPUT, delimiter=",", names=True)
+    with logged_fmu(controller_fmu) as fmu:
+        fmu.initialize()
+        time = 0.0
+        for k in range(2000):
+            row = tuple(float(inputs[n][k % len(inputs)]) for n in ("i", "w", "u_r"))
+            _set_inputs(fmu, row)
+            ctrl.set_inputs(*row)
+            fmu.fmu.doStep(time, (time + T) - time)
+            ctrl.advance()
+            time += T
+        assert _fmu_outputs(fmu) == _reference_outputs(ctrl)
+        fmu.fmu.doStep(time, 2.0 - time)
+        assert _fmu_outputs(fmu) == _reference_outputs(ctrl), fmu.messages
+
+
+def test_half_steps_hold_the_outputs_until_the_next_sample_instant(controller_fmu):
+    """Sampled-data semantics (docs/controller.md): after T/2 the outputs hold and inputs set there wait
+    for the instant T; two steps of T/2 end where one of T does. A step of T/2 was an FMI error."""
+    T, ctrl = 1e-3, AntiSlipController()
+    y0, y_mid = (0.2, 10.0, 0.3), (0.5, 30.0, 0.3)
+    with logged_fmu(controller_fmu) as fmu:
+        fmu.initialize()
+        _set_inputs(fmu, y0)
+        ctrl.set_inputs(*y0)
+        held = _reference_outputs(ctrl)
+        fmu.fmu.doStep(0.0, T / 2)
+        _set_inputs(fmu, y_mid)
+        assert _fmu_outputs(fmu) == held and fmu.get("w") == [30.0]
+        fmu.fmu.doStep(T / 2, T / 2)
+        ctrl.advance()  # instant 0's update, with the inputs of instant 0
+        ctrl.set_inputs(*y_mid)
+        assert _fmu_outputs(fmu) == _reference_outputs(ctrl), fmu.messages
+        fmu.fmu.doStep(T, 1.5 * T)  # one sample, then the outputs of instant 2 T held
+        ctrl.advance()
+        assert _fmu_outputs(fmu) == _reference_outputs(ctrl)
 
 
 def test_a_step_of_n_periods_runs_n_samples_with_the_inputs_held(controller_fmu):

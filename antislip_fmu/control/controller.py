@@ -107,6 +107,16 @@ OUTPUTS = (
 )
 
 
+def check_inputs(i: float, w: float, u_r: float) -> None:
+    """Check the controller's inputs ``i`` [A], ``w`` [rad/s], ``u_r`` [V].
+
+    Raises:
+        ValueError: an input is not finite.
+    """
+    if not (math.isfinite(i) and math.isfinite(w) and math.isfinite(u_r)):
+        raise ValueError(f"controller inputs must be finite, got i={i!r}, w={w!r}, u_r={u_r!r}")
+
+
 class ControllerOutputs:
     """Outputs of the controller at one sample: one attribute per entry of :data:`OUTPUTS` (SI units)."""
 
@@ -317,8 +327,7 @@ class AntiSlipController:
         Raises:
             ValueError: an input is not finite.
         """
-        if not (math.isfinite(i) and math.isfinite(w) and math.isfinite(u_r)):
-            raise ValueError(f"controller inputs must be finite, got i={i!r}, w={w!r}, u_r={u_r!r}")
+        check_inputs(i, w, u_r)
         inputs = (i, w, u_r)
         if inputs != self._inputs:
             self._inputs = inputs
