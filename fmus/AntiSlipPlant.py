@@ -20,7 +20,7 @@ class AntiSlipPlant(Fmi2Slave):
 
     author = "antislip-fmu"
     description = ("One-wheel EV plant of Ratiroch-Anant et al. (2006): amplifier, DC motor, tyre, body. "
-                   "The tolerance of fmi2SetupExperiment sets the internal integration's rtol")
+                   "It integrates at the tighter of its parameter rtol and the tolerance of fmi2SetupExperiment")
     version = __version__
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=2.0, step_size=1e-3)
 
@@ -43,10 +43,9 @@ class AntiSlipPlant(Fmi2Slave):
         self.u = float(value)
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        # a host's tolerance is the relative tolerance of the internal integration; a value set
-        # for the parameter rtol afterwards (a start value) takes precedence
-        if tolerance is not None:
-            self.plant.set_parameter("rtol", float(tolerance))
+        # a host's tolerance can tighten the internal integration, not loosen it below rtol; one that
+        # is not > 0 is none (OMSimulator passes 0.0 when its system has no tolerance set)
+        self.plant.limit_rtol(tolerance if tolerance is not None and tolerance > 0.0 else None)
 
     def exit_initialization_mode(self):
         self.plant.reset()  # start values and parameters set during initialisation take effect

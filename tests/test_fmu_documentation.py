@@ -48,19 +48,23 @@ def test_the_fmu_reproduces_its_reference_result(built_fmus, tmp_path, model):
         np.testing.assert_allclose(result[name], reference[name], rtol=0, atol=1e-6 * scale, err_msg=name)
 
 
-def test_the_hosts_tolerance_sets_the_plants_integration_tolerance(built_fmus):
+def test_a_hosts_tolerance_tightens_the_plants_integration_and_the_description_says_so(built_fmus):
+    """A host's tolerance looser than rtol (1e-3) leaves the run as without one; a tighter one (1e-10)
+    applies. The parameter rtol keeps its value either way."""
     finals = {}
-    for tolerance in (1e-3, 1e-10):
+    for tolerance in (None, 1e-3, 1e-10):
         with logged_fmu(built_fmus["AntiSlipPlant"]) as fmu:
             fmu.fmu.setupExperiment(tolerance=tolerance, startTime=0.0)
             fmu.fmu.enterInitializationMode()
-            assert fmu.get("rtol") == [tolerance]
+            assert fmu.get("rtol") == [1e-7]
             fmu.fmu.exitInitializationMode()
             for k in range(300):
                 fmu.fmu.doStep(k * 1e-3, 1e-3)
             finals[tolerance] = fmu.get("w")[0]
-    assert finals[1e-3] != finals[1e-10]
-    assert abs(finals[1e-3] - finals[1e-10]) < 1e-2 * abs(finals[1e-10])
+    assert finals[1e-3] == finals[None] != finals[1e-10]
+    assert abs(finals[None] - finals[1e-10]) < 1e-5 * abs(finals[1e-10])
+    description = read_model_description(str(built_fmus["AntiSlipPlant"]))
+    assert "tighter of its parameter rtol and the tolerance of fmi2SetupExperiment" in description.description
 
 
 def test_the_controller_says_why_it_ignores_the_tolerance(built_fmus):

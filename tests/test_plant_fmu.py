@@ -117,6 +117,38 @@ def _run(fmu, n, u=0.3):
     return np.array(values)
 
 
+def _in_process(n, rtol, u=0.3):
+    from antislip_fmu.physics.plant import Plant, PlantParameters
+
+    plant, values = Plant(PlantParameters(rtol=rtol)), []
+    for k in range(n):
+        plant.step(u, 1e-3, k * 1e-3)
+        values.append([plant.w, plant.w_meas, plant.v])
+    return np.array(values)
+
+
+@pytest.mark.parametrize("host_tolerance,rtol,integrated_at", [
+    (None, None, 1e-7),
+    (1e-4, None, 1e-7),  # OMSimulator's default: looser than rtol, so rtol (it set 1e-4 before)
+    (0.0, None, 1e-7),  # OMSimulator's Lua API with no tolerance set: none
+    (1e-9, None, 1e-9),  # a tighter one applies
+    (1e-4, 1e-5, 1e-5),  # rtol set as a start value: the tighter of the two, in either order
+    (1e-6, 1e-5, 1e-6),
+])
+def test_a_host_tolerance_tightens_the_integration_but_never_loosens_it(plant_fmu, host_tolerance, rtol,
+                                                                        integrated_at):
+    """The FMU's w, w_meas, v over 300 steps equal the in-process plant at min(rtol, host tolerance),
+    bit for bit."""
+    with logged_fmu(plant_fmu) as fmu:
+        fmu.fmu.setupExperiment(tolerance=host_tolerance, startTime=0.0)
+        if rtol is not None:
+            fmu.set("rtol", rtol)
+        fmu.fmu.enterInitializationMode()
+        fmu.fmu.exitInitializationMode()
+        np.testing.assert_array_equal(_run(fmu, 300), _in_process(300, integrated_at))
+    assert not np.array_equal(_in_process(300, 1e-7), _in_process(300, 1e-4))  # the test can tell them apart
+
+
 def test_instances_are_independent_and_reset_restores_the_initial_state(plant_fmu):
     unzipdir = extract(str(plant_fmu))
     try:

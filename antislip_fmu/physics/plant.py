@@ -5,7 +5,8 @@ States (SI units):
     ``v`` vehicle speed [m/s], ``theta`` wheel angle [rad], ``x`` travelled distance [m].
 
 The plant integrates its ODE with an adaptive Dormand-Prince 5(4) method inside every call of
-:meth:`Plant.step`, so its accuracy is set by ``rtol`` and not by the caller's step. The wheel's
+:meth:`Plant.step`, so its accuracy is set by ``rtol`` (or a tighter limit, :meth:`Plant.limit_rtol`)
+and not by the caller's step. The wheel's
 Coulomb friction is a hybrid stick/slip model: the integrator stops exactly where the wheel comes
 to rest or breaks away and switches the mode there (see :mod:`.dynamics`).
 
@@ -118,6 +119,7 @@ class Plant:
     def __init__(self, params: PlantParameters | None = None):
         self.params = params if params is not None else PlantParameters()
         validate(self.params, "plant parameter")
+        self.rtol_limit = None  # a tolerance the plant may not integrate looser than (limit_rtol)
         self._refresh()
         self.reset()
 
@@ -135,6 +137,27 @@ class Plant:
         setattr(self.params, name, check_value(name, value, meta[name]["constraint"], "plant parameter"))
         self._refresh()
 
+    def limit_rtol(self, tolerance: float | None) -> None:
+        """Integrate no looser than the relative tolerance ``tolerance`` [-] (a host's; None: no limit).
+
+        From now on the plant integrates at :attr:`integration_rtol` = ``min(params.rtol, tolerance)``,
+        whichever of the two is set first: an outside solver can tighten the integration but not loosen
+        it below the parameter ``rtol`` (which keeps its value).
+
+        Raises:
+            ParameterError: ``tolerance`` is not a positive finite number.
+        """
+        self.rtol_limit = None if tolerance is None else float(
+            check_value("tolerance", tolerance, "positive", "the plant's integration"))
+        self._refresh()
+
+    @property
+    def integration_rtol(self) -> float:
+        """The relative tolerance the plant integrates at: ``params.rtol``, or a tighter
+        :meth:`limit_rtol` [-]."""
+        limit = self.rtol_limit
+        return self.params.rtol if limit is None else min(self.params.rtol, limit)
+
     def _refresh(self) -> None:
         """Recompute the friction law, the right-hand-side factory and the integrator settings."""
         p = self.params
@@ -143,7 +166,8 @@ class Plant:
         self._make_rhs = derivative_factory(p, self._mu_law)
         self._breakaway_margin = lambda y: abs(self._applied_torque(y)) - p.D
         old = getattr(self, "_integrator", None)
-        self._integrator = AdaptiveIntegrator(p.rtol, [p.rtol * s for s in _STATE_SCALE], p.max_substep)
+        rtol = self.integration_rtol
+        self._integrator = AdaptiveIntegrator(rtol, [rtol * s for s in _STATE_SCALE], p.max_substep)
         if old is not None:
             self._integrator.h = min(old.h, p.max_substep)
         if hasattr(self, "_sensor"):
