@@ -9,7 +9,9 @@ component per FMU with
   command ``u_r``) and of every event at ``t_0``;
 
 plus the connections, the units (SI base exponents), a ``DefaultExperiment`` (start and stop time),
-and annotations: the step size for libcosim (``com.opensimulationplatform``) and this project's own
+and annotations: first OMSimulator's (``org.openmodelica``: a fixed-step master at the step size, as
+OMSimulator itself writes it; its executable reads a system only when the first annotation is its
+own), the step size for libcosim (``com.opensimulationplatform``) and this project's own
 (``org.antislip-fmu``) with the scenario, the step size, the algorithm it asked for, and every part
 of the experiment SSP 1.0 cannot express.
 
@@ -18,7 +20,10 @@ that changes surface, or an event after ``t_0`` cannot be written. :func:`export
 writes the system, with each such part listed in :attr:`SspExport.not_expressed` and in the
 annotation, so nobody runs a different experiment unknowingly; the CLI prints them as warnings.
 Nor does SSP 1.0 fix the master algorithm: SSP hosts run their own (Ecos and libcosim step all FMUs
-on the previous outputs, like this project's Jacobi algorithm).
+on the previous outputs, like this project's Jacobi algorithm; OMSimulator feeds each output on to
+the inputs in the order of the connections' dependencies, like the Gauss-Seidel algorithm, plant
+first). OMSimulator's executable does not apply a String parameter of the parameter set
+(docs/hosts.md).
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+OMS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
 #: Name of the parameter set each component binds (Ecos and libcosim select sets by name).
 PARAMETER_SET = "scenario"
 #: Annotation type of this project's own notes in the SSD, and the namespace of their elements.
@@ -103,6 +109,7 @@ def system_structure(name: str, description: str, components: Mapping[str, Mappi
     ET.register_namespace("ssc", SSC)
     ET.register_namespace("ssv", SSV)
     ET.register_namespace("osp", OSP)
+    ET.register_namespace("oms", OMS)
     ET.register_namespace("antislip", NOTES)
     root = ET.Element(f"{{{SSD}}}SystemStructureDescription", version="1.0", name=name,
                       generationTool=f"antislip-fmu {__version__}")
@@ -142,6 +149,11 @@ def system_structure(name: str, description: str, components: Mapping[str, Mappi
         ET.SubElement(links, f"{{{SSD}}}Connection", startElement=source, startConnector=output, endElement=target,
                       endConnector=input_)
     annotations = ET.SubElement(system, f"{{{SSD}}}Annotations")
+    # OMSimulator's master, as it exports it (oms-ma: its fixed-step master of a weakly coupled system)
+    oms = ET.SubElement(ET.SubElement(annotations, f"{{{SSC}}}Annotation", type="org.openmodelica"),
+                        f"{{{OMS}}}Annotations")
+    ET.SubElement(ET.SubElement(oms, f"{{{OMS}}}SimulationInformation"), f"{{{OMS}}}FixedStepMaster",
+                  description="oms-ma", stepSize=repr(float(step_size)))
     osp = ET.SubElement(annotations, f"{{{SSC}}}Annotation", type="com.opensimulationplatform")
     algorithm = ET.SubElement(osp, f"{{{OSP}}}Algorithm")
     ET.SubElement(algorithm, f"{{{OSP}}}FixedStepAlgorithm", baseStepSize=repr(float(step_size)))

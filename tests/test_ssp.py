@@ -18,6 +18,7 @@ SCENARIOS = ROOT / "scenarios"
 SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
 SSV = "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"
 SSC = "{http://ssp-standard.org/SSP1/SystemStructureCommon}"
+OMS = "{https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd}"
 
 
 @pytest.fixture(scope="module")
@@ -50,6 +51,11 @@ def test_every_shipped_scenario_exports_a_schema_valid_archive(fmu_dir, tmp_path
     assert {"A", "V", "rad/s"} <= units
     experiment = document.find(f"{SSD}DefaultExperiment")
     assert float(experiment.get("startTime")) == 0.0 and float(experiment.get("stopTime")) > 0
+    # OMSimulator's executable reads a system only with its own annotation first: a fixed-step master
+    first = document.find(f"{SSD}System/{SSD}Annotations")[0]
+    assert first.get("type") == "org.openmodelica"
+    master = first.find(f"{OMS}Annotations/{OMS}SimulationInformation/{OMS}FixedStepMaster")
+    assert master.get("description") == "oms-ma" and float(master.get("stepSize")) == 1e-3
 
 
 def _bound(document, component: str) -> dict[str, str]:

@@ -11,7 +11,10 @@ output as the host reports it). The hosts:
 * ``libcosim``: libcosim through libcosimpy, from the SSP (:data:`LIBCOSIM_SCRIPT`);
 * ``ecos-cli``: the standalone ``ecos`` program shipped in the ecospy wheel, from a bare
   environment (``env -i PATH=/usr/bin:/bin HOME=...``), from the SSP;
-* ``c``: a C program (:data:`FMU_HOST_SOURCE`) that dlopens one FMU and steps it alone.
+* ``c``: a C program (:data:`FMU_HOST_SOURCE`) that dlopens one FMU and steps it alone;
+* ``omsimulator-api``: OMSimulator's Python API, from the SSP (:data:`OMSIMULATOR_API_SCRIPT`);
+* ``omsimulator``: OMSimulator's executable, from a bare environment, on the SSP alone or through a
+  Lua script that also sets the SSP's String parameters (:func:`omsimulator_lua`).
 
 A host that is not installed raises :class:`HostUnavailable`; one that is installed but fails
 raises :class:`HostFailed` with the end of its output. Each run happens in a child process, so
@@ -28,8 +31,10 @@ import stat
 import subprocess
 import sys
 import time
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from xml.etree import ElementTree as ET
 
 import numpy as np
 
@@ -43,6 +48,11 @@ FMPY_CLOSED_LOOP = HOSTS_DIR / "fmpy_closed_loop.py"
 ECOS_SCRIPT = HOSTS_DIR / "ecos_inprocess.py"
 #: libcosim: ``python libcosim_run.py SYSTEM.ssp STEPS STEP_SIZE OUT.csv``.
 LIBCOSIM_SCRIPT = HOSTS_DIR / "libcosim_run.py"
+#: OMSimulator's Python API: ``python omsimulator_api.py SYSTEM.ssp STEPS STEP_SIZE STOP_TIME OUT.csv TMPDIR``.
+OMSIMULATOR_API_SCRIPT = HOSTS_DIR / "omsimulator_api.py"
+#: OMSimulator built for this machine (``bin/OMSimulator``, ``lib/``): ``shared/tools/omsimulator`` beside
+#: the checkout, unless ``$ANTISLIP_OMSIMULATOR`` names another folder.
+OMSIMULATOR_HOME = PACKAGE_DIR.parent.parent / "shared" / "tools" / "omsimulator"
 #: A minimal C host: ``fmu_host LIBRARY RESOURCE_URI GUID STEPS STEP_SIZE [VR ...]``.
 FMU_HOST_SOURCE = PACKAGE_DIR / "native" / "fmu_host.c"
 #: Environment of a process that inherits nothing from this one (no venv, no PYTHON*, no LD_*).
@@ -72,11 +82,13 @@ class Trajectory:
         data: structured array, ``time`` [s] then :data:`COLUMNS` (``w`` [rad/s], ``v`` [m/s],
             ``slip`` [-], ``i`` [A], ``u`` and ``controller_u`` [V]), one row per communication point.
         wall_time: wall-clock time of the host's process [s] (start-up, loading and the run).
+        log: what the host printed, where a caller needs it (OMSimulator's executable).
     """
 
     host: str
     data: np.ndarray
     wall_time: float
+    log: str = ""
 
 
 def read_trajectory(path: str | os.PathLike) -> np.ndarray:
@@ -210,6 +222,126 @@ def read_ecos_csv(path: str | os.PathLike) -> np.ndarray:
             raise HostFailed(f"ecos-cli: {path} has no column for {', '.join(missing)}")
         rows = [[float(row[index[n]]) for n in ("time", *COLUMNS)] for row in reader]
     return np.array([tuple(r) for r in rows], dtype=[("time", float)] + [(n, float) for n in COLUMNS])
+
+
+def omsimulator_home() -> Path:
+    """The OMSimulator build to use (:data:`OMSIMULATOR_HOME` or ``$ANTISLIP_OMSIMULATOR``).
+
+    Raises:
+        HostUnavailable: it has no ``bin/OMSimulator`` or no ``lib/OMSimulator`` (its Python API).
+    """
+    home = Path(os.environ.get("ANTISLIP_OMSIMULATOR", OMSIMULATOR_HOME))
+    if not ((home / "bin" / "OMSimulator").is_file() and (home / "lib" / "OMSimulator").is_dir()):
+        raise HostUnavailable(f"omsimulator: no OMSimulator build (bin/OMSimulator, lib/OMSimulator) in {home}; "
+                              f"set ANTISLIP_OMSIMULATOR to one")
+    return home
+
+
+def run_omsimulator_api(ssp: str | os.PathLike, steps: int, step_size: float, stop_time: float,
+                        workdir: str | os.PathLike, python: str | os.PathLike = sys.executable) -> Trajectory:
+    """OMSimulator's Python API runs the SSP (:data:`OMSIMULATOR_API_SCRIPT`): ``steps + 2`` rows, the
+    last after its final step to ``stop_time`` [s]."""
+    lib = omsimulator_home() / "lib"
+    _require_module("omsimulator-api", "lxml", python)
+    workdir = Path(workdir)
+    out = workdir / "omsimulator-api.csv"
+    env = {**{k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}, "PYTHONPATH": str(lib)}
+    _done, wall = _run("omsimulator-api", [str(python), str(OMSIMULATOR_API_SCRIPT), str(ssp), str(steps),
+                                           repr(step_size), repr(stop_time), str(out), str(workdir / "temp")], env=env)
+    return Trajectory("omsimulator-api", read_trajectory(out), wall)
+
+
+def ssp_string_parameters(ssp: str | os.PathLike) -> tuple[str, list[tuple[str, str, str]]]:
+    """The system's name and the String values of the SSP's inline parameter sets, as
+    ``(component, parameter, value)``."""
+    with zipfile.ZipFile(ssp) as archive:
+        root = ET.fromstring(archive.read("SystemStructure.ssd"))
+    ssd, ssv = "{http://ssp-standard.org/SSP1/SystemStructureDescription}", \
+        "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"
+    system = root.find(f"{ssd}System")
+    values = [(component.get("name"), parameter.get("name"), string.get("value"))
+              for component in system.iter(f"{ssd}Component")
+              for parameter in component.iter(f"{ssv}Parameter")
+              for string in parameter.findall(f"{ssv}String")]
+    return system.get("name"), values
+
+
+def _lua_string(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+
+
+def omsimulator_lua(ssp: str | os.PathLike, stop_time: float, result_file: str) -> str:
+    """A Lua script for OMSimulator's executable that runs the SSP to ``stop_time`` [s] with its String
+    parameters, which the executable cannot set from an SSP's parameter set: it imports the SSP, sets
+    each with ``oms_setString`` after ``oms_instantiate`` (where the executable passes it to the FMU;
+    set before, it is dropped), then initialises and simulates, writing ``result_file``."""
+    system, strings = ssp_string_parameters(ssp)
+    lines = ["-- runs an SSP with the String values of its parameter set (OMSimulator cannot read them from it)",
+             "local function check(status, call)",
+             "  if status ~= 0 then error(call .. ' failed with status ' .. status) end",
+             "end",
+             f"model = oms_importFile({_lua_string(str(Path(ssp).resolve()))})",
+             "check(oms_setResultFile(model, " + _lua_string(result_file) + "), 'oms_setResultFile')",
+             f"check(oms_setStopTime(model, {float(stop_time)!r}), 'oms_setStopTime')",
+             "check(oms_instantiate(model), 'oms_instantiate')"]
+    for component, name, value in strings:
+        cref = f"{system}.{component}.{name}"
+        lines.append(f"check(oms_setString(model .. {_lua_string('.' + cref)}, {_lua_string(value)}), "
+                     f"{_lua_string('oms_setString ' + cref)})")
+    lines += ["check(oms_initialize(model), 'oms_initialize')", "check(oms_simulate(model), 'oms_simulate')",
+              "check(oms_terminate(model), 'oms_terminate')", "check(oms_delete(model), 'oms_delete')"]
+    return "\n".join(lines) + "\n"
+
+
+def run_omsimulator_cli(ssp: str | os.PathLike, stop_time: float, workdir: str | os.PathLike,
+                        strings: bool = True) -> Trajectory:
+    """OMSimulator's executable runs the SSP to ``stop_time`` [s] from a bare environment
+    (``env -i PATH=/usr/bin:/bin HOME=...``), in ``workdir``: through :func:`omsimulator_lua` (``strings``),
+    or on the SSP alone (``OMSimulator --stopTime=... SYSTEM.ssp``, the FMUs' start values for String
+    parameters). Its result file as a trajectory (:func:`read_omsimulator_csv`), its output as ``log``."""
+    program = omsimulator_home() / "bin" / "OMSimulator"
+    workdir = Path(workdir)
+    home = workdir / "home"
+    home.mkdir(exist_ok=True)
+    result = "omsimulator_res.csv"
+    if strings:
+        script = workdir / "run.lua"
+        script.write_text(omsimulator_lua(ssp, stop_time, result))
+        arguments = [str(script)]
+    else:
+        arguments = [f"--stopTime={float(stop_time)!r}", f"--resultFile={result}", str(Path(ssp).resolve())]
+    done, wall = _run("omsimulator", ["env", "-i", "PATH=/usr/bin:/bin", f"HOME={home}", str(program), *arguments],
+                      env=BARE_ENV, cwd=workdir)
+    return Trajectory("omsimulator", read_omsimulator_csv(workdir / result), wall, done.stdout + done.stderr)
+
+
+def read_omsimulator_csv(path: str | os.PathLike) -> np.ndarray:
+    """OMSimulator's CSV result (values with 12 significant digits) as a trajectory, one row per step.
+
+    It writes a row after initialisation, two after every step (as the step left the values, then
+    after passing the outputs on to the inputs) and one at the stop time; the trajectory holds the
+    first and each step's second row: ``1 + steps`` rows, the last at the stop time.
+
+    Raises:
+        HostFailed: the file lacks a column or does not have that layout.
+    """
+    suffixes = {".plant.w": "w", ".plant.v": "v", ".plant.slip": "slip", ".plant.i": "i", ".plant.u": "u",
+                ".controller.u": "controller_u"}
+    with open(path, newline="") as handle:
+        reader = csv.reader(handle, skipinitialspace=True)
+        header = next(reader)
+        rows = [[float(x) for x in row] for row in reader]
+    index = {"time": header.index("time")} if "time" in header else {}
+    index.update({name: k for k, column in enumerate(header) for suffix, name in suffixes.items()
+                  if column.endswith(suffix)})
+    missing = sorted({"time", *suffixes.values()} - set(index))
+    if missing:
+        raise HostFailed(f"omsimulator: {path} has no column for {', '.join(missing)}")
+    if len(rows) % 2 or any(rows[k][index["time"]] != rows[k - 1][index["time"]] for k in range(2, len(rows) - 1, 2)):
+        raise HostFailed(f"omsimulator: {path} has not one row after initialisation, two per step and one at the end")
+    kept = rows[0:len(rows) - 1:2]
+    return np.array([tuple(row[index[n]] for n in ("time", *COLUMNS)) for row in kept],
+                    dtype=[("time", float)] + [(n, float) for n in COLUMNS])
 
 
 def compile_c_host(dest: str | os.PathLike) -> Path:
