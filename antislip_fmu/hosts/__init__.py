@@ -239,15 +239,17 @@ def omsimulator_home() -> Path:
 
 def run_omsimulator_api(ssp: str | os.PathLike, steps: int, step_size: float, stop_time: float,
                         workdir: str | os.PathLike, python: str | os.PathLike = sys.executable) -> Trajectory:
-    """OMSimulator's Python API runs the SSP (:data:`OMSIMULATOR_API_SCRIPT`): ``steps + 2`` rows, the
-    last after its final step to ``stop_time`` [s]."""
+    """OMSimulator's Python API runs the SSP (:data:`OMSIMULATOR_API_SCRIPT`) in ``workdir`` (where it
+    also writes its default result file, ``model_res.mat``): ``steps + 2`` rows, the last after its
+    final step to ``stop_time`` [s]."""
     lib = omsimulator_home() / "lib"
     _require_module("omsimulator-api", "lxml", python)
     workdir = Path(workdir)
     out = workdir / "omsimulator-api.csv"
     env = {**{k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}, "PYTHONPATH": str(lib)}
     _done, wall = _run("omsimulator-api", [str(python), str(OMSIMULATOR_API_SCRIPT), str(ssp), str(steps),
-                                           repr(step_size), repr(stop_time), str(out), str(workdir / "temp")], env=env)
+                                           repr(step_size), repr(stop_time), str(out), str(workdir / "temp")],
+                      env=env, cwd=workdir)
     return Trajectory("omsimulator-api", read_trajectory(out), wall)
 
 
