@@ -206,10 +206,26 @@ def build_fmu(script: str | os.PathLike, dest_dir: str | os.PathLike, runtime: R
                 fmu.writestr(f"resources/{bundle.package}/{path}", code)
             for name, text in sorted(runtime.licences.items()):
                 fmu.writestr(f"documentation/licenses/{name}", text)
-            for path, data in {**documentation_files(model, script.parent, description),
+            notes = where_it_runs(model, python.version, runtime_dir)
+            for path, data in {**documentation_files(model, script.parent, description, notes),
                                BUILD_RECORD: build_record(python, runtime, runtime_dir)}.items():
                 fmu.writestr(path, data)
     return target
+
+
+def where_it_runs(model: str, version: str, runtime_dir: str) -> str:
+    """The section of the FMU's ``documentation/index.html`` that says where it runs (Markdown)."""
+    libc, libc_version = platform.libc_ver()
+    glibc = f"glibc {libc_version} or newer" if libc == "glibc" else "the build machine's glibc or a newer one"
+    return (f"## Where it runs\n\n"
+            f"Linux x86-64 with {glibc}, with or without Python installed. In a host without Python (a C "
+            f"or C++ importer, OMSimulator, the `ecos` program) `{model}.so` starts the Python "
+            f"{platform.python_version()} the FMU carries in `{runtime_dir}/`, isolated from any Python the "
+            f"machine has (no environment variable, user site or `site-packages` is read). In a Python host "
+            f"(Python 3.10 or newer: FMPy, ecospy, libcosimpy) it shares the host's interpreter and loads no "
+            f"second one. If the runtime cannot start (an older glibc, a damaged file), `fmi2Instantiate` "
+            f"sends the reason to the host's logger and returns NULL. Python {version} and the licences of "
+            f"what the FMU bundles are in `documentation/licenses/`. Windows and macOS are not supported yet.\n")
 
 
 def build_record(python: compiler.PythonRuntime, runtime: RuntimeFiles, runtime_dir: str) -> str:

@@ -80,13 +80,21 @@ def variables_table(model_description: bytes) -> str:
     return f"<table>\n<tr>{head}</tr>\n" + "\n".join(rows) + "\n</table>"
 
 
-def documentation_files(model: str, source_dir: Path, model_description: bytes) -> dict[str, bytes]:
-    """The FMU's ``documentation/`` files (archive path -> content); empty without a readme."""
+def documentation_files(model: str, source_dir: Path, model_description: bytes,
+                        build_notes: str = "") -> dict[str, bytes]:
+    """The FMU's ``documentation/`` files (archive path -> content); empty without a readme.
+
+    Args:
+        model: the model identifier.
+        source_dir: the folder of the readme ``<model>.md`` and the ``<model>_*.csv`` files.
+        model_description: the FMU's ``modelDescription.xml``.
+        build_notes: Markdown the build appends to the readme (where the FMU runs, what it carries).
+    """
     readme = source_dir / f"{model}.md"
     if not readme.is_file():
         return {}
     root = ET.fromstring(model_description)
-    body = markdown_to_html(readme.read_text(encoding="utf-8"))
+    body = markdown_to_html(readme.read_text(encoding="utf-8") + ("\n\n" + build_notes if build_notes else ""))
     page = (f"<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{html.escape(model)}"
             f"</title>\n<style>body{{font-family:sans-serif;max-width:60em;margin:2em auto}}"
             f"table{{border-collapse:collapse}}td,th{{border:1px solid #bbb;padding:2px 6px;text-align:left}}"

@@ -39,15 +39,18 @@ from fmpy.fmi2 import FMU2Slave
 path = sys.argv[1]
 description = read_model_description(path)
 folder = extract(path)
-fmu = FMU2Slave(guid=description.guid, unzipDirectory=folder, instanceName="bench",
-                modelIdentifier=description.coSimulation.modelIdentifier)
+def load():
+    return FMU2Slave(guid=description.guid, unzipDirectory=folder, instanceName="bench",
+                     modelIdentifier=description.coSimulation.modelIdentifier)
+fmu = load()
 fmu.instantiate(); fmu.setupExperiment(startTime=0.0); fmu.enterInitializationMode(); fmu.exitInitializationMode()
-fmu.terminate(); fmu.freeInstance()
+fmu.terminate(); fmu.freeInstance()  # FMPy unloads the library here
+fmu = load()
 start = time.perf_counter()
 fmu.instantiate(); fmu.setupExperiment(startTime=0.0); fmu.enterInitializationMode(); fmu.exitInitializationMode()
 fmu.doStep(0.0, 1e-3)
 print(time.perf_counter() - start)
-fmu.terminate(); fmu.freeInstance(); fmu.freeLibrary()
+fmu.terminate(); fmu.freeInstance()
 """
 
 

@@ -161,9 +161,11 @@ def test_libcosim_runs_the_ssp_like_the_projects_jacobi_run(adaptive_ssp, tmp_pa
     np.testing.assert_allclose(run.data["controller_u"], project_jacobi["controller_u"], rtol=0, atol=RTOL * scale)
 
 
-def test_the_ecos_program_runs_the_ssp_from_a_bare_environment(adaptive_ssp, tmp_path, project_jacobi):
-    """``env -i PATH=/usr/bin:/bin HOME=...``, no LD_PRELOAD: the FMUs start their own Python."""
-    run = _host(lambda: hosts.run_ecos_cli(adaptive_ssp, STEPS, H, tmp_path))
+@pytest.mark.parametrize("hide_python", [False, True], ids=["bare environment", "every Python hidden"])
+def test_the_ecos_program_runs_the_ssp_from_a_bare_environment(adaptive_ssp, tmp_path, project_jacobi, hide_python):
+    """``env -i PATH=/usr/bin:/bin HOME=...``, no LD_PRELOAD: the FMUs start the Python they carry;
+    also with every Python installation of the machine hidden (a private mount namespace)."""
+    run = _host(lambda: hosts.run_ecos_cli(adaptive_ssp, STEPS, H, tmp_path, hide_python=hide_python))
     assert len(run.data) == STEPS + 1
     for name in (*hosts.PLANT_OUTPUTS, "u"):
         np.testing.assert_allclose(run.data[name], project_jacobi[name], rtol=0, atol=ECOS_CLI_ATOL, err_msg=name)

@@ -270,6 +270,27 @@ def test_a_runtime_that_cannot_start_is_an_error_in_the_log_not_a_crash(c_host, 
     assert "[host|3|logStatusError] fmi2Instantiate: " + message in done.stderr, done.stderr
 
 
+def test_the_model_gets_the_instance_name_and_the_resource_folder_the_host_gave(built_fmus, tmp_path):
+    """fmi2Instantiate's instance name and resource location reach the Fmi2Slave as its
+    instance_name and resources (they once arrived swapped)."""
+    import gc
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    path = built_fmus["AntiSlipPlant"]
+    description = read_model_description(str(path))
+    folder = Path(extract(str(path), unzipdir=str(tmp_path / "fmu")))
+    fmu = FMU2Slave(guid=description.guid, unzipDirectory=str(folder), instanceName="named by the host",
+                    modelIdentifier="AntiSlipPlant")
+    fmu.instantiate()
+    try:
+        slaves = [o for o in gc.get_objects() if type(o).__name__ == "AntiSlipPlant" and hasattr(o, "instance_name")]
+        assert [(s.instance_name, Path(s.resources)) for s in slaves] == [("named by the host", folder / "resources")]
+    finally:
+        fmu.freeInstance()
+
+
 def test_the_fmus_declare_only_the_binaries_built_and_tested_here_and_need_no_execution_tool(built_fmus):
     import zipfile
 

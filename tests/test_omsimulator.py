@@ -99,11 +99,14 @@ def test_the_python_api_runs_the_ssp_like_the_projects_gauss_seidel_run(omsimula
     assert abs(run.data["w"][-1] - run.data["w"][-2]) < 1e-9 * np.max(np.abs(reference["w"]))
 
 
-def test_the_executable_runs_the_ssp_from_a_bare_environment(omsimulator, runs, tmp_path):
+@pytest.mark.parametrize("hide_python", [False, True], ids=["bare environment", "every Python hidden"])
+def test_the_executable_runs_the_ssp_from_a_bare_environment(omsimulator, runs, tmp_path, hide_python):
     """``env -i PATH=/usr/bin:/bin HOME=... OMSimulator --stopTime=2 --resultFile=... paper_adaptive.ssp``:
-    the SSP alone (its mode, adaptive, is the controller's start value)."""
+    the SSP alone (its mode, adaptive, is the controller's start value); also with every Python
+    installation of the machine hidden (a private mount namespace): the FMUs start the Python they
+    carry."""
     ssp, reference = runs["paper_adaptive"]
-    run = _host(lambda: hosts.run_omsimulator_cli(ssp, STOP, tmp_path, strings=False))
+    run = _host(lambda: hosts.run_omsimulator_cli(ssp, STOP, tmp_path, strings=False, hide_python=hide_python))
     _assert_ran_to_the_stop_time(run.data, reference, full_precision=False)
     _assert_close(run.data, reference, (*hosts.PLANT_OUTPUTS, "u", "controller_u"), CLI_RTOL, slice(0, STEPS + 1))
 

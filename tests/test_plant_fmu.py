@@ -262,4 +262,6 @@ def test_running_an_fmu_in_process_changes_nothing_a_later_build_sees(plant_fmu,
     run = subprocess.run([sys.executable, str(script), str(plant_fmu), order], capture_output=True, text=True,
                          timeout=300)
     assert run.returncode == 0, run.stderr[-2000:]
-    assert "binaries: ['binaries/linux64/AntiSlipPlant.so']" in run.stdout, run.stdout
+    binaries = "'binaries/linux64/AntiSlipPlant.so', 'binaries/linux64/AntiSlipPlant/layer.so', " \
+               "'binaries/linux64/AntiSlipPlant/runtime.so'"
+    assert f"binaries: [{binaries}, " in run.stdout and "libpython" in run.stdout, run.stdout

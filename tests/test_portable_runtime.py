@@ -9,8 +9,10 @@ is a failure, never a skip.
 
 from __future__ import annotations
 
+import io
 import json
 import os
+import platform
 import re
 import shutil
 import subprocess
@@ -139,6 +141,34 @@ def test_the_plant_and_the_controller_instantiated_at_once_from_two_threads_star
     assert not failures, failures[:3]
 
 
+@pytest.mark.parametrize("copies", ["one library", "four extractions"])
+def test_four_threads_creating_the_same_fmu_at_once_all_succeed(built_fmus, tmp_path, copies):
+    """Four threads at a barrier instantiate, step and free the plant: through one library (the
+    entry's lock) or through four extractions of it, four library copies sharing one private
+    package (the layer's process-wide lock on the Python side). 30 processes."""
+    host = compile_test_host("threads_host", tmp_path)
+    fmus = [ExtractedFMU(built_fmus["AntiSlipPlant"], tmp_path / f"copy{k}") for k in range(4 if copies != "one library" else 1)]
+    fmus = fmus * (4 // len(fmus))
+    command = [str(host), *(str(a) for f in fmus for a in (f.library, f.resource_uri, f.guid))]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        runs = list(pool.map(lambda _: subprocess.run(command, capture_output=True, text=True, env=BARE_ENV,
+                                                      timeout=120), range(30)))
+    failures = [(r.returncode, r.stdout, r.stderr[-1000:]) for r in runs if r.returncode != 0]
+    assert not failures, failures[:3]
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_four_fmpy_threads_creating_the_same_fmu_at_once_all_succeed_with_sequential_results(built_fmus, model):
+    """In a Python host (the shared runtime): four threads, each with its own extraction, create,
+    step and free the FMU at a barrier, 10 rounds; every run succeeds and reads what a sequential
+    run reads."""
+    done = subprocess.run([sys.executable, str(HERE / "hosts" / "fmpy_threads.py"), str(built_fmus[model]), "10"],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    report = json.loads(done.stdout)
+    assert report["failures"] == [] and report["runs"] == 40 and report["identical"], report
+
+
 # ---- what an archive holds --------------------------------------------------------------------------
 
 def _members(fmu: Path):
@@ -148,7 +178,7 @@ def _members(fmu: Path):
             data = archive.read(name)
             yield name, data
             if name.endswith(".zip"):
-                with zipfile.ZipFile(__import__("io").BytesIO(data)) as inner:
+                with zipfile.ZipFile(io.BytesIO(data)) as inner:
                     for inside in inner.namelist():
                         yield f"{name}/{inside}", inner.read(inside)
 
@@ -165,14 +195,17 @@ def test_the_archives_name_no_folder_of_the_build_machine(built_fmus):
                 assert folder.encode() not in data, f"{model}: {name} names {folder}"
 
 
-def test_each_archive_is_at_most_8_mib_and_carries_the_runtime_and_its_licences(built_fmus):
+def test_each_archive_is_at_most_8_mib_carries_the_runtime_and_its_licences_and_says_where_it_runs(built_fmus):
+    version = f"{sys.version_info.major}.{sys.version_info.minor}"
     for model, path in built_fmus.items():
         assert path.stat().st_size <= MAX_ARCHIVE, (model, path.stat().st_size)
         with zipfile.ZipFile(path) as archive:
             names = set(archive.namelist())
-        runtime = f"binaries/linux64/{model}/python{sys.version_info.major}.{sys.version_info.minor}"
-        for member in (f"{runtime}/libpython{sys.version_info.major}.{sys.version_info.minor}.so.1.0",
-                       f"{runtime}/python{sys.version_info.major}{sys.version_info.minor}.zip",
+            page = archive.read("documentation/index.html").decode()
+        runtime = f"binaries/linux64/{model}/python{version}"
+        for member in (f"{runtime}/libpython{version}.so.1.0", f"{runtime}/python{version.replace('.', '')}.zip",
                        f"binaries/linux64/{model}/layer.so", f"binaries/linux64/{model}/runtime.so",
                        "documentation/licenses/CPython.txt", "documentation/licenses/PythonFMU.txt"):
             assert member in names, (model, member)
+        glibc = platform.libc_ver()[1]
+        assert f"Linux x86-64 with glibc {glibc} or newer, with or without Python installed" in page, model

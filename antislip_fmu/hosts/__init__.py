@@ -40,6 +40,7 @@ import numpy as np
 
 from ..errors import AntislipError
 from ..locations import PACKAGE_DIR
+from . import isolation
 
 HOSTS_DIR = Path(__file__).resolve().parent
 #: FMPy-only closed loop: ``python fmpy_closed_loop.py PLANT.fmu CONTROLLER.fmu STEPS [OUT.csv]``.
@@ -118,6 +119,22 @@ def max_relative_difference(data: np.ndarray, reference: np.ndarray, names=PLANT
                for n in names)
 
 
+def bare_command(host: str, command: list[str], home: Path, hide_python: bool = False) -> list[str]:
+    """``command`` to run from an empty environment (``PATH=/usr/bin:/bin`` and ``HOME=home``), and
+    with ``hide_python`` also with every Python installation of this machine hidden
+    (:mod:`antislip_fmu.hosts.isolation`).
+
+    Raises:
+        HostUnavailable: ``hide_python`` where a private mount namespace cannot be made.
+    """
+    if not hide_python:
+        return ["env", "-i", "PATH=/usr/bin:/bin", f"HOME={home}", *command]
+    try:
+        return isolation.without_python(command, home=home)
+    except isolation.NamespaceUnavailable as why:
+        raise HostUnavailable(f"{host}: {why}") from None
+
+
 def _run(host: str, command: list[str], env: dict | None = None, cwd: Path | None = None):
     """Run a host's command; returns (completed process, wall time [s]); raises :class:`HostFailed`."""
     start = time.perf_counter()
@@ -185,8 +202,10 @@ def ecos_program_in_wheel() -> Path:
     return program
 
 
-def run_ecos_cli(ssp: str | os.PathLike, steps: int, step_size: float, workdir: str | os.PathLike) -> Trajectory:
-    """The standalone ``ecos`` program runs the SSP from a bare environment; its CSV as a trajectory.
+def run_ecos_cli(ssp: str | os.PathLike, steps: int, step_size: float, workdir: str | os.PathLike,
+                 hide_python: bool = False) -> Trajectory:
+    """The standalone ``ecos`` program runs the SSP from a bare environment (with ``hide_python``,
+    also with no Python installation visible: :func:`bare_command`); its CSV as a trajectory.
 
     The wheel ships the program without its executable bit, so it is copied into ``workdir`` and
     made executable there. It runs with only ``PATH=/usr/bin:/bin`` and ``HOME`` set (no
@@ -203,9 +222,9 @@ def run_ecos_cli(ssp: str | os.PathLike, steps: int, step_size: float, workdir: 
     home = workdir / "home"
     home.mkdir(exist_ok=True)
     ssp = Path(ssp).resolve()
-    _done, wall = _run("ecos-cli", ["env", "-i", "PATH=/usr/bin:/bin", f"HOME={home}", str(program), "simulate",
-                                    "--path", str(ssp), "--stopTime", repr((steps + 0.5) * step_size), "--stepSize",
-                                    repr(step_size), "--parameterSet", "scenario"], env=BARE_ENV, cwd=workdir)
+    command = [str(program), "simulate", "--path", str(ssp), "--stopTime", repr((steps + 0.5) * step_size),
+               "--stepSize", repr(step_size), "--parameterSet", "scenario"]
+    _done, wall = _run("ecos-cli", bare_command("ecos-cli", command, home, hide_python), env=BARE_ENV, cwd=workdir)
     return Trajectory("ecos-cli", read_ecos_csv(workdir / f"{ssp.stem}.csv"), wall)
 
 
@@ -296,11 +315,12 @@ def omsimulator_lua(ssp: str | os.PathLike, stop_time: float, result_file: str) 
 
 
 def run_omsimulator_cli(ssp: str | os.PathLike, stop_time: float, workdir: str | os.PathLike,
-                        strings: bool = True) -> Trajectory:
+                        strings: bool = True, hide_python: bool = False) -> Trajectory:
     """OMSimulator's executable runs the SSP to ``stop_time`` [s] from a bare environment
     (``env -i PATH=/usr/bin:/bin HOME=...``), in ``workdir``: through :func:`omsimulator_lua` (``strings``),
     or on the SSP alone (``OMSimulator --stopTime=... SYSTEM.ssp``, the FMUs' start values for String
-    parameters). Its result file as a trajectory (:func:`read_omsimulator_csv`), its output as ``log``."""
+    parameters). With ``hide_python``, no Python installation is visible either (:func:`bare_command`).
+    Its result file as a trajectory (:func:`read_omsimulator_csv`), its output as ``log``."""
     program = omsimulator_home() / "bin" / "OMSimulator"
     workdir = Path(workdir)
     home = workdir / "home"
@@ -312,7 +332,7 @@ def run_omsimulator_cli(ssp: str | os.PathLike, stop_time: float, workdir: str |
         arguments = [str(script)]
     else:
         arguments = [f"--stopTime={float(stop_time)!r}", f"--resultFile={result}", str(Path(ssp).resolve())]
-    done, wall = _run("omsimulator", ["env", "-i", "PATH=/usr/bin:/bin", f"HOME={home}", str(program), *arguments],
+    done, wall = _run("omsimulator", bare_command("omsimulator", [str(program), *arguments], home, hide_python),
                       env=BARE_ENV, cwd=workdir)
     return Trajectory("omsimulator", read_omsimulator_csv(workdir / result), wall, done.stdout + done.stderr)
 

@@ -18,7 +18,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from . import HostUnavailable
+from ..errors import AntislipError
 
 #: Prefixes shared with the rest of the system: only their Python parts are covered, never the whole.
 SYSTEM_PREFIXES = ("/", "/usr", "/usr/local")
@@ -43,7 +43,7 @@ exec env -i PATH=/usr/bin:/bin "$@"
 '''
 
 
-class NamespaceUnavailable(HostUnavailable):
+class NamespaceUnavailable(AntislipError):
     """A private mount namespace cannot be made here (not root, or no ``unshare``)."""
 
 

@@ -9,7 +9,8 @@
  *     second libpython is loaded;
  *   - bundled runtime: no interpreter runs: runtime.so starts the one the FMU carries
  *     (<model>/pythonX.Y/), isolated from any Python the machine may have.
- * The layer stays loaded while an instance of this FMU exists and is unloaded with the last one.
+ * The layer stays loaded while an instance of this FMU exists (or is being created) and is unloaded
+ * with the last one.
  * Errors of this stage (a runtime that cannot start, a layer that cannot load) reach the host's
  * logger and make fmi2Instantiate return NULL.
  */
@@ -156,20 +157,27 @@ static int load_layer(char *error, size_t size) {
     return 0;
 }
 
-static void unload_layer(void) {
-    if (layer.library) dlclose(layer.library);
-    memset(&layer, 0, sizeof layer);
+/* One instance fewer; the layer is unloaded with the last one. */
+static void release_layer(void) {
+    pthread_mutex_lock(&entry_lock);
+    if (live_instances > 0 && --live_instances == 0 && layer.library) {
+        dlclose(layer.library);
+        memset(&layer, 0, sizeof layer);
+    }
+    pthread_mutex_unlock(&entry_lock);
 }
 
 FMI2_Export const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 
 FMI2_Export const char *fmi2GetVersion(void) { return fmi2Version; }
 
+/* The layer is loaded and counted under entry_lock, but called outside it: a layer call takes
+ * Python's GIL, and a host that holds the GIL while it calls an FMU must never wait here for a
+ * thread that waits for the GIL. */
 FMI2_Export fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
                                           const fmi2CallbackFunctions *functions, fmi2Boolean visible,
                                           fmi2Boolean logging_on) {
     char error[MESSAGE_SIZE], message[MESSAGE_SIZE + 64];
-    fmi2Component instance = NULL;
     pthread_mutex_lock(&entry_lock);
     if (!layer.library) {
         if (!*own_dir) snprintf(error, sizeof error, "cannot find the folder of the FMU's library");
@@ -180,21 +188,18 @@ FMI2_Export fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2St
             return NULL;
         }
     }
-    instance = layer.fmi2Instantiate(name, type, guid, resources, functions, visible, logging_on);
-    if (instance) live_instances++;
-    else if (live_instances == 0) unload_layer();
+    live_instances++; /* counted before the call, so no other thread unloads the layer during it */
+    fmi2InstantiateTYPE *instantiate = layer.fmi2Instantiate;
     pthread_mutex_unlock(&entry_lock);
+    fmi2Component instance = instantiate(name, type, guid, resources, functions, visible, logging_on);
+    if (!instance) release_layer();
     return instance;
 }
 
 FMI2_Export void fmi2FreeInstance(fmi2Component c) {
-    if (!c) return;
-    pthread_mutex_lock(&entry_lock);
-    if (layer.library) {
-        layer.fmi2FreeInstance(c);
-        if (live_instances > 0 && --live_instances == 0) unload_layer();
-    }
-    pthread_mutex_unlock(&entry_lock);
+    if (!c || !layer.fmi2FreeInstance) return;
+    layer.fmi2FreeInstance(c);
+    release_layer();
 }
 
 /* Every other call goes to the layer as it is; without a layer no instance exists, so it is an error. */

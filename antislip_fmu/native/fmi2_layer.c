@@ -317,6 +317,51 @@ static void clear_cache(RefCache *cache) {
     cache->count = 0;
 }
 
+/* ---- one lock for the Python side of every FMU ------------------------------------------------ */
+
+/* Name of the lock in the sys module's namespace, where every copy of this layer (one per FMU
+ * library in the process) finds the same one. */
+#define LOCK_NAME "_antislip_fmu_lock"
+
+/* Take the process-wide re-entrant lock (a _thread.RLock) held while a private package is looked
+ * up, loaded or dropped and while a model instance is created or released, so that another thread
+ * sees a package only when it is fully loaded and none removes it while an instance or import uses
+ * it. Created once: dict.setdefault is atomic under the GIL. Acquiring releases the GIL while it
+ * waits. GIL held. Returns the lock (give it back with give_lock), NULL with an exception. */
+static PyObject *take_lock(void) {
+    PyObject *sys = PyImport_ImportModule("sys");
+    PyObject *names = sys ? PyModule_GetDict(sys) : NULL; /* borrowed */
+    PyObject *lock = names ? PyDict_GetItemString(names, LOCK_NAME) : NULL; /* borrowed */
+    if (lock) Py_IncRef(lock);
+    else if (names) {
+        PyObject *thread = PyImport_ImportModule("_thread");
+        PyObject *fresh = thread ? PyObject_CallMethod(thread, "RLock", NULL) : NULL;
+        lock = fresh ? PyObject_CallMethod(names, "setdefault", "sO", LOCK_NAME, fresh) : NULL;
+        Py_DecRef(fresh);
+        Py_DecRef(thread);
+    }
+    Py_DecRef(sys);
+    PyObject *taken = lock ? PyObject_CallMethod(lock, "acquire", NULL) : NULL;
+    if (!taken) {
+        Py_DecRef(lock);
+        return NULL;
+    }
+    Py_DecRef(taken);
+    return lock;
+}
+
+/* Give back a lock taken with take_lock; a pending exception stays pending. GIL held. */
+static void give_lock(PyObject *lock) {
+    if (!lock) return;
+    PyObject *type, *value, *trace;
+    PyErr_Fetch(&type, &value, &trace);
+    PyObject *done = PyObject_CallMethod(lock, "release", NULL);
+    if (!done) PyErr_Clear();
+    Py_DecRef(done);
+    Py_DecRef(lock);
+    PyErr_Restore(type, value, trace);
+}
+
 /* Load the private package from resources/<package>, or share the copy already loaded (same build:
  * same code). Returns a new reference, NULL with an exception. */
 static PyObject *load_package(const char *resources) {
@@ -407,8 +452,8 @@ static void release_python(Instance *c) {
  * Returns 0, or -1 with an exception pending. */
 static int create_slave(Instance *c) {
     PyObject *resources = PyUnicode_DecodeFSDefault(c->resources);
-    PyObject *created = resources ? PyObject_CallMethod(c->package, "instantiate", "ssOsi", ANTISLIP_MODULE,
-                                                        ANTISLIP_MODEL_IDENTIFIER, resources, c->name, c->visible)
+    PyObject *created = resources ? PyObject_CallMethod(c->package, "instantiate", "sssOi", ANTISLIP_MODULE,
+                                                        ANTISLIP_MODEL_IDENTIFIER, c->name, resources, c->visible)
                                   : NULL;
     Py_DecRef(resources);
     if (!created) return -1;
@@ -567,13 +612,16 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         goto fail;
     }
     PyGILState_STATE gil = PyGILState_Ensure();
-    int ok = (c->package = load_package(c->resources)) != NULL && create_slave(c) == 0;
+    PyObject *lock = take_lock();
+    int ok = lock && (c->package = load_package(c->resources)) != NULL && create_slave(c) == 0;
     if (ok) forward_model_log(c);
     else {
         python_failure(c, "fmi2Instantiate");
         release_python(c);
         Py_DecRef(c->package);
+        c->package = NULL;
     }
+    give_lock(lock);
     PyGILState_Release(gil);
     if (ok) return c;
 fail:
@@ -586,8 +634,11 @@ void fmi2FreeInstance(fmi2Component component) {
     if (!c) return;
     if (Py_IsInitialized()) { /* otherwise the host finalised Python: its objects are gone with it */
         PyGILState_STATE gil = PyGILState_Ensure();
+        PyObject *lock = take_lock();
+        if (!lock) PyErr_Clear(); /* released all the same: nothing else may hold the instance now */
         release_python(c);
         Py_DecRef(c->package);
+        give_lock(lock);
         PyGILState_Release(gil);
     }
     free_instance(c);
@@ -724,9 +775,14 @@ fmi2Status fmi2Reset(fmi2Component component) {
     if (!c || !allowed(c, "fmi2Reset", ~IN(S_FATAL))) return fmi2Error;
     /* a new model instance: parameters back to their start values, as after fmi2Instantiate */
     PyGILState_STATE gil = PyGILState_Ensure();
-    release_python(c);
+    PyObject *lock = take_lock();
+    int created = lock != NULL;
+    if (created) {
+        release_python(c);
+        created = create_slave(c) == 0;
+    }
     fmi2Status status = fmi2OK;
-    if (create_slave(c) != 0) {
+    if (!created) {
         status = python_failure(c, "fmi2Reset");
         c->state = S_FATAL; /* no model instance left */
     } else {
@@ -734,6 +790,7 @@ fmi2Status fmi2Reset(fmi2Component component) {
         c->time = 0.0;
         c->terminate_requested = 0;
     }
+    give_lock(lock);
     PyGILState_Release(gil);
     return status == fmi2OK ? fmi2OK : fmi2Fatal;
 }
