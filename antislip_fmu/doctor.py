@@ -80,31 +80,48 @@ def check_runtime(model: str, fmu: Path) -> Check:
                  f"Python host: the host's own interpreter (3.10 or newer); archive {_mib(fmu.stat().st_size)}")
 
 
-def check_without_python(model: str, fmu: Path, program: Path, workdir: Path) -> Check:
-    """Whether the FMU starts and steps in a C host with no Python visible (see the module docstring)."""
+def _step_alone(program: Path, model: str, fmu: Path, folder: Path, hide_python: bool = False) -> tuple[str, float]:
+    """The C host steps one FMU alone (:data:`CHECK_STEPS` steps) from a bare environment, and with
+    ``hide_python`` with every Python installation hidden; returns its first output's name and final value.
+
+    Raises:
+        HostUnavailable: ``hide_python`` where Python cannot be hidden.
+        HostFailed: the C host failed (its output in the message).
+    """
     from fmpy import extract, read_model_description
 
-    from .hosts import isolation
     from .native.compiler import PLATFORM
 
     description = read_model_description(str(fmu))
-    folder = Path(extract(str(fmu), unzipdir=str(workdir / f"bare_{model}")))
+    unpacked = Path(extract(str(fmu), unzipdir=str(folder)))
     vr = {v.name: v.valueReference for v in description.modelVariables}
     output = "w" if model == "AntiSlipPlant" else "u"
-    command = hosts.c_host_command(program, folder / "binaries" / PLATFORM / f"{model}.so",
-                                   (folder / "resources").as_uri(), description.guid, CHECK_STEPS, H, [vr[output]])
-    try:
-        command, where = isolation.without_python(command), "with every Python installation of this machine hidden"
-    except isolation.NamespaceUnavailable as why:
-        where = f"from env -i, Python not hidden ({why})"
-    start = time.perf_counter()
+    command = hosts.c_host_command(program, unpacked / "binaries" / PLATFORM / f"{model}.so",
+                                   (unpacked / "resources").as_uri(), description.guid, CHECK_STEPS, H, [vr[output]])
+    if hide_python:
+        command = hosts.bare_command("c", command, folder, hide_python=True)
     done = subprocess.run(command, capture_output=True, text=True, env=hosts.BARE_ENV, timeout=hosts.TIMEOUT)
-    wall = time.perf_counter() - start
     values = hosts.parse_c_host_output(done.stdout)
-    subject = f"{model}: no Python visible"
     if done.returncode != 0 or vr[output] not in values:
-        return Check(subject, FAILED, f"the C host failed {where}: " + " ".join(done.stderr.split())[-400:])
-    return Check(subject, OK, f"{CHECK_STEPS} steps in {wall:.2f} s {where}: {output} = {values[vr[output]]:.6g}")
+        raise hosts.HostFailed(f"c: {model}: exit code {done.returncode}: " + " ".join(done.stderr.split())[-1000:])
+    return output, values[vr[output]]
+
+
+def check_without_python(model: str, fmu: Path, program: Path, workdir: Path) -> Check:
+    """Whether the FMU starts and steps in a C host with no Python visible (see the module docstring)."""
+    subject, folder = f"{model}: no Python visible", workdir / f"bare_{model}"
+    where = "with every Python installation of this machine hidden"
+    start = time.perf_counter()
+    try:
+        try:
+            output, value = _step_alone(program, model, fmu, folder, hide_python=True)
+        except hosts.HostUnavailable as why:
+            where = f"from env -i, Python not hidden ({why})"
+            output, value = _step_alone(program, model, fmu, folder)
+    except hosts.HostFailed as failure:
+        return Check(subject, FAILED, f"the C host failed {where}: {str(failure)[-400:]}")
+    return Check(subject, OK, f"{CHECK_STEPS} steps in {time.perf_counter() - start:.2f} s {where}: "
+                              f"{output} = {value:.6g}")
 
 
 def _host_check(name: str, run: Callable[[], str]) -> Check:
@@ -125,24 +142,9 @@ def _finite(trajectory: hosts.Trajectory) -> str:
 
 
 def _c_host(fmus: dict[str, Path], workdir: Path) -> str:
-    from fmpy import extract, read_model_description
-
-    from .native.compiler import PLATFORM
-
     program = hosts.compile_c_host(workdir)
-    finals = []
-    for model, fmu in fmus.items():
-        description = read_model_description(str(fmu))
-        folder = Path(extract(str(fmu), unzipdir=str(workdir / f"c_{model}")))
-        vr = {v.name: v.valueReference for v in description.modelVariables}
-        output = "w" if model == "AntiSlipPlant" else "u"
-        command = hosts.c_host_command(program, folder / "binaries" / PLATFORM / f"{model}.so",
-                                       (folder / "resources").as_uri(), description.guid, CHECK_STEPS, H, [vr[output]])
-        done = subprocess.run(command, capture_output=True, text=True, env=hosts.BARE_ENV, timeout=hosts.TIMEOUT)
-        values = hosts.parse_c_host_output(done.stdout)
-        if done.returncode != 0 or vr[output] not in values:
-            raise hosts.HostFailed(f"c: {model}: exit code {done.returncode}: {done.stderr[-1000:]}")
-        finals.append(f"{model}.{output} = {values[vr[output]]:.6g}")
+    finals = [f"{model}.%s = %.6g" % _step_alone(program, model, fmu, workdir / f"c_{model}")
+              for model, fmu in fmus.items()]
     return f"dlopen, {CHECK_STEPS} steps of each FMU alone from env -i PATH=/usr/bin:/bin: " + ", ".join(finals)
 
 

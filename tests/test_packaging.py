@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -14,10 +15,20 @@ from processes import ROOT
 
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory) -> dict:
-    """The wheel of this checkout installed into a folder of its own, and a working folder elsewhere."""
+    """The wheel of this checkout installed into a folder of its own, and a working folder elsewhere.
+
+    The wheel is built from a copy of the checkout's files (those git tracks or would track), so the
+    build's own folders (``build/``, ``*.egg-info``) are made in the temporary folder, not here."""
     work = tmp_path_factory.mktemp("wheel")
+    listed = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=ROOT,
+                            check=True, capture_output=True, text=True).stdout.split("\0")
+    source = work / "source"
+    for name in filter(None, listed):
+        if (ROOT / name).is_file():
+            (source / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / name, source / name)
     subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w",
-                    str(work / "dist"), str(ROOT)], check=True, capture_output=True, text=True)
+                    str(work / "dist"), str(source)], check=True, capture_output=True, text=True)
     (wheel,) = (work / "dist").glob("antislip_fmu-*.whl")
     site = work / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(site), str(wheel)],

@@ -127,18 +127,24 @@ def test_three_hundred_cycles_in_one_c_process_keep_memory_descriptors_and_tempo
     assert list(scratch.iterdir()) == []
 
 
-def test_the_plant_and_the_controller_instantiated_at_once_from_two_threads_start_one_runtime(built_fmus, tmp_path):
-    """Two threads wait at a barrier, then each instantiates one FMU (each FMU carries its own copy
-    of the runtime): the first start takes the process-wide lock, the second finds the running
-    interpreter. 30 processes, every one succeeds."""
-    host = compile_test_host("threads_host", tmp_path)
-    fmus = [ExtractedFMU(built_fmus[model], tmp_path / model) for model in MODELS]
+def _threads_host_succeeds_30_times(fmus: list[ExtractedFMU], work: Path) -> None:
+    """``tests/native/threads_host.c`` runs one thread per FMU in the list, 30 processes (two at a
+    time); every thread of every process must succeed."""
+    host = compile_test_host("threads_host", work)
     command = [str(host), *(str(a) for f in fmus for a in (f.library, f.resource_uri, f.guid))]
     with ThreadPoolExecutor(max_workers=2) as pool:
         runs = list(pool.map(lambda _: subprocess.run(command, capture_output=True, text=True, env=BARE_ENV,
                                                       timeout=120), range(30)))
     failures = [(r.returncode, r.stdout, r.stderr[-1000:]) for r in runs if r.returncode != 0]
     assert not failures, failures[:3]
+
+
+def test_the_plant_and_the_controller_instantiated_at_once_from_two_threads_start_one_runtime(built_fmus, tmp_path):
+    """Two threads wait at a barrier, then each instantiates one FMU (each FMU carries its own copy
+    of the runtime): the first start takes the process-wide lock, the second finds the running
+    interpreter. 30 processes, every one succeeds."""
+    _threads_host_succeeds_30_times([ExtractedFMU(built_fmus[model], tmp_path / model) for model in MODELS],
+                                    tmp_path)
 
 
 @pytest.mark.parametrize("copies", ["one library", "four extractions"])
@@ -146,15 +152,9 @@ def test_four_threads_creating_the_same_fmu_at_once_all_succeed(built_fmus, tmp_
     """Four threads at a barrier instantiate, step and free the plant: through one library (the
     entry's lock) or through four extractions of it, four library copies sharing one private
     package (the layer's process-wide lock on the Python side). 30 processes."""
-    host = compile_test_host("threads_host", tmp_path)
-    fmus = [ExtractedFMU(built_fmus["AntiSlipPlant"], tmp_path / f"copy{k}") for k in range(4 if copies != "one library" else 1)]
-    fmus = fmus * (4 // len(fmus))
-    command = [str(host), *(str(a) for f in fmus for a in (f.library, f.resource_uri, f.guid))]
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        runs = list(pool.map(lambda _: subprocess.run(command, capture_output=True, text=True, env=BARE_ENV,
-                                                      timeout=120), range(30)))
-    failures = [(r.returncode, r.stdout, r.stderr[-1000:]) for r in runs if r.returncode != 0]
-    assert not failures, failures[:3]
+    fmus = [ExtractedFMU(built_fmus["AntiSlipPlant"], tmp_path / f"copy{k}")
+            for k in range(1 if copies == "one library" else 4)]
+    _threads_host_succeeds_30_times(fmus * (4 // len(fmus)), tmp_path)
 
 
 @pytest.mark.parametrize("model", MODELS)
