@@ -84,6 +84,19 @@ def test_each_fmu_steps_with_every_python_hidden_as_with_python_visible(c_host, 
     assert _c_host_values(c_host, fmu, 500, OUTPUTS[model], wrap=hidden) == visible
 
 
+def test_an_fmu_unpacked_under_a_path_with_spaces_accents_percent_and_hash_starts_its_runtime(c_host, built_fmus,
+                                                                                              tmp_path):
+    """Relocatable: the bundled runtime starts from wherever the FMU is unpacked, here under
+    ``dir é % # and spaces`` (the resource URI percent-encoded), with every Python hidden."""
+    odd = tmp_path / "dir é % # and spaces"
+    odd.mkdir()
+    fmu = ExtractedFMU(built_fmus["AntiSlipPlant"], odd / "fmu")
+    assert "%25" in fmu.resource_uri and "%23" in fmu.resource_uri
+    plain = ExtractedFMU(built_fmus["AntiSlipPlant"], tmp_path / "plain")
+    names = OUTPUTS["AntiSlipPlant"]
+    assert _c_host_values(c_host, fmu, 100, names, wrap=hidden) == _c_host_values(c_host, plain, 100, names)
+
+
 # ---- memory, descriptors, threads ---------------------------------------------------------------
 
 @pytest.mark.parametrize("model", MODELS)
