@@ -23,7 +23,9 @@
   whose exception handler already releases the slave's Python objects that ``fmi2FreeInstance``
   would release again (a later segmentation fault in the garbage collector).
 
-:func:`extract_fmus` extracts each distinct ``.fmu`` file once into one temporary folder per run.
+:func:`extract_fmus` extracts each distinct ``.fmu`` file once into one temporary folder per run,
+through :func:`antislip_fmu.cosim.archives.extract` (member names, links, sizes and checksums
+checked).
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ from fmpy.fmi2 import (
 )
 
 from ..errors import ConfigurationError, SimulationError
+from .archives import extract
 from .variables import BOOLEAN, INTEGER, REAL, STRING, kind_of
 
 __all__ = ["FmuInstance", "extract_fmus", "STATUS_NAMES", "CTYPES"]
@@ -105,6 +108,10 @@ def extract_fmus(paths: Iterable[str]) -> tuple[str, dict[str, str]]:
     Returns:
         ``(root, unzipdirs)``: the temporary folder (remove it with :func:`shutil.rmtree` when
         done) and the extraction folder of each path.
+
+    Raises:
+        ConfigurationError: an archive that is not allowed or has a corrupt member (nothing is
+            left behind).
     """
     root = tempfile.mkdtemp(prefix="antislip_cosim_")
     unzipdirs: dict[str, str] = {}
@@ -113,7 +120,7 @@ def extract_fmus(paths: Iterable[str]) -> tuple[str, dict[str, str]]:
             if path in unzipdirs:
                 continue
             target = os.path.join(root, f"{len(unzipdirs)}_{os.path.splitext(os.path.basename(path))[0]}")
-            unzipdirs[path] = str(fmpy.extract(path, unzipdir=target))
+            unzipdirs[path] = str(extract(path, target))
     except BaseException:
         shutil.rmtree(root, ignore_errors=True)
         raise
@@ -140,7 +147,7 @@ class FmuInstance:
         """Load the FMU's shared library from ``unzipdir`` (no instance is created yet).
 
         Raises:
-            ConfigurationError: the FMU has no binary for this platform.
+            ConfigurationError: the FMU has no binary for this platform, or the loader refuses it.
         """
         self.name = name
         self.model_description = model_description
@@ -159,12 +166,15 @@ class FmuInstance:
                 f"FMU instance '{name}': no binary for platform '{fmpy.platform}' "
                 f"(the FMU has: {', '.join(available) or 'no binaries'})"
             )
-        self.fmu = FMU2Slave(
-            guid=model_description.guid,
-            unzipDirectory=unzipdir,
-            modelIdentifier=model_description.coSimulation.modelIdentifier,
-            instanceName=name,
-        )
+        try:
+            self.fmu = FMU2Slave(
+                guid=model_description.guid,
+                unzipDirectory=unzipdir,
+                modelIdentifier=model_description.coSimulation.modelIdentifier,
+                instanceName=name,
+            )
+        except Exception as exc:  # fmpy raises a plain Exception when the loader refuses the library
+            raise ConfigurationError(f"FMU instance '{name}': its binary cannot be loaded: {exc}") from None
         self.state = "loaded"
         dll = self.fmu.dll
         self.get_functions = {kind: self._raw(dll, fname, kind) for kind, fname in _GETTERS.items()}

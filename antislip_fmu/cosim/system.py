@@ -27,6 +27,7 @@ from typing import Any, Mapping
 import fmpy
 
 from ..errors import ConfigurationError, closest_name
+from .archives import check_archive
 from .references import INSTANCE_NAME, parse_reference
 from .variables import STRING, can_set_before_initialization, coerce_value, kind_of
 
@@ -105,8 +106,9 @@ class System:
                 is checked against the variable's type in the modelDescription.
 
         Raises:
-            ConfigurationError: duplicate or invalid name, unreadable file, not an FMI 2.0
-                Co-Simulation FMU, unknown parameter or value of the wrong type.
+            ConfigurationError: duplicate or invalid name, unreadable file, an archive that is not
+                allowed (see :mod:`antislip_fmu.cosim.archives`), not an FMI 2.0 Co-Simulation FMU,
+                unknown parameter or value of the wrong type.
         """
         if not isinstance(name, str) or not INSTANCE_NAME.match(name):
             raise ConfigurationError(
@@ -119,6 +121,10 @@ class System:
         abspath = os.path.abspath(os.fspath(path))
         if not os.path.isfile(abspath):
             raise ConfigurationError(f"FMU instance '{name}': file not found: {abspath}")
+        try:
+            check_archive(abspath)
+        except ConfigurationError as exc:
+            raise ConfigurationError(f"FMU instance '{name}': {exc}") from None
         try:
             md = fmpy.read_model_description(abspath)
         except Exception as exc:  # fmpy raises plain Exceptions for broken files

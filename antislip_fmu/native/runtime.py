@@ -154,15 +154,15 @@ def traced_modules(bundles: list[tuple[Path, str, str, str]]) -> list[str]:
             model class).
 
     Raises:
-        BuildError: the models failed in the isolated interpreter (a module outside the standard
-            library and the bundle, for instance); the interpreter's output is in the message.
+        BuildError: the models failed in the isolated interpreter (an import from outside the
+            standard library and the bundle, or any other exception); its output is in the message.
     """
     argument = json.dumps([[str(folder), package, module, model] for folder, package, module, model in bundles])
     done = subprocess.run([sys.executable, "-I", "-S", "-c", TRACE_SCRIPT, argument], capture_output=True,
                           text=True, cwd=tempfile.gettempdir())
     if done.returncode != 0:
-        raise BuildError("the models cannot run on the standard library alone, which is all an FMU carries:\n"
-                         + done.stderr[-3000:])
+        raise BuildError("running the models in an isolated interpreter (the standard library only, as inside "
+                         "an FMU) failed:\n" + done.stderr[-3000:])
     return json.loads(done.stdout.splitlines()[-1])
 
 
