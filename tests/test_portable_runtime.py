@@ -140,14 +140,23 @@ def test_three_hundred_cycles_in_one_c_process_keep_memory_descriptors_and_tempo
     assert list(scratch.iterdir()) == []
 
 
-def _threads_host_succeeds_30_times(fmus: list[ExtractedFMU], work: Path) -> None:
-    """``tests/native/threads_host.c`` runs one thread per FMU in the list, 30 processes (two at a
-    time); every thread of every process must succeed."""
+#: Processes of each thread battery.
+REPETITIONS = 50
+
+
+def _threads_command(fmus: list[ExtractedFMU], work: Path, cycles: int = 1) -> list[str]:
+    """The command of ``tests/native/threads_host.c``: one thread per FMU in the list."""
     host = compile_test_host("threads_host", work)
-    command = [str(host), *(str(a) for f in fmus for a in (f.library, f.resource_uri, f.guid))]
+    return [str(host), "-n", str(cycles), *(str(a) for f in fmus for a in (f.library, f.resource_uri, f.guid))]
+
+
+def _threads_host_succeeds(fmus: list[ExtractedFMU], work: Path, cycles: int = 1) -> None:
+    """``tests/native/threads_host.c`` runs one thread per FMU in the list, :data:`REPETITIONS`
+    processes (two at a time); every thread of every process must succeed."""
+    command = _threads_command(fmus, work, cycles)
     with ThreadPoolExecutor(max_workers=2) as pool:
         runs = list(pool.map(lambda _: subprocess.run(command, capture_output=True, text=True, env=BARE_ENV,
-                                                      timeout=120), range(30)))
+                                                      timeout=120), range(REPETITIONS)))
     failures = [(r.returncode, r.stdout, r.stderr[-1000:]) for r in runs if r.returncode != 0]
     assert not failures, failures[:3]
 
@@ -155,8 +164,8 @@ def _threads_host_succeeds_30_times(fmus: list[ExtractedFMU], work: Path) -> Non
 def test_the_plant_and_the_controller_instantiated_at_once_from_two_threads_start_one_runtime(built_fmus, tmp_path):
     """Two threads wait at a barrier, then each instantiates one FMU (each FMU carries its own copy
     of the runtime): the first start takes the process-wide lock, the second finds the running
-    interpreter. 30 processes, every one succeeds."""
-    _threads_host_succeeds_30_times([ExtractedFMU(built_fmus[model], tmp_path / model) for model in MODELS],
+    interpreter. 50 processes, every one succeeds."""
+    _threads_host_succeeds([ExtractedFMU(built_fmus[model], tmp_path / model) for model in MODELS],
                                     tmp_path)
 
 
@@ -164,10 +173,33 @@ def test_the_plant_and_the_controller_instantiated_at_once_from_two_threads_star
 def test_four_threads_creating_the_same_fmu_at_once_all_succeed(built_fmus, tmp_path, copies):
     """Four threads at a barrier instantiate, step and free the plant: through one library (the
     entry's lock) or through four extractions of it, four library copies sharing one private
-    package (the layer's process-wide lock on the Python side). 30 processes."""
+    package (the layer's process-wide lock on the Python side). 50 processes."""
     fmus = [ExtractedFMU(built_fmus["AntiSlipPlant"], tmp_path / f"copy{k}")
             for k in range(1 if copies == "one library" else 4)]
-    _threads_host_succeeds_30_times(fmus * (4 // len(fmus)), tmp_path)
+    _threads_host_succeeds(fmus * (4 // len(fmus)), tmp_path)
+
+
+def test_four_threads_creating_and_freeing_in_a_loop_all_succeed(built_fmus, tmp_path):
+    """Four threads, two on the plant and two on the controller (each its own extraction), each
+    create, step and free their FMU 10 times: instances come and go while others start, so the
+    layers are loaded, shared and unloaded under way. 50 processes."""
+    fmus = [ExtractedFMU(built_fmus[model], tmp_path / f"{model}{k}") for model in MODELS for k in range(2)]
+    _threads_host_succeeds(fmus, tmp_path, cycles=10)
+
+
+def test_the_thread_battery_under_valgrind_has_no_invalid_access(built_fmus, tmp_path):
+    """The plant and the controller from two threads at once, twice each, under memcheck."""
+    valgrind = shutil.which("valgrind")
+    require(valgrind is not None, "valgrind is not installed (apt-get install valgrind)")
+    fmus = [ExtractedFMU(built_fmus[model], tmp_path / model) for model in MODELS]
+    log = tmp_path / "memcheck.log"
+    done = subprocess.run([valgrind, "--tool=memcheck", f"--suppressions={HERE / 'native' / 'valgrind.supp'}",
+                           f"--log-file={log}", *_threads_command(fmus, tmp_path, cycles=2)],
+                          capture_output=True, text=True, env=BARE_ENV, timeout=600)
+    report = log.read_text()
+    assert done.returncode == 0 and "ok 2" in done.stdout, done.stdout + done.stderr[-3000:]
+    for kind in ("Invalid read", "Invalid write", "Invalid free", "Mismatched free", "Process terminating"):
+        assert kind not in report, report[report.find(kind) - 200:report.find(kind) + 3000]
 
 
 @pytest.mark.parametrize("model", MODELS)
