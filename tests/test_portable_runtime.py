@@ -214,6 +214,19 @@ def test_four_fmpy_threads_creating_the_same_fmu_at_once_all_succeed_with_sequen
     assert report["failures"] == [] and report["runs"] == 40 and report["identical"], report
 
 
+def test_closed_loops_in_four_fmpy_threads_give_the_sequential_result(built_fmus):
+    """Four threads each couple a plant and a controller of their own (FMPy, 200 steps), 5 rounds:
+    every loop ends where the same loop run alone ends, to the last bit."""
+    from antislip_fmu.hosts import FMPY_CLOSED_LOOP
+
+    done = subprocess.run([sys.executable, str(HERE / "hosts" / "fmpy_threads.py"), str(built_fmus["AntiSlipPlant"]),
+                           "5", str(built_fmus["AntiSlipController"]), str(FMPY_CLOSED_LOOP)],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    report = json.loads(done.stdout)
+    assert report["failures"] == [] and report["runs"] == 20 and report["identical"], report
+
+
 # ---- what an archive holds --------------------------------------------------------------------------
 
 def _members(fmu: Path):

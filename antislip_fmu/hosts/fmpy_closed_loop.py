@@ -41,9 +41,9 @@ def open_fmu(path, name):
     return fmu, {v.name: v.valueReference for v in description.modelVariables}
 
 
-def main():
-    """Run the coupled FMUs as the module docstring says."""
-    plant_path, controller_path, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
+def closed_loop(plant_path, controller_path, steps):
+    """Run the coupled FMUs for ``steps`` steps (each FMU extracted afresh); returns the rows
+    ``[time, w, v, slip, i, u, controller_u]`` at every point and the final plant outputs by name."""
     plant, pv = open_fmu(plant_path, "plant")
     controller, cv = open_fmu(controller_path, "controller")
     sensed, drive = [pv["i"], pv["w_meas"]], [cv["u"]]
@@ -70,6 +70,13 @@ def main():
     for fmu in (plant, controller):
         fmu.terminate()
         fmu.freeInstance()
+    return rows, final
+
+
+def main():
+    """Run the coupled FMUs as the module docstring says."""
+    plant_path, controller_path, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
+    rows, final = closed_loop(plant_path, controller_path, steps)
     if len(sys.argv) > 4:
         with open(sys.argv[4], "w") as out:
             out.write("time,w,v,slip,i,u,controller_u\n")

@@ -1,6 +1,11 @@
 """Four FMPy threads create, step and free one FMU at the same moment, ROUNDS times.
 
 usage: python fmpy_threads.py MODEL.fmu ROUNDS
+       python fmpy_threads.py PLANT.fmu ROUNDS CONTROLLER.fmu FMPY_CLOSED_LOOP.py
+
+With a controller, each thread runs the closed loop of ``fmpy_closed_loop.py`` (the host script
+shipped in antislip_fmu/hosts, loaded from its path: this script imports nothing of the project)
+for 200 steps and the final plant outputs are compared.
 
 Each thread has its own extraction of the FMU (as separate FMPy users would), so the threads load
 four copies of the FMU's library that share one private package. They wait at a barrier, then
@@ -33,11 +38,26 @@ def run(description, folder, name):
     return value
 
 
+def load_closed_loop(script):
+    """The ``closed_loop`` function of the shipped host script at ``script``."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("fmpy_closed_loop", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.closed_loop
+
+
 def main():
     path, rounds = sys.argv[1], int(sys.argv[2])
-    description = read_model_description(path)
-    folders = [extract(path) for _ in range(4)]
-    expected = run(description, folders[0], "sequential")
+    if len(sys.argv) > 4:
+        closed_loop, controller = load_closed_loop(sys.argv[4]), sys.argv[3]
+        job = lambda k: closed_loop(path, controller, 200)[1]  # noqa: E731
+    else:
+        description = read_model_description(path)
+        folders = [extract(path) for _ in range(4)]
+        job = lambda k: run(description, folders[k], f"thread{k}")  # noqa: E731
+    expected = job(0)
     failures, values = [], []
     for round_ in range(rounds):
         barrier = threading.Barrier(4)
@@ -45,7 +65,7 @@ def main():
         def thread(k):
             barrier.wait()
             try:
-                values.append(run(description, folders[k], f"thread{k}"))
+                values.append(job(k))
             except Exception as error:  # noqa: BLE001 (every failure is reported)
                 failures.append((round_, k, f"{type(error).__name__}: {error}"))
 
