@@ -60,9 +60,11 @@ def _report(verb: str, exc: BaseException) -> int:
 
 
 def _stream_file(out_dir: Path) -> Path:
-    """Where a streamed run writes its rows: beside the output folder (whose parent claiming the
-    folder has created), moved into it at the end."""
-    return out_dir.absolute().parent / f".{out_dir.name}.stream.csv"
+    """Where a streamed run writes its rows: in the claimed output folder's work folder (a killed
+    run's file is removed by the next run into the folder), moved into the folder at the end."""
+    from .outputs import work_folder
+
+    return work_folder(out_dir) / "result.csv"
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -170,10 +172,19 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         print(f"antislip sweep: {note}", file=sys.stderr)
     if report.failed:
         print(f"antislip sweep: {len(report.failed)} of {report.total} runs failed (status and error columns): "
-              f"{', '.join(report.failed[:10])}{' ...' if len(report.failed) > 10 else ''}", file=sys.stderr)
+              f"{_run_ids(report.failed)}", file=sys.stderr)
+    if report.lost:
+        print(f"antislip sweep: {len(report.lost)} of {report.total} runs lost by the executor (their worker "
+              f"process died, or Dask gave up on them); the same command runs them again: {_run_ids(report.lost)}",
+              file=sys.stderr)
     for path in report.tables + report.summaries + report.figures:
         print(path)
     return EXIT_OK
+
+
+def _run_ids(ids: list[str]) -> str:
+    """The first ten run ids, comma-separated, with `` ...`` when there are more."""
+    return f"{', '.join(ids[:10])}{' ...' if len(ids) > 10 else ''}"
 
 
 def make_parser() -> argparse.ArgumentParser:

@@ -27,6 +27,7 @@ __all__ = [
     "ConfigurationError",
     "ScenarioError",
     "OutputFolderError",
+    "TemporaryFolderError",
     "RunError",
     "SimulationError",
     "RunInterrupted",
@@ -71,6 +72,11 @@ class ScenarioError(InputError):
 class OutputFolderError(InputError):
     """The output folder cannot be used: it is a file, cannot be created or written, or another run
     is writing into it."""
+
+
+class TemporaryFolderError(InputError):
+    """The private temporary folder of runs (``<TMPDIR>/antislip-<uid>``) cannot be used: it cannot be
+    created, or it is not a folder of this user that only this user may enter."""
 
 
 class RunError(AntislipError, RuntimeError):

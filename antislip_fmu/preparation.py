@@ -20,7 +20,7 @@ from .cosim.config import default_record
 from .errors import ConfigurationError
 from .scenario import Scenario, check_model_parameters
 
-__all__ = ["make_master"]
+__all__ = ["check_fmu_file", "make_master"]
 
 
 def make_master(scenario: Scenario, fmu_paths: Mapping[str, str | os.PathLike],
@@ -42,10 +42,9 @@ def make_master(scenario: Scenario, fmu_paths: Mapping[str, str | os.PathLike],
     """
     system = System()
     for instance in scenario.instances:
-        path = instance.fmu if instance.fmu is not None else fmu_paths.get(instance.name)
+        path = check_fmu_file(scenario, instance.name,
+                              instance.fmu if instance.fmu is not None else fmu_paths.get(instance.name))
         where = f"fmus.{instance.name}"
-        if path is None or not Path(path).is_file():
-            raise scenario.fail(where, f"FMU file {str(path)!r} does not exist")
         try:
             system.add_fmu(instance.name, path)
         except ConfigurationError as exc:
@@ -77,6 +76,28 @@ def make_master(scenario: Scenario, fmu_paths: Mapping[str, str | os.PathLike],
                       profile=profile, stream_to=stream_to)
     except ConfigurationError as exc:
         raise scenario.fail(_field(scenario, exc, fields), str(exc)) from None
+
+
+def check_fmu_file(scenario: Scenario, instance: str, path: str | os.PathLike | None) -> Path:
+    """The FMU file of ``instance``, checked: it exists, is a file (an ``.fmu`` archive, not a folder)
+    and can be read.
+
+    Raises:
+        ScenarioError: naming the scenario file and ``fmus.<instance>``.
+    """
+    where = f"fmus.{instance}"
+    if path is None or not os.path.lexists(path):
+        raise scenario.fail(where, f"FMU file {str(path)!r} does not exist")
+    path = Path(path)
+    if path.is_dir():
+        raise scenario.fail(where, f"{str(path)!r} is a folder; give the FMU file (a .fmu zip archive), "
+                                   "not a folder or an extracted FMU")
+    if not path.is_file():
+        raise scenario.fail(where, f"{str(path)!r} is not a file (a broken link or a special file); give the "
+                                   "FMU file (a .fmu zip archive)")
+    if not os.access(path, os.R_OK):
+        raise scenario.fail(where, f"FMU file {str(path)!r} cannot be read (permission denied)")
+    return path
 
 
 def _field(scenario: Scenario, error: ConfigurationError, event_fields: list[str]) -> str:

@@ -96,7 +96,7 @@ class LoadedChain:
     """The chain's three FMUs instantiated and initialized by hand, for the bare loops."""
 
     def __init__(self, system: System) -> None:
-        self.root, unzipdirs = extract_fmus(s.path for s in system.fmus)
+        self.scratch, unzipdirs = extract_fmus(s.path for s in system.fmus)
         self.instances = [FmuInstance(s.name, unzipdirs[s.path], system.model_description(s.name))
                           for s in system.fmus]
         for inst, spec in zip(self.instances, system.fmus):
@@ -159,7 +159,7 @@ class LoadedChain:
     def close(self) -> None:
         for inst in self.instances:
             inst.close()
-        shutil.rmtree(self.root, ignore_errors=True)
+        self.scratch.remove()
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -1,8 +1,9 @@
-"""Child processes the tests start: the ``antislip`` command of this interpreter, and SIGINT's default
-action for a child that a test interrupts."""
+"""Child processes the tests start: the ``antislip`` command of this interpreter, SIGINT's default
+action for a child that a test interrupts, and the processes a child left."""
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from pathlib import Path
@@ -22,3 +23,22 @@ def default_interrupt() -> None:
     measure how the suite was started instead of how the program handles Ctrl-C.
     """
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def session_processes(session: int) -> list[int]:
+    """The live processes of a session (Linux ``/proc``): a child started with ``start_new_session``
+    and everything it started, however deep; exited ones not yet reaped (zombies) do not count."""
+    members = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            if os.getsid(int(entry)) != session:
+                continue
+            with open(f"/proc/{entry}/stat") as stat:
+                state = stat.read().rsplit(")", 1)[1].split()[0]
+        except (OSError, IndexError):  # ended meanwhile
+            continue
+        if state != "Z":
+            members.append(int(entry))
+    return members

@@ -93,7 +93,9 @@ def test_a_broken_archive_gets_one_line_exit_2_and_leaves_nothing(built_fmus, tm
     assert done.returncode == 2, done.stdout + done.stderr
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], done.stderr
-    assert not (tmp_path / "out").exists() and list(scratch.iterdir()) == []
+    assert not (tmp_path / "out").exists()
+    left = [path.relative_to(scratch) for path in scratch.rglob("*")]
+    assert left in ([], [Path(f"antislip-{os.geteuid()}")]), left  # at most the empty private folder of runs
     assert not Path("/tmp/antislip-evil.txt").exists()
 
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from antislip_fmu.cosim import Master, SimulationError, System
+from antislip_fmu.scratch import private_root
 
 
 
@@ -28,11 +29,12 @@ def failing_system(fmus, t_fail=0.05, mode=0):
 
 @pytest.fixture
 def private_tempdir(tmp_path, monkeypatch):
-    """Point tempfile at an empty folder so leftover extraction folders can be detected."""
+    """Point tempfile at an empty folder so leftover extraction folders can be detected: the private
+    folder of the runs in it, where the FMUs are extracted."""
     folder = tmp_path / "tmp"
     folder.mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(folder))
-    return folder
+    return private_root()
 
 
 def test_failing_fmu_raises_with_name_time_log_and_partial_result(cosim_fmus, private_tempdir):

@@ -6,7 +6,9 @@ from __future__ import annotations
 import json
 import os
 import signal
+import stat
 import subprocess
+import tempfile
 import time
 
 import numpy as np
@@ -19,6 +21,7 @@ from antislip_fmu.errors import ScenarioError
 from antislip_fmu.outputs import claimed_output_folder
 from antislip_fmu.runner import run_scenario, write_run
 from antislip_fmu.scenario import load_scenario
+from antislip_fmu.scratch import ScratchFolder, private_root
 from processes import ANTISLIP, ROOT, default_interrupt
 
 SHORT = "[scenario]\nstop_time = 0.02\nstep_size = 1e-3\n[command]\ntype = 'step'\namplitude = 0.3\n"
@@ -99,8 +102,89 @@ def test_a_second_run_into_a_claimed_folder_is_refused(tmp_path, fmu_dir):
     path.write_text(SHORT)
     out = tmp_path / "out"
     with claimed_output_folder(out):  # as a concurrent run holds it
-        refused(antislip("run", path, "-o", out, "--fmu-dir", fmu_dir, "-q"), str(out), "another run is writing")
+        refused(antislip("run", path, "-o", out, "--fmu-dir", fmu_dir, "-q"), str(out),
+                "another antislip run or sweep is writing")
     assert antislip("run", path, "-o", out, "--fmu-dir", fmu_dir, "-q").returncode == 0
+
+
+def test_a_killed_streamed_run_leaves_nothing_once_the_next_run_has_run(tmp_path, fmu_dir):
+    """SIGKILL of ``antislip run --stream``: its partial rows and its FMUs' extraction stay only until
+    the next run, which removes them (the rows from the output folder's work folder, the extraction
+    from the private temporary folder)."""
+    environment = dict(os.environ, TMPDIR=str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    long = tmp_path / "long.toml"
+    long.write_text(SHORT.replace("stop_time = 0.02", "stop_time = 600.0"))
+    out = tmp_path / "out"
+    process = subprocess.Popen(ANTISLIP + ["run", str(long), "-o", str(out), "--fmu-dir", str(fmu_dir), "-q",
+                                           "--stream"], cwd=ROOT, env=environment, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not [p for p in tmp_path.rglob("*.tmp") if p.stat().st_size > 0]:  # rows are being streamed
+        assert process.poll() is None and time.monotonic() < deadline, process.communicate()
+        time.sleep(0.01)
+    process.kill()
+    process.wait(10)
+    private = tmp_path / "tmp" / f"antislip-{os.geteuid()}"
+    assert list(private.iterdir()) and list((tmp_path / ".out.work").iterdir())  # what the kill left
+    short = tmp_path / "short.toml"
+    short.write_text(SHORT)
+    assert antislip("run", short, "-o", out, "--fmu-dir", fmu_dir, "-q", env=environment).returncode == 0
+    assert list(private.iterdir()) == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".out.lock", "long.toml", "out", "short.toml", "tmp"]
+    assert sorted(p.name for p in (tmp_path / "tmp").iterdir()) == [private.name]
+    assert (out / "result.csv").read_text().count("\n") == 22  # header and 21 rows: the short run
+
+
+def test_a_scratch_folder_in_use_is_kept_and_an_abandoned_one_removed(tmp_path, monkeypatch):
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    held = ScratchFolder("fmus")  # another run's, still running
+    (held.path / "x").write_text("in use")
+    abandoned = private_root() / "fmus-abandoned"  # a killed run's: no process holds it
+    abandoned.mkdir()
+    (abandoned / "y").write_text("left by a kill")
+    with ScratchFolder("fmus") as folder:
+        assert folder.is_dir() and (held.path / "x").is_file() and not abandoned.exists()
+    assert not folder.exists()
+    held.remove()
+    assert list(private_root().iterdir()) == [] and stat.S_IMODE(private_root().stat().st_mode) == 0o700
+
+
+def test_a_folder_named_in_fmus_is_refused_as_a_folder(tmp_path, fmu_dir):
+    extracted = tmp_path / "AntiSlipPlant.fmu"  # an FMU unpacked into a folder of the FMU's name
+    extracted.mkdir()
+    path = tmp_path / "folder.toml"
+    path.write_text(SHORT + f"[fmus]\nplant = '{extracted}'\n")
+    refused(antislip("run", path, "-o", tmp_path / "out", "--fmu-dir", fmu_dir, "-q"), f"{path}: fmus.plant: "
+            f"'{extracted}' is a folder; give the FMU file (a .fmu zip archive), not a folder or an extracted FMU")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("planted", ["open to others", "another user's", "a link"])
+def test_a_temporary_folder_that_is_not_private_is_refused(tmp_path, fmu_dir, planted):
+    """What someone else could have put where the runs keep their FMUs' files (``TMPDIR/antislip-<uid>``)."""
+    if planted == "another user's" and os.geteuid() != 0:
+        pytest.skip("making a folder of another user needs root")
+    private = tmp_path / "tmp" / f"antislip-{os.geteuid()}"
+    if planted == "a link":
+        (tmp_path / "elsewhere").mkdir(mode=0o700)
+        private.parent.mkdir()
+        private.symlink_to(tmp_path / "elsewhere")
+    else:
+        private.mkdir(parents=True, mode=0o700)
+        if planted == "open to others":
+            private.chmod(0o777)
+        else:
+            os.chown(private, 65534, 65534)
+    path = tmp_path / "ok.toml"
+    path.write_text(SHORT)
+    run = antislip("run", path, "-o", tmp_path / "out", "--fmu-dir", fmu_dir, "-q",
+                   env=dict(os.environ, TMPDIR=str(tmp_path / "tmp")))
+    refused(run, f"antislip run: {private}: the private temporary folder is ",
+            f"allowed: a folder of this user (uid {os.geteuid()}) with mode 0700. Remove it, or set TMPDIR")
+    assert not (tmp_path / "out").exists()
+    if planted == "a link":
+        assert list((tmp_path / "elsewhere").iterdir()) == []
 
 
 def test_a_failed_run_replaces_an_earlier_result_instead_of_mixing_with_it(tmp_path, fmu_dir, cosim_fmus):

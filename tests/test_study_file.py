@@ -145,6 +145,22 @@ def test_journal_drops_a_line_cut_by_a_kill_and_refuses_duplicates(tmp_path):
         Journal(path)
 
 
+def test_journal_lets_a_lost_run_be_written_again_once(tmp_path):
+    path = tmp_path / "runs.jsonl"
+    journal = Journal(path)
+    journal.append({"run_id": "0000", "status": "lost", "error": "KilledWorker: ..."})
+    journal.append({"run_id": "0001", "status": "failed"})
+    assert [k for k in ("0000", "0001") if Journal(path).may_write(k)] == ["0000"]  # a failed run stays failed
+    reopened = Journal(path)
+    reopened.append({"run_id": "0000", "status": "ok"})
+    assert Journal(path).rows["0000"]["status"] == "ok"  # the later line takes the lost one's place
+    with pytest.raises(ValueError, match="in the journal already"):
+        reopened.append({"run_id": "0000", "status": "ok"})
+    path.write_text(path.read_text() + '{"run_id": "0000", "status": "ok"}\n')
+    with pytest.raises(StudyError, match="line 4: run 0000 is written twice"):
+        Journal(path)
+
+
 def test_an_output_folder_belongs_to_one_study(tmp_path):
     check_manifest(tmp_path / "out", {"runs": [{"run_id": "0000", "values": {"plant.M": 0.05}}]}, "a.toml")
     check_manifest(tmp_path / "out", {"runs": [{"run_id": "0000", "values": {"plant.M": 0.05}}]}, "a.toml")

@@ -1,8 +1,10 @@
 """Studies that run: rows equal single ``antislip run`` calls, Dask equals the local pool, failures are
-recorded, interrupted studies resume without a duplicate or lost row."""
+recorded, interrupted studies resume without a duplicate or lost row; hostile surroundings (a planted
+FMU, a second sweep into the folder, a killed driver) change nothing of that."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -17,13 +19,13 @@ import numpy as np
 import pytest
 
 from antislip_fmu.studies import load_study, run_study
-from antislip_fmu.studies.executors import LocalPool
+from antislip_fmu.studies.executors import DaskCluster, LocalPool
 from antislip_fmu.studies.expand import plan_runs, run_document
 from antislip_fmu.studies.figures import summary_figure
 from antislip_fmu.studies.table import read_table
 from antislip_fmu.studies.task import FmuPayload, RunTask, execute_run
-from study_helpers import die_on_run_0002
-from processes import ANTISLIP, ROOT, default_interrupt
+from study_helpers import die_on_run_0002, same_size_impostor
+from processes import ANTISLIP, ROOT, default_interrupt, session_processes
 
 STUDIES = Path(__file__).parent / "studies"
 NOT_COMPARED = {"wall_time"}  # the only column that differs between two runs of the same values
@@ -56,6 +58,17 @@ def comparable(rows: list[dict]) -> list[dict]:
 def antislip(*args, timeout=600, **kwargs):
     return subprocess.run(ANTISLIP + [str(a) for a in args], capture_output=True, text=True, timeout=timeout,
                           cwd=ROOT, **kwargs)
+
+
+def own_temporary_folder(tmp_path: Path) -> dict:
+    """The environment of a child process whose temporary folder (TMPDIR) is ``tmp_path/tmp``."""
+    (tmp_path / "tmp").mkdir(exist_ok=True)
+    return dict(os.environ, TMPDIR=str(tmp_path / "tmp"))
+
+
+def private_folder(tmp_path: Path) -> Path:
+    """The private temporary folder of the runs of a child with :func:`own_temporary_folder`."""
+    return tmp_path / "tmp" / f"antislip-{os.geteuid()}"
 
 
 def test_rows_equal_single_antislip_run_calls_of_the_same_values(local_rows, fmu_dir, tmp_path):
@@ -119,7 +132,7 @@ def test_a_failing_run_in_the_middle_is_recorded_and_the_study_completes(fmu_dir
                               "error", "wall_time"]
 
 
-def test_a_worker_that_dies_fails_only_its_own_run(fmu_dir):
+def test_a_worker_that_dies_loses_only_its_own_run(fmu_dir):
     study = load_study(STUDIES / "modes_masses_gains.toml")
     payload = FmuPayload.from_paths({"plant": fmu_dir / "AntiSlipPlant.fmu",
                                      "controller": fmu_dir / "AntiSlipController.fmu"})
@@ -127,7 +140,7 @@ def test_a_worker_that_dies_fails_only_its_own_run(fmu_dir):
     with LocalPool(2) as pool:
         outcomes = {o.run_id: o for o in pool.run(tasks, payload, function=die_on_run_0002)}
     assert sorted(outcomes) == [t.run_id for t in tasks]
-    assert outcomes["0002"].status == "failed" and "worker process died" in outcomes["0002"].error
+    assert outcomes["0002"].status == "lost" and "worker process died" in outcomes["0002"].error
     assert all(o.status == "ok" for k, o in outcomes.items() if k != "0002")
 
 
@@ -245,22 +258,142 @@ def test_summary_table_shows_each_cell_as_the_range_of_its_runs(local_study, loc
     assert any(".." in line for line in table[2:])  # the random gains do differ somewhere
 
 
-def test_a_dask_task_that_kills_its_workers_becomes_a_failed_row(fmu_dir):
-    import distributed
+class GivingUp(DaskCluster):
+    """A Dask cluster whose workers run :func:`die_on_run_0002`: run 0002 ends its worker on each try."""
+
+    def run(self, tasks, payload, function=None):
+        return super().run(tasks, payload, function=die_on_run_0002)
+
+
+def test_a_run_dask_gave_up_on_is_lost_and_the_resume_runs_it_again(fmu_dir, tmp_path):
     import dask
+    import distributed
 
-    from antislip_fmu.studies.executors import DaskCluster
+    study = STUDIES / "one_bad_combination.toml"  # runs 0003 and 0007 fail by themselves: the model's failure
+    # no second try, and one task per single-threaded worker at a time, so that only the task running on
+    # a worker when it dies is charged for its death
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0}), \
+            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                     silence_logs=50) as cluster:
+        first = run_study(study, tmp_path, fmu_dir=fmu_dir, executor=GivingUp(cluster.scheduler_address))
+        assert (first.lost, first.failed) == (["0002"], ["0003", "0007"])
+        lost = read_table(tmp_path / "results.parquet")[2]
+        assert lost["status"] == "lost" and lost["error"].startswith("KilledWorker") and lost["distance"] is None
+        again = run_study(study, tmp_path, fmu_dir=fmu_dir, scheduler=cluster.scheduler_address)
+    assert (again.ran, again.lost, again.failed) == (1, [], ["0003", "0007"])  # the model's failures are not retried
+    rows = read_table(tmp_path / "results.parquet")
+    assert [r["status"] for r in rows] == ["ok", "ok", "ok", "failed"] * 2 and rows[2]["distance"] > 0
+    ids = [json.loads(line)["run_id"] for line in (tmp_path / "runs.jsonl").read_text().splitlines()]
+    assert sorted(ids) == sorted([f"{k:04d}" for k in range(8)] + ["0002"])  # the lost row, then its run
+    assert run_study(study, tmp_path, fmu_dir=fmu_dir, workers=1).ran == 0  # and the journal reads back
 
-    study = load_study(STUDIES / "modes_masses_gains.toml")
+
+def test_an_fmu_planted_in_the_temporary_folder_is_never_run(fmu_dir, tmp_path):
+    """Someone puts a plant FMU of the same size and other content where a cache in the shared
+    temporary folder would keep the genuine one (named by its SHA-256): the study runs what it sent."""
+    genuine = fmu_dir / "AntiSlipPlant.fmu"
+    environment = own_temporary_folder(tmp_path)
+    planted = tmp_path / "tmp" / "antislip-fmu-cache" / hashlib.sha256(genuine.read_bytes()).hexdigest() / genuine.name
+    planted.parent.mkdir(parents=True)
+    same_size_impostor(genuine, planted)
+    run = antislip("sweep", STUDIES / "two_modes.toml", "-o", tmp_path / "out", "--fmu-dir", fmu_dir, "--workers", "2",
+                   "-q", env=environment)
+    assert run.returncode == 0, run.stderr
+    expected = run_study(STUDIES / "two_modes.toml", tmp_path / "expected", workers=1, fmu_dir=fmu_dir)
+    rows = read_table(tmp_path / "out" / "results.parquet")
+    assert comparable(rows) == comparable(read_table(expected.tables[0]))
+    impostor = tmp_path / "impostor.toml"  # what the planted file would have given: another distance
+    impostor.write_text((STUDIES / "base.toml").read_text() + f"[fmus]\nplant = '{planted}'\n"
+                        f"controller = '{fmu_dir / 'AntiSlipController.fmu'}'\n[controller]\nmode = 'adaptive'\n")
+    assert antislip("run", impostor, "-o", tmp_path / "impostor", "-q", env=environment).returncode == 0
+    distance = json.loads((tmp_path / "impostor" / "metrics.json").read_text())["metrics"]["distance"]
+    assert rows[1]["controller.mode"] == "adaptive" and distance < 0.5 * rows[1]["distance"]
+    assert list(private_folder(tmp_path).iterdir()) == []  # each run's own FMU files are gone with it
+
+
+def test_fmu_bytes_that_differ_from_their_sha256_are_not_run(fmu_dir):
     payload = FmuPayload.from_paths({"plant": fmu_dir / "AntiSlipPlant.fmu",
                                      "controller": fmu_dir / "AntiSlipController.fmu"})
-    tasks = [RunTask(run.run_id, run_document(study, run.overrides), "t") for run in plan_runs(study)[:4]]
-    # 2 tries per task, and one task per single-threaded worker at a time, so that only the task
-    # running on a worker when it dies is charged for its death
-    with dask.config.set({"distributed.scheduler.allowed-failures": 1, "distributed.scheduler.worker-saturation": 1.0}), \
-            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                     silence_logs=50) as cluster, DaskCluster(cluster.scheduler_address) as dask_cluster:
-        outcomes = {o.run_id: o for o in dask_cluster.run(tasks, payload, function=die_on_run_0002)}
-    assert sorted(outcomes) == ["0000", "0001", "0002", "0003"], outcomes
-    assert outcomes["0002"].status == "failed" and outcomes["0002"].error.startswith("KilledWorker"), outcomes["0002"]
-    assert all(o.status == "ok" for k, o in outcomes.items() if k != "0002")
+    name, digest, content = payload.files["plant"]
+    changed = FmuPayload({**payload.files, "plant": (name, digest, content[:-1] + bytes([content[-1] ^ 1]))})
+    study = load_study(STUDIES / "two_modes.toml")
+    run = plan_runs(study)[0]
+    outcome = execute_run(RunTask(run.run_id, run_document(study, run.overrides), "t"), changed)
+    assert outcome.status == "failed" and not outcome.metrics
+    assert f"the FMU of instance 'plant' (AntiSlipPlant.fmu) does not match the SHA-256 the driver read it with " \
+           f"({digest}); it is not run" in outcome.error
+    assert execute_run(RunTask(run.run_id, run_document(study, run.overrides), "t"), payload).status == "ok"
+
+
+def test_a_second_sweep_into_the_same_folder_is_refused_at_once(fmu_dir, tmp_path):
+    out = tmp_path / "out"
+    command = ["sweep", STUDIES / "long_runs.toml", "-o", out, "--fmu-dir", fmu_dir, "--workers", "1", "-q"]
+    first = subprocess.Popen(ANTISLIP + [str(a) for a in command], cwd=ROOT, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / "study.json").exists():  # the first sweep holds the folder
+            assert first.poll() is None and time.monotonic() < deadline, first.communicate()
+            time.sleep(0.01)
+        started = time.monotonic()
+        second = antislip(*command)
+        refused_after = time.monotonic() - started
+        assert first.poll() is None  # the refusal came while the first sweep was running
+        _stdout, stderr = first.communicate(timeout=300)
+    finally:
+        if first.poll() is None:
+            os.killpg(first.pid, signal.SIGKILL)
+    assert second.returncode == 2 and second.stderr.strip() == (
+        f"antislip sweep: {out}: another antislip run or sweep is writing into this output folder; wait for it "
+        "or choose another folder (-o DIR)")
+    assert refused_after < 30 and "runs to do" not in second.stderr
+    assert first.returncode == 0, stderr
+    _check_complete(out)  # each run once
+    again = antislip(*command)
+    assert again.returncode == 0 and "runs to do" not in again.stderr, again.stderr
+
+
+def test_sigkill_of_the_driver_takes_its_workers_down(fmu_dir, tmp_path):
+    environment = own_temporary_folder(tmp_path)
+    driver = subprocess.Popen(ANTISLIP + ["sweep", str(STUDIES / "minute_runs.toml"), "-o", str(tmp_path / "out"),
+                                          "--fmu-dir", str(fmu_dir), "--workers", "2", "-q"],
+                              cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True,
+                              env=environment)
+    try:
+        deadline = time.monotonic() + 120
+        while len(list(private_folder(tmp_path).glob("study-run-*"))) < 2:  # both workers are running a run
+            assert driver.poll() is None and time.monotonic() < deadline, driver.communicate()
+            time.sleep(0.01)
+        workers = session_processes(driver.pid)
+        assert len(workers) >= 4, workers  # the driver, the forkserver, two workers (and the resource tracker)
+        os.kill(driver.pid, signal.SIGKILL)
+        driver.wait(10)
+        deadline = time.monotonic() + 3
+        while session_processes(driver.pid) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert session_processes(driver.pid) == []
+    finally:
+        try:
+            os.killpg(driver.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    assert list(private_folder(tmp_path).glob("study-run-*"))  # what the killed runs left, until the next run:
+    short = tmp_path / "short.toml"
+    short.write_text((STUDIES / "base.toml").read_text().replace("stop_time = 0.2", "stop_time = 0.01"))
+    assert antislip("run", short, "-o", tmp_path / "short", "--fmu-dir", fmu_dir, "-q", env=environment).returncode == 0
+    assert list(private_folder(tmp_path).iterdir()) == []
+
+
+def test_a_folder_named_in_fmus_is_refused_as_a_folder(fmu_dir, tmp_path):
+    extracted = tmp_path / "AntiSlipPlant.fmu"  # an FMU unpacked into a folder of the FMU's name
+    extracted.mkdir()
+    base = tmp_path / "base.toml"
+    base.write_text((STUDIES / "base.toml").read_text() + f"[fmus]\nplant = '{extracted}'\n"
+                    f"controller = '{fmu_dir / 'AntiSlipController.fmu'}'\n")
+    study = tmp_path / "study.toml"
+    study.write_text((STUDIES / "two_modes.toml").read_text().replace('base = "base.toml"', f"base = '{base}'"))
+    run = antislip("sweep", study, "-o", tmp_path / "out", "--fmu-dir", fmu_dir, "-q")
+    assert run.returncode == 2 and run.stderr.strip() == (
+        f"antislip sweep: {base}: fmus.plant: '{extracted}' is a folder; give the FMU file (a .fmu zip archive), "
+        "not a folder or an extracted FMU")
+    assert not (tmp_path / "out").exists()

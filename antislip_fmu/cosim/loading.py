@@ -23,9 +23,9 @@
   whose exception handler already releases the slave's Python objects that ``fmi2FreeInstance``
   would release again (a later segmentation fault in the garbage collector).
 
-:func:`extract_fmus` extracts each distinct ``.fmu`` file once into one temporary folder per run,
-through :func:`antislip_fmu.cosim.archives.extract` (member names, links, sizes and checksums
-checked).
+:func:`extract_fmus` extracts each distinct ``.fmu`` file once into one private temporary folder
+per run, through :func:`antislip_fmu.cosim.archives.extract` (member names, links, sizes and
+checksums checked).
 """
 
 from __future__ import annotations
@@ -35,8 +35,6 @@ import ctypes
 import itertools
 import logging
 import os
-import shutil
-import tempfile
 from ctypes import POINTER, byref, c_char_p, c_double, c_int, c_size_t, c_uint, c_void_p
 from typing import Any, Iterable, Sequence
 
@@ -51,6 +49,7 @@ from fmpy.fmi2 import (
 )
 
 from ..errors import ConfigurationError, SimulationError
+from ..scratch import ScratchFolder
 from .archives import extract
 from .variables import BOOLEAN, INTEGER, REAL, STRING, kind_of
 
@@ -102,29 +101,31 @@ _DISPATCHER = fmi2CallbackLoggerTYPE(_dispatch_log)
 """The ctypes thunk of :func:`_dispatch_log`; module-level so it is never freed."""
 
 
-def extract_fmus(paths: Iterable[str]) -> tuple[str, dict[str, str]]:
-    """Extract each distinct ``.fmu`` file once into a new temporary folder.
+def extract_fmus(paths: Iterable[str]) -> tuple[ScratchFolder, dict[str, str]]:
+    """Extract each distinct ``.fmu`` file once into a new private temporary folder
+    (:class:`~antislip_fmu.scratch.ScratchFolder`: removed by the next run if this process is killed).
 
     Returns:
-        ``(root, unzipdirs)``: the temporary folder (remove it with :func:`shutil.rmtree` when
-        done) and the extraction folder of each path.
+        ``(folder, unzipdirs)``: the folder (call its ``remove()`` when done) and the extraction
+        folder of each path.
 
     Raises:
         ConfigurationError: an archive that is not allowed or has a corrupt member (nothing is
             left behind).
+        TemporaryFolderError: the private temporary folder cannot be used.
     """
-    root = tempfile.mkdtemp(prefix="antislip_cosim_")
+    folder = ScratchFolder("fmus")
     unzipdirs: dict[str, str] = {}
     try:
         for path in paths:
             if path in unzipdirs:
                 continue
-            target = os.path.join(root, f"{len(unzipdirs)}_{os.path.splitext(os.path.basename(path))[0]}")
+            target = folder.path / f"{len(unzipdirs)}_{os.path.splitext(os.path.basename(path))[0]}"
             unzipdirs[path] = str(extract(path, target))
     except BaseException:
-        shutil.rmtree(root, ignore_errors=True)
+        folder.remove()
         raise
-    return root, unzipdirs
+    return folder, unzipdirs
 
 
 class FmuInstance:

@@ -51,7 +51,8 @@ How a run ends
     ``discard``, ``error``, ``fatal``: the run stops with a
     :class:`~antislip_fmu.errors.SimulationError` naming the FMU, the function and ``t_k``, quoting
     the FMU's log, carrying the partial result). In every case the FMUs are terminated where FMI
-    allows it and freed, their libraries unloaded and the extracted files removed. Only after
+    allows it and freed, their libraries unloaded and the extracted files removed (those of a killed
+    run by the next run: :mod:`antislip_fmu.scratch`). Only after
     ``fmi2Fatal`` the instances of that FMU file are deliberately left allocated, because FMI 2.0
     forbids any further call to them. The latest result is also kept in :attr:`Master.last_result`.
 """
@@ -59,7 +60,6 @@ How a run ends
 from __future__ import annotations
 
 import os
-import shutil
 import time as _time
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
@@ -68,6 +68,7 @@ import fmpy
 
 from .. import __version__ as _MASTER_VERSION
 from ..errors import ConfigurationError, RunInterrupted, SimulationError
+from ..scratch import ScratchFolder
 from .config import ALGORITHMS, GAUSS_SEIDEL, JACOBI, RunConfig
 from .interrupts import InterruptFlag, deferred_interrupts
 from .kernel import DONE, FAILED, SteppingKernel
@@ -220,12 +221,12 @@ class Master:
         recorder = (Recorder(self.config.record, grid.times()) if self.stream_to is None
                     else StreamingRecorder(self.config.record, grid, self.stream_to, self.chunk_rows))
         instances: dict[str, FmuInstance] = {}
-        root: str | None = None
+        scratch: ScratchFolder | None = None
         failure: BaseException | None = None
         plan: ExchangePlan | None = None
         with deferred_interrupts() as interrupt:
             try:
-                root, unzipdirs = extract_fmus(spec.path for spec in self.system.fmus)
+                scratch, unzipdirs = extract_fmus(spec.path for spec in self.system.fmus)
                 for spec in self.system.fmus:
                     instances[spec.name] = FmuInstance(spec.name, unzipdirs[spec.path],
                                                        self.system.model_description(spec.name))
@@ -246,7 +247,7 @@ class Master:
             except BaseException as exc:  # noqa: BLE001 - cleanup and partial result on every path
                 failure = exc
             finally:
-                cleanup_problems = self._cleanup(instances, root)
+                cleanup_problems = self._cleanup(instances, scratch)
         metadata.wall_time = _time.perf_counter() - started
         metadata.events = plan.fired if plan is not None else []
         metadata.warnings = sum(inst.warnings for inst in instances.values())
@@ -394,7 +395,7 @@ class Master:
             if k > n:
                 return "stop time"
 
-    def _cleanup(self, instances: Mapping[str, FmuInstance], root: str | None) -> list[str]:
+    def _cleanup(self, instances: Mapping[str, FmuInstance], scratch: ScratchFolder | None) -> list[str]:
         """Terminate (where allowed) and free every instance, then remove the extracted files.
 
         Instances of an FMU file of which an instance returned fmi2Fatal get no further FMI call
@@ -405,8 +406,8 @@ class Master:
         for name in reversed(list(instances)):
             untouchable = self.system.fmu(name).path in fatal_paths
             problems.extend(instances[name].close(free=not untouchable))
-        if root is not None:
-            shutil.rmtree(root, ignore_errors=True)
+        if scratch is not None:
+            scratch.remove()
         return problems
 
 

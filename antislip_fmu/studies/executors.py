@@ -7,23 +7,31 @@ and its lock, and a crashing FMU takes only its worker down.
 
 A worker that dies (a crash, a kill, a lost machine) does not end the study. Locally, the runs that
 were in flight are run again, one at a time, so that the run that kills its worker is known; it is
-recorded as failed, the others complete. On Dask the scheduler reruns the tasks of a lost worker by
+recorded as lost, the others complete. On Dask the scheduler reruns the tasks of a lost worker by
 itself and gives up on a task after its ``allowed-failures`` (``KilledWorker``); that run is
-recorded as failed.
+recorded as lost. A run is lost (:data:`~.task.LOST`, run again when the study resumes) whenever
+its outcome did not come back from the executor; a run that reports its own failure is failed.
+
+The local workers end with the driver: each watches the driver process and ends itself the moment
+the driver has ended, however it ended (a killed driver takes its workers down).
 """
 
 from __future__ import annotations
 
 import collections
 import multiprocessing
+import os
+import select
 import signal
+import threading
+import time
 import uuid
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from typing import Callable, Iterable, Iterator
+from typing import Callable, Iterable, Iterator, Protocol
 
 from .study import StudyError
-from .task import FAILED, FmuPayload, RunOutcome, RunTask, execute_run, worker_version
+from .task import LOST, FmuPayload, RunOutcome, RunTask, execute_run, worker_version
 
 #: What a worker runs for one task (replaceable for tests).
 TaskFunction = Callable[[RunTask, FmuPayload], RunOutcome]
@@ -32,14 +40,64 @@ TaskFunction = Callable[[RunTask, FmuPayload], RunOutcome]
 INSTALL_HINT = "pip install 'antislip-fmu[studies]'"
 
 
+class Executor(Protocol):
+    """Where a study's runs execute: :class:`LocalPool`, :class:`DaskCluster`, or any class with
+    these methods. It is a context manager, entered before the first run and left after the last."""
+
+    def __enter__(self) -> "Executor": ...
+
+    def __exit__(self, *exc_info) -> None: ...
+
+    def describe(self) -> str:
+        """What it is, for the line ``N of M runs to do on a ...``."""
+
+    def run(self, tasks: Iterable[RunTask], payload: FmuPayload) -> Iterator[RunOutcome]:
+        """Yield one outcome per task as the runs finish; one whose outcome cannot come back is
+        :data:`~.task.LOST`."""
+
+
 def _hold(value):
     """The task that holds the study's FMUs on the cluster (returns its argument)."""
     return value
 
 
-def _ignore_interrupts() -> None:
-    """Worker initializer: Ctrl-C is the driver's to handle (it stops the workers)."""
+def _start_worker(driver: int) -> None:
+    """Worker initializer: Ctrl-C is the driver's to handle (it stops the workers), and the worker
+    ends itself once the driver process (pid ``driver``) has ended."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_end_with, args=(driver,), name="antislip-driver-watch", daemon=True).start()
+
+
+def _end_with(driver: int) -> None:
+    """Wait until process ``driver`` has ended, then end this process at once.
+
+    A worker's parent is the forkserver, which outlives the driver as long as a worker lives, and a
+    worker waiting for its next task never sees the end of its queue (it holds the queue's other
+    end itself), so the worker has to watch the driver. On Linux a pidfd wakes it when the driver
+    ends (no pid reuse can fool it); elsewhere it checks the pid every 0.2 s.
+    """
+    try:
+        handle = os.pidfd_open(driver)
+    except ProcessLookupError:  # ended before the worker started
+        os._exit(1)
+    except (AttributeError, OSError):
+        handle = None
+    if handle is not None:
+        select.select([handle], [], [])
+    else:
+        while _alive(driver):
+            time.sleep(0.2)
+    os._exit(1)  # no clean-up: the run in flight has no driver to report to
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, as another user's process
+        pass
+    return True
 
 
 def _context():
@@ -56,11 +114,19 @@ class LocalPool:
     """Runs on this machine in ``workers`` separate processes (see the module docstring).
 
     Use as a context manager; leaving it stops the workers (also on Ctrl-C).
+
+    Raises:
+        StudyError: ``workers`` < 1.
+        TemporaryFolderError: the workers' private temporary folder cannot be used (checked here
+            once, before any run, instead of failing every run).
     """
 
     def __init__(self, workers: int):
+        from ..scratch import private_root
+
         if workers < 1:
             raise StudyError(f"--workers: must be >= 1, got {workers}")
+        private_root()
         self.workers = workers
         self._pool: ProcessPoolExecutor | None = None
 
@@ -76,7 +142,8 @@ class LocalPool:
 
     def _start(self) -> ProcessPoolExecutor:
         self._stop()
-        self._pool = ProcessPoolExecutor(self.workers, mp_context=_context(), initializer=_ignore_interrupts)
+        self._pool = ProcessPoolExecutor(self.workers, mp_context=_context(), initializer=_start_worker,
+                                         initargs=(os.getpid(),))
         return self._pool
 
     def _stop(self) -> None:
@@ -117,12 +184,12 @@ class LocalPool:
                 except BrokenProcessPool:
                     broken = True
                     if isolating:
-                        yield RunOutcome(task.run_id, FAILED, "the worker process died while running it "
-                                                              "(it also died when run alone)")
+                        yield RunOutcome(task.run_id, LOST, "the worker process died while running it "
+                                                            "(it also died when run alone)")
                     else:
                         suspects.append(task)
                 except Exception as exc:  # the outcome could not come back (e.g. not picklable)
-                    yield RunOutcome(task.run_id, FAILED, f"{type(exc).__name__}: {exc}")
+                    yield RunOutcome(task.run_id, LOST, f"{type(exc).__name__}: {exc}")
             if broken:
                 suspects.extend(in_flight.values())
                 in_flight.clear()
@@ -195,8 +262,8 @@ class DaskCluster:
                 task = futures.pop(future)
                 try:
                     yield future.result()
-                except Exception as exc:  # KilledWorker: the worker died on each try
-                    yield RunOutcome(task.run_id, FAILED, f"{type(exc).__name__}: {exc}")
+                except Exception as exc:  # KilledWorker: the worker died on each try; a lost scheduler
+                    yield RunOutcome(task.run_id, LOST, f"{type(exc).__name__}: {exc}")
                 future.release()
         finally:
             self.client.cancel(list(futures))

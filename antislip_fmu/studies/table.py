@@ -3,8 +3,10 @@
 The journal ``runs.jsonl`` holds one JSON line per finished run, appended and flushed to disk (fsync)
 the moment the run's outcome arrives, so a study killed at any point loses at most the runs in
 flight. A line cut short by a kill is dropped when the journal is opened again, and that run runs
-again; a run id is written once (the driver skips ids already in the journal). ``study.json`` records
-which runs the folder is for, so a resumed study must be the same study.
+again; a run id is written once (the driver skips ids already in the journal), except that a lost
+run (:data:`~.task.LOST`: its outcome never came back from the executor) runs again when the study
+resumes and its new line takes the place of the lost one. ``study.json`` records which runs the
+folder is for, so a resumed study must be the same study.
 
 When every run has a row, ``results.parquet`` and ``results.csv`` are written (atomically) with the
 rows in run-id order: ``run_id``, the varied fields, ``sample`` (random studies), ``status``,
@@ -23,6 +25,7 @@ from typing import Any, Iterable, Mapping
 
 from ..cosim.recording import atomic_write
 from .study import StudyError
+from .task import LOST
 
 JOURNAL, MANIFEST = "runs.jsonl", "study.json"
 PARQUET, CSV = "results.parquet", "results.csv"
@@ -78,20 +81,24 @@ class Journal:
                 run_id = row["run_id"]
             except (ValueError, KeyError, TypeError):
                 raise StudyError(f"{self.path}: line {number} is not a row of this study's journal") from None
-            if run_id in self.rows:
+            if not self.may_write(run_id):
                 raise StudyError(f"{self.path}: line {number}: run {run_id} is written twice")
             self.rows[run_id] = row
         if len(complete) != len(data):
             with open(self.path, "r+b") as handle:
                 handle.truncate(len(complete))
 
+    def may_write(self, run_id: str) -> bool:
+        """Whether a row of ``run_id`` may be written: it has none yet, or only a lost one."""
+        return run_id not in self.rows or self.rows[run_id].get("status") == LOST
+
     def append(self, row: Mapping[str, Any]) -> None:
         """Write one row and flush it to disk before returning.
 
         Raises:
-            ValueError: the row's run id is in the journal already (programming error).
+            ValueError: the row's run id has a row already that is not lost (programming error).
         """
-        if row["run_id"] in self.rows:
+        if not self.may_write(row["run_id"]):
             raise ValueError(f"run {row['run_id']} is in the journal already")
         line = json.dumps(row, allow_nan=True) + "\n"
         with open(self.path, "a", encoding="utf-8") as handle:

@@ -1,17 +1,19 @@
 """One run of a study, as a worker executes it: scenario document and FMU bytes in, outcome out.
 
-Nothing here reads the driver's files: the FMUs travel as bytes (:class:`FmuPayload`) and are
-written once per worker machine into a local cache keyed by their SHA-256, and the scenario travels
-as a document. So a worker needs only this package installed, no shared file system. The run itself
-is exactly what ``antislip run`` does: :func:`~antislip_fmu.scenario.load_scenario`,
-:func:`~antislip_fmu.runner.run_scenario`, :func:`~antislip_fmu.metrics.compute_metrics`.
+Nothing here reads the driver's files: the FMUs travel as bytes with the SHA-256 the driver read
+(:class:`FmuPayload`), and the scenario travels as a document. So a worker needs only this package
+installed, no shared file system. Each run checks the bytes against their SHA-256 and writes them
+into a private temporary folder of its own (:class:`~antislip_fmu.scratch.ScratchFolder`, mode
+0700 in a folder only this user may enter), removed after the run; there is no cache that another
+user, or another study, could put a file into. The run itself is exactly what ``antislip run``
+does: :func:`~antislip_fmu.scenario.load_scenario`, :func:`~antislip_fmu.runner.run_scenario`,
+:func:`~antislip_fmu.metrics.compute_metrics`.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
 import time
 import traceback
 from dataclasses import dataclass
@@ -19,34 +21,43 @@ from pathlib import Path
 
 from .. import __version__
 
-#: Status of a run that gave metrics, and of one that did not.
-OK, FAILED = "ok", "failed"
+#: Status of a run that gave metrics; of one that reported its failure (the model's: an invalid
+#: scenario, a failing FMU); of one whose outcome never came back (the executor's: its worker
+#: process died, Dask gave up on it), which a resumed study runs again.
+OK, FAILED, LOST = "ok", "failed", "lost"
 
 
 @dataclass(frozen=True)
 class FmuPayload:
-    """The study's FMUs as bytes: instance name -> (file name, content)."""
+    """The study's FMUs as bytes: instance name -> (file name, SHA-256 hex digest, content)."""
 
     files: dict
 
     @classmethod
     def from_paths(cls, paths: dict) -> "FmuPayload":
         """Read the FMU files (instance name -> path) on the driver."""
-        return cls({name: (Path(path).name, Path(path).read_bytes()) for name, path in paths.items()})
+        files = {}
+        for name, path in paths.items():
+            content = Path(path).read_bytes()
+            files[name] = (Path(path).name, hashlib.sha256(content).hexdigest(), content)
+        return cls(files)
 
-    def materialize(self, cache_dir: str | os.PathLike | None = None) -> dict[str, str]:
-        """Write the FMUs into ``cache_dir/<sha256>/<file name>`` (default: a folder in the system's
-        temporary directory) unless there already; returns instance name -> local path."""
-        root = Path(cache_dir) if cache_dir is not None else Path(tempfile.gettempdir()) / "antislip-fmu-cache"
+    def write(self, folder: str | os.PathLike) -> dict[str, str]:
+        """Check each FMU's bytes against its SHA-256, then write it as ``folder/<instance>/<file name>``
+        (files that must not exist yet); returns instance name -> path.
+
+        Raises:
+            ValueError: an FMU's bytes do not match its SHA-256 (nothing of it is written).
+        """
         paths = {}
-        for name, (file_name, content) in self.files.items():
-            target = root / hashlib.sha256(content).hexdigest() / file_name
-            if not target.is_file() or target.stat().st_size != len(content):
-                target.parent.mkdir(parents=True, exist_ok=True)
-                handle, temporary = tempfile.mkstemp(dir=target.parent, suffix=".part")
-                with os.fdopen(handle, "wb") as stream:
-                    stream.write(content)
-                os.replace(temporary, target)  # atomic: concurrent workers never see half a file
+        for name, (file_name, digest, content) in self.files.items():
+            if hashlib.sha256(content).hexdigest() != digest:
+                raise ValueError(f"the FMU of instance {name!r} ({file_name}) does not match the SHA-256 "
+                                 f"the driver read it with ({digest}); it is not run")
+            target = Path(folder) / name / file_name
+            target.parent.mkdir()
+            with open(target, "xb") as stream:
+                stream.write(content)
             paths[name] = str(target)
         return paths
 
@@ -73,7 +84,7 @@ class RunOutcome:
     """What comes back from one run.
 
     Attributes:
-        status: :data:`OK` or :data:`FAILED`.
+        status: :data:`OK`, :data:`FAILED` or :data:`LOST`.
         error: one-line message of a failed run ("" when ok).
         wall_time: wall-clock time of the run on its worker, loading to metrics [s].
         metrics: the metrics of :func:`~antislip_fmu.metrics.compute_metrics` (empty when failed).
@@ -89,26 +100,32 @@ class RunOutcome:
 
 
 def execute_run(task: RunTask, payload: FmuPayload) -> RunOutcome:
-    """Run one study run on this worker; any failure becomes a failed outcome with its message."""
+    """Run one study run on this worker; any failure becomes a failed outcome with its message.
+
+    Everything the run writes (its FMU files, the kept result files) goes into one private
+    temporary folder, removed when the run ends (if the worker is killed, by the next run).
+    """
     from ..cosim import ConfigurationError, SimulationError
     from ..runner import run_metrics, run_scenario
     from ..scenario import ScenarioError, load_scenario
+    from ..scratch import ScratchFolder
     from .expand import scenario_message
 
     start = time.perf_counter()
     files: dict = {}
     try:
-        document = dict(task.document, fmus=payload.materialize())
-        scenario = load_scenario(document, name=task.name)
-        try:
-            result = run_scenario(scenario)
-        except SimulationError as exc:
-            if task.keep_result and exc.result is not None and len(exc.result):
-                files = _result_files(exc.result)
-            raise
-        metrics = run_metrics(result)
-        if task.keep_result:
-            files = _result_files(result, metrics)
+        with ScratchFolder("study-run") as folder:
+            document = dict(task.document, fmus=payload.write(folder))
+            scenario = load_scenario(document, name=task.name)
+            try:
+                result = run_scenario(scenario)
+            except SimulationError as exc:
+                if task.keep_result and exc.result is not None and len(exc.result):
+                    files = _result_files(exc.result, folder)
+                raise
+            metrics = run_metrics(result)
+            if task.keep_result:
+                files = _result_files(result, folder, metrics)
         return RunOutcome(task.run_id, OK, "", time.perf_counter() - start, metrics, files)
     except ScenarioError as exc:
         message = f"invalid scenario: {scenario_message(exc)}"
@@ -122,13 +139,13 @@ def execute_run(task: RunTask, payload: FmuPayload) -> RunOutcome:
     return RunOutcome(task.run_id, FAILED, " ".join(message.split()), time.perf_counter() - start, {}, files)
 
 
-def _result_files(result, metrics=None) -> dict[str, bytes]:
-    """The files ``antislip run`` writes for a result (no figures), as bytes; ``metrics``: the
-    result's metrics if computed already."""
+def _result_files(result, folder: Path, metrics=None) -> dict[str, bytes]:
+    """The files ``antislip run`` writes for a result (no figures), as bytes, written by way of
+    ``folder/result``; ``metrics``: the result's metrics if computed already."""
     from ..runner import write_run
 
-    with tempfile.TemporaryDirectory(prefix="antislip-run-") as folder:
-        return {path.name: path.read_bytes() for path in write_run(result, folder, figures=False, metrics=metrics)}
+    return {path.name: path.read_bytes() for path in write_run(result, folder / "result", figures=False,
+                                                               metrics=metrics)}
 
 
 def worker_version() -> str:
