@@ -7,6 +7,7 @@ output folder; found before any FMU is stepped), 130 interrupted by Ctrl-C (the 
 from __future__ import annotations
 
 import argparse
+import errno
 import sys
 from pathlib import Path
 
@@ -36,18 +37,30 @@ def scenario_file(argument: str) -> Path:
     return shipped if not path.exists() and path.suffix == "" and shipped.is_file() else path
 
 
+#: Failures to store a file that the user's machine, not the input, causes: a full disk, a quota,
+#: a read-only file system, a file too large. They end a command with exit code 2, like bad input.
+STORAGE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG})
+
+
 def _known_failures() -> tuple[type, ...]:
-    """Exceptions that end a command with one line and an exit code instead of a traceback."""
+    """Exceptions that end a command with one line and an exit code instead of a traceback: the
+    project's own, and any failure of the operating system to read or write a file (a run's
+    output folder is replaced as a whole, so a write that fails leaves no half-written result)."""
     from .build import BuildError
     from .errors import AntislipError
 
-    return AntislipError, BuildError
+    return AntislipError, BuildError, OSError
 
 
 def _report(verb: str, exc: BaseException) -> int:
-    """Print one line for a known failure and return its exit code (2 bad input, 1 failed run, 130)."""
+    """Print one line for a known failure and return its exit code (2 bad input or no room to
+    store the outputs, 1 failed run or another operating-system failure, 130 interrupted)."""
     from .errors import InputError, RunInterrupted, SimulationError
 
+    if isinstance(exc, OSError) and not isinstance(exc, InputError):
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"antislip {verb}: {exc.strerror or exc}{where}", file=sys.stderr)
+        return EXIT_BAD_INPUT if exc.errno in STORAGE_ERRNOS else EXIT_FAILED
     if isinstance(exc, InputError):
         print(f"antislip {verb}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

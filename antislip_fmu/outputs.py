@@ -113,7 +113,8 @@ def replaced_folder(folder: str | os.PathLike) -> Iterator[Path]:
     whole.
 
     Raises:
-        OutputFolderError: ``folder`` is a file or its parent cannot be written.
+        OutputFolderError: ``folder`` is a file or its parent cannot be written, or the results
+            cannot be stored (a full disk): then the fresh folder is removed.
     """
     folder = Path(folder).absolute()
     with claimed_output_folder(folder):
@@ -129,6 +130,10 @@ def replaced_folder(folder: str | os.PathLike) -> Iterator[Path]:
             os.replace(fresh, folder)
             if old is not None:
                 shutil.rmtree(old, ignore_errors=True)
+        except OSError as exc:  # a full disk, a quota: nothing of this run is kept
+            shutil.rmtree(fresh, ignore_errors=True)
+            raise OutputFolderError(f"{folder}: cannot store the results ({exc.strerror or exc}); nothing was "
+                                    f"written") from None
         except BaseException:
             shutil.rmtree(fresh, ignore_errors=True)
             raise
