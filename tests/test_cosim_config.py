@@ -77,7 +77,7 @@ def test_bad_references_and_names(cosim_fmus, tmp_path):
         system.add_fmu("other", tmp_path / "missing.fmu")
     broken = tmp_path / "broken.fmu"
     broken.write_text("not a zip file")
-    with pytest.raises(ConfigurationError, match="FMU instance 'broken': cannot read .*broken.fmu"):
+    with pytest.raises(ConfigurationError, match="FMU instance 'broken': .*broken.fmu: not a readable FMU archive"):
         system.add_fmu("broken", broken)
     assert system.names == ("gain",)
 
@@ -205,16 +205,15 @@ def test_record_selection_is_checked(chain, cosim_fmus):
 def test_configuration_errors_load_nothing(chain, monkeypatch):
     """A configuration error is raised before any FMU is extracted or its library loaded.
 
-    The spies replace what every caller reaches (``fmpy.extract`` through the module attribute,
-    ``FmuInstance.__init__`` on the class), and the second half shows that they do see a run's
-    loading, so the first assertion can fail.
+    The spies replace what every caller reaches (the checked ``extract`` through the loading
+    module's attribute, ``FmuInstance.__init__`` on the class), and the second half shows that
+    they do see a run's loading, so the first assertion can fail.
     """
-    import fmpy
-
+    from antislip_fmu.cosim import loading
     from antislip_fmu.cosim.loading import FmuInstance
 
     calls = []
-    monkeypatch.setattr(fmpy, "extract", lambda *args, **kwargs: calls.append("extract"))
+    monkeypatch.setattr(loading, "extract", lambda *args, **kwargs: calls.append("extract"))
     monkeypatch.setattr(FmuInstance, "__init__", lambda self, *args, **kwargs: calls.append("load"))
     with pytest.raises(ConfigurationError):
         Master(chain, 0.01, 0.1, events=[(0.05, "gain.u", 1.0)])
