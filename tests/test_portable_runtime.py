@@ -202,29 +202,36 @@ def test_the_thread_battery_under_valgrind_has_no_invalid_access(built_fmus, tmp
         assert kind not in report, report[report.find(kind) - 200:report.find(kind) + 3000]
 
 
+def _fmpy_threads(*arguments: str, runs: int) -> None:
+    """``tests/hosts/fmpy_threads.py`` with ``arguments``: every one of ``runs`` jobs succeeds and
+    reads what the same job alone reads, to the last bit."""
+    done = subprocess.run([sys.executable, str(HERE / "hosts" / "fmpy_threads.py"), *arguments],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    report = json.loads(done.stdout)
+    assert report["failures"] == [] and report["runs"] == runs and report["identical"], report
+
+
 @pytest.mark.parametrize("model", MODELS)
 def test_four_fmpy_threads_creating_the_same_fmu_at_once_all_succeed_with_sequential_results(built_fmus, model):
     """In a Python host (the shared runtime): four threads, each with its own extraction, create,
-    step and free the FMU at a barrier, 10 rounds; every run succeeds and reads what a sequential
-    run reads."""
-    done = subprocess.run([sys.executable, str(HERE / "hosts" / "fmpy_threads.py"), str(built_fmus[model]), "10"],
-                          capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr[-3000:]
-    report = json.loads(done.stdout)
-    assert report["failures"] == [] and report["runs"] == 40 and report["identical"], report
+    step and free the FMU at a barrier, 50 rounds."""
+    _fmpy_threads(str(built_fmus[model]), "50", runs=200)
+
+
+def test_the_plant_and_the_controller_from_two_fmpy_threads_at_once(built_fmus):
+    """In a Python host: one thread creates, steps and frees the plant while another does the
+    controller, at a barrier, 50 rounds."""
+    _fmpy_threads(str(built_fmus["AntiSlipPlant"]), "50", "--pair", str(built_fmus["AntiSlipController"]), runs=100)
 
 
 def test_closed_loops_in_four_fmpy_threads_give_the_sequential_result(built_fmus):
-    """Four threads each couple a plant and a controller of their own (FMPy, 200 steps), 5 rounds:
-    every loop ends where the same loop run alone ends, to the last bit."""
+    """Four threads each couple a plant and a controller of their own (FMPy, 200 steps), 50 rounds:
+    every loop ends where the same loop run alone ends."""
     from antislip_fmu.hosts import FMPY_CLOSED_LOOP
 
-    done = subprocess.run([sys.executable, str(HERE / "hosts" / "fmpy_threads.py"), str(built_fmus["AntiSlipPlant"]),
-                           "5", str(built_fmus["AntiSlipController"]), str(FMPY_CLOSED_LOOP)],
-                          capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr[-3000:]
-    report = json.loads(done.stdout)
-    assert report["failures"] == [] and report["runs"] == 20 and report["identical"], report
+    _fmpy_threads(str(built_fmus["AntiSlipPlant"]), "50", str(built_fmus["AntiSlipController"]), str(FMPY_CLOSED_LOOP),
+                  runs=200)
 
 
 # ---- what an archive holds --------------------------------------------------------------------------

@@ -1,11 +1,12 @@
-"""Four FMPy threads create, step and free one FMU at the same moment, ROUNDS times.
+"""FMPy threads create, step and free FMUs at the same moment, ROUNDS times.
 
-usage: python fmpy_threads.py MODEL.fmu ROUNDS
+usage: python fmpy_threads.py MODEL.fmu ROUNDS                  four threads on one FMU
+       python fmpy_threads.py PLANT.fmu ROUNDS --pair CONTROLLER.fmu   one thread each
        python fmpy_threads.py PLANT.fmu ROUNDS CONTROLLER.fmu FMPY_CLOSED_LOOP.py
 
-With a controller, each thread runs the closed loop of ``fmpy_closed_loop.py`` (the host script
-shipped in antislip_fmu/hosts, loaded from its path: this script imports nothing of the project)
-for 200 steps and the final plant outputs are compared.
+In the last form, each of four threads runs the closed loop of ``fmpy_closed_loop.py`` (the host
+script shipped in antislip_fmu/hosts, loaded from its path: this script imports nothing of the
+project) for 200 steps and the final plant outputs are compared.
 
 Each thread has its own extraction of the FMU (as separate FMPy users would), so the threads load
 four copies of the FMU's library that share one private package. They wait at a barrier, then
@@ -48,33 +49,43 @@ def load_closed_loop(script):
     return module.closed_loop
 
 
+def single(path, name):
+    """A job that runs the FMU at ``path`` once, from an extraction of its own (see :func:`run`)."""
+    description = read_model_description(path)
+    folder = extract(path)
+    return lambda: run(description, folder, name)
+
+
 def main():
-    path, rounds = sys.argv[1], int(sys.argv[2])
-    if len(sys.argv) > 4:
-        closed_loop, controller = load_closed_loop(sys.argv[4]), sys.argv[3]
-        job = lambda k: closed_loop(path, controller, 200)[1]  # noqa: E731
+    path, rounds, extra = sys.argv[1], int(sys.argv[2]), sys.argv[3:]
+    if extra[:1] == ["--pair"]:
+        jobs = [single(path, "plant"), single(extra[1], "controller")]
+    elif extra:
+        closed_loop, controller = load_closed_loop(extra[1]), extra[0]
+        jobs = [lambda: closed_loop(path, controller, 200)[1]] * 4
     else:
-        description = read_model_description(path)
-        folders = [extract(path) for _ in range(4)]
-        job = lambda k: run(description, folders[k], f"thread{k}")  # noqa: E731
-    expected = job(0)
-    failures, values = [], []
+        jobs = [single(path, f"thread{k}") for k in range(4)]
+    expected = [job() for job in jobs]  # each job alone, one after the other
+    failures, identical, runs = [], True, 0
     for round_ in range(rounds):
-        barrier = threading.Barrier(4)
+        barrier = threading.Barrier(len(jobs))
+        values = [None] * len(jobs)
 
         def thread(k):
             barrier.wait()
             try:
-                values.append(job(k))
+                values[k] = jobs[k]()
             except Exception as error:  # noqa: BLE001 (every failure is reported)
                 failures.append((round_, k, f"{type(error).__name__}: {error}"))
 
-        threads = [threading.Thread(target=thread, args=(k,)) for k in range(4)]
+        threads = [threading.Thread(target=thread, args=(k,)) for k in range(len(jobs))]
         for t in threads:
             t.start()
         for t in threads:
             t.join()
-    print(json.dumps({"failures": failures, "runs": len(values), "identical": all(v == expected for v in values)}))
+        runs += sum(v is not None for v in values)
+        identical = identical and values == expected
+    print(json.dumps({"failures": failures, "runs": runs, "identical": identical}))
 
 
 if __name__ == "__main__":
