@@ -72,12 +72,14 @@ def _load_adapter(script: Path):
 
 
 def complete_model_description(xml_text: bytes, units: dict[str, str],
-                               output_dependencies: dict[str, list[str]] | None) -> bytes:
-    """Add units, unit definitions, output dependencies and initial unknowns to a model description.
+                               output_dependencies: dict[str, list[str]] | None,
+                               bounds: dict | None = None) -> bytes:
+    """Add units, bounds, unit definitions, output dependencies and initial unknowns to a model description.
 
     Args:
         xml_text: ``modelDescription.xml`` as written by PythonFMU.
         units: variable name -> unit symbol.
+        bounds: variable name -> its :class:`~antislip_fmu.parameters.Range` (``min`` and ``max``).
         output_dependencies: output name -> names of the inputs it depends on directly; ``None``
             when not declared (a plain pythonfmu slave): the ``dependencies`` attribute is left
             out, which in FMI means "may depend on every input".
@@ -93,6 +95,10 @@ def complete_model_description(xml_text: bytes, units: dict[str, str],
         real = sv.find("Real")
         if unit and real is not None:
             real.set("unit", unit)
+        limits = (bounds or {}).get(sv.get("name"))
+        if limits is not None and real is not None:
+            real.set("min", repr(float(limits.low)))
+            real.set("max", repr(float(limits.high)))
 
     used = sorted(set(units.values()))
     if used:
@@ -129,7 +135,8 @@ def model_description(slave) -> bytes:
     root.set("generationTool", f"antislip-fmu {__version__} (variables declared with PythonFMU {PYTHONFMU_VERSION})")
     declared = getattr(slave, "variables", None)
     return complete_model_description(ET.tostring(root, encoding="utf-8"), declared.units if declared else {},
-                                      declared.output_dependencies if declared else None)
+                                      declared.output_dependencies if declared else None,
+                                      declared.bounds if declared else None)
 
 
 def _adapter_bundle(script: Path) -> tuple[type, Bundle]:

@@ -1,6 +1,6 @@
 """Every exception of antislip-fmu, one base class per kind of fault.
 
-Three kinds of fault are kept apart, because they call for different answers:
+Four kinds of fault are kept apart, because they call for different answers:
 
 * :class:`InputError` -- something the user gave is wrong (a scenario field, a parameter value, a
   connection, an output folder). It is raised before any FMU is stepped, its message is one line
@@ -10,6 +10,10 @@ Three kinds of fault are kept apart, because they call for different answers:
   exits with 1 (130 after an interrupt).
 * :class:`BuildError` -- an FMU could not be built (a missing compiler, headers or shared libpython,
   an adapter script that does not declare one model); the command exits with 1.
+* :class:`NumericalError` -- a model's step could not give a finite result within its bounded work
+  (an output or state that is not finite, an integration that needs more internal steps than a
+  communication step allows). Raised by the plain models; in an FMU it is the step's fmi2Error,
+  and a run through the master then ends with a :class:`SimulationError`.
 
 The same fault raises the same class everywhere: an unknown parameter is a :class:`ParameterError`
 for the plant and for the controller, in-process and in the FMU.
@@ -18,7 +22,8 @@ for the plant and for the controller, in-process and in the FMU.
 from __future__ import annotations
 
 import difflib
-from typing import Any, Iterable
+import math
+from typing import Any, Iterable, Sequence
 
 __all__ = [
     "AntislipError",
@@ -32,6 +37,8 @@ __all__ = [
     "SimulationError",
     "RunInterrupted",
     "BuildError",
+    "NumericalError",
+    "check_finite",
     "closest_name",
 ]
 
@@ -124,6 +131,28 @@ class RunInterrupted(RunError):
 
 class BuildError(AntislipError, RuntimeError):
     """An FMU could not be built (the message names the script or tool and the reason)."""
+
+
+class NumericalError(AntislipError, FloatingPointError):
+    """A model step that cannot give a finite result within its bounded work: the message names the
+    variable that is not finite, or the limit the integration reached."""
+
+
+def check_finite(names: Sequence[str], values: Sequence[float], what: str, when: str) -> None:
+    """Raise :class:`NumericalError` for the first of ``values`` that is not finite.
+
+    Models call this as the slow path of a cheap test (a sum of the values that is not finite), so
+    ``values`` may all be finite: then nothing is raised.
+
+    Args:
+        names: the variables' names, in the order of ``values``.
+        values: their values.
+        what: what they are, e.g. ``"plant output"``.
+        when: where it happened, e.g. ``"after the step to t = 0.002 s"``.
+    """
+    for name, value in zip(names, values):
+        if not math.isfinite(value):
+            raise NumericalError(f"{what} {name} is not finite ({value!r}) {when}")
 
 
 #: How a value's type is named in error messages (the TOML names of the types).

@@ -1,8 +1,9 @@
 """Helpers for the thin PythonFMU adapters in ``fmus/``: variable registration with units.
 
-PythonFMU 0.7 has no notion of units or of output dependencies. The adapters register their
-variables through :class:`AdapterVariables`, which records both; ``antislip build``
-(:mod:`antislip_fmu.build`) writes them into ``modelDescription.xml`` afterwards.
+PythonFMU 0.7 has no notion of units, bounds or output dependencies. The adapters register their
+variables through :class:`AdapterVariables`, which records them; ``antislip build``
+(:mod:`antislip_fmu.build`) writes them into ``modelDescription.xml`` afterwards (bounds as ``min``
+and ``max``).
 
 It also gives the adapters getters and setters that build nothing per call (:func:`fmu_adapter`).
 
@@ -18,7 +19,7 @@ from typing import Any, Callable, Iterable, Sequence
 from pythonfmu import Fmi2Causality, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real, String
 
-from .parameters import describe
+from .parameters import Range, describe
 
 
 def fmu_adapter(cls):
@@ -172,6 +173,8 @@ class AdapterVariables:
     def __init__(self, slave):
         self.slave = slave
         self.units: dict[str, str] = {}
+        #: variable name -> its bounds (a parameter declared with a Range, an input): ``min``/``max``
+        self.bounds: dict[str, Range] = {}
         #: output name -> names of the inputs it depends on directly (feedthrough)
         self.output_dependencies: dict[str, list[str]] = {}
         self.inputs: list[str] = []
@@ -194,10 +197,16 @@ class AdapterVariables:
                 setter=lambda value, n=name: set_(n, value)))
             if meta["unit"] and kind is Real:
                 self.units[name] = meta["unit"]
+            if isinstance(meta["constraint"], Range) and kind is Real:
+                self.bounds[name] = meta["constraint"]
 
     def real_input(self, name: str, unit: str, description: str, get: Callable[[], float],
-                   set_: Callable[[float], None]) -> None:
-        """Register a continuous Real input."""
+                   set_: Callable[[float], None], bounds: Range | None = None) -> None:
+        """Register a continuous Real input; ``bounds``: the values its setter accepts (its range is
+        added to the description and written as ``min``/``max``)."""
+        if bounds is not None:
+            description = f"{description} (in {bounds})"
+            self.bounds[name] = bounds
         self.slave.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                                           description=description, getter=get, setter=set_))
         self.inputs.append(name)
@@ -251,4 +260,6 @@ def _describe(meta: dict) -> str:
     allowed = {"positive": " (> 0)", "nonnegative": " (>= 0)", "fraction": " (in (0, 1])"}.get(constraint, "")
     if isinstance(constraint, tuple):
         allowed = " (one of: " + ", ".join(constraint) + ")"
+    if isinstance(constraint, Range):
+        allowed = f" (in {constraint})"
     return meta["description"] + allowed

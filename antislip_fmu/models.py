@@ -57,7 +57,7 @@ def check_parameter(params_type: type, owner: str, name: str, value: Any) -> Any
         value = float(value)
     if type(value) is not expected:
         raise ParameterError(f"must be a {type_name(default)}, got {type_name(value)} {value!r}")
-    return check_value(name, value, meta["constraint"], f"{owner} parameter")
+    return check_value(name, value, meta["constraint"], f"{owner} parameter", meta["unit"])
 
 
 def check_parameter_set(params_type: type, values: Mapping[str, Any]) -> Any:

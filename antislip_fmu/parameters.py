@@ -2,7 +2,8 @@
 
 A parameter set is a plain dataclass whose fields are declared with :func:`parameter`. Each field
 carries its SI unit, a description, a constraint (``"positive"``, ``"nonnegative"``,
-``"finite"``, ``"fraction"`` for values in (0, 1], or a tuple of allowed strings) and its
+``"finite"``, ``"fraction"`` for values in (0, 1], a :class:`Range` of allowed numbers, or a tuple of
+allowed strings) and its
 variability (``fixed`` or ``tunable``: declared with :func:`tunable`). The same metadata serves
 three purposes:
 
@@ -21,8 +22,29 @@ from typing import Any, Iterator
 
 from .errors import ParameterError
 
-#: Constraint names understood by :func:`check_value`.
+#: Constraint names understood by :func:`check_value` (besides a :class:`Range` and a tuple of strings).
 CONSTRAINTS = ("positive", "nonnegative", "finite", "fraction", "any")
+
+
+@dataclasses.dataclass(frozen=True)
+class Range:
+    """The closed interval ``[low, high]`` a number must lie in, in the unit of the value it bounds.
+
+    Used as a parameter's constraint where a value that is positive and finite can still ask for
+    unbounded work or overflow (an internal step of 1e-12 s, a sampling period of 5e-324 s), and for
+    the bounds of the models' inputs. The build writes it as ``min`` and ``max`` into the model
+    description.
+    """
+
+    low: float
+    high: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low <= self.high):
+            raise ValueError(f"a Range needs finite bounds low <= high, got [{self.low!r}, {self.high!r}]")
+
+    def __str__(self) -> str:
+        return f"[{self.low:g}, {self.high:g}]"
 
 #: Variabilities of a parameter (FMI 2.0 terms).
 VARIABILITIES = ("fixed", "tunable")
@@ -36,7 +58,8 @@ def parameter(default: Any, unit: str = "", description: str = "", constraint: A
         default: start value (float, int, bool or str).
         unit: SI unit symbol as written in the FMI modelDescription (``""`` for dimensionless).
         description: one-line human description.
-        constraint: one of :data:`CONSTRAINTS`, or a tuple of allowed strings for a string parameter.
+        constraint: one of :data:`CONSTRAINTS`, a :class:`Range`, or a tuple of allowed strings for a
+            string parameter.
         variability: ``"fixed"`` (set before the run only) or ``"tunable"`` (may change between
             steps; the model takes it into use without a restart). Declare tunable ones with
             :func:`tunable`.
@@ -44,8 +67,8 @@ def parameter(default: Any, unit: str = "", description: str = "", constraint: A
     Returns:
         a :func:`dataclasses.field` with the metadata attached.
     """
-    if not isinstance(constraint, tuple) and constraint not in CONSTRAINTS:
-        raise ValueError(f"unknown constraint {constraint!r}; allowed: {CONSTRAINTS} or a tuple of strings")
+    if not isinstance(constraint, (tuple, Range)) and constraint not in CONSTRAINTS:
+        raise ValueError(f"unknown constraint {constraint!r}; allowed: {CONSTRAINTS}, a Range or a tuple of strings")
     if variability not in VARIABILITIES:
         raise ValueError(f"unknown variability {variability!r}; allowed: {', '.join(VARIABILITIES)}")
     return dataclasses.field(
@@ -70,8 +93,9 @@ def describe(params_type) -> Iterator[tuple[str, Any, dict]]:
         yield field.name, field.default, dict(field.metadata)
 
 
-def check_value(name: str, value: Any, constraint: Any, owner: str = "parameter") -> Any:
-    """Check one parameter value against its constraint and return it (converted where needed).
+def check_value(name: str, value: Any, constraint: Any, owner: str = "parameter", unit: str = "") -> Any:
+    """Check one parameter value against its constraint and return it (converted where needed);
+    ``unit`` (the parameter's) is named with the bounds of a :class:`Range`.
 
     Raises:
         ParameterError: naming the parameter, the value and what is allowed.
@@ -93,6 +117,8 @@ def check_value(name: str, value: Any, constraint: Any, owner: str = "parameter"
         raise ParameterError(f"{owner} {name} = {value!r} must be >= 0")
     if constraint == "fraction" and not 0 < value <= 1:
         raise ParameterError(f"{owner} {name} = {value!r} must lie in (0, 1]")
+    if isinstance(constraint, Range) and not constraint.low <= value <= constraint.high:
+        raise ParameterError(f"{owner} {name} = {value!r} must lie in {constraint}" + (f" {unit}" if unit else ""))
     return value
 
 
@@ -104,4 +130,4 @@ def validate(params, owner: str | None = None) -> None:
     """
     owner = owner or type(params).__name__
     for name, _default, meta in describe(type(params)):
-        check_value(name, getattr(params, name), meta["constraint"], owner)
+        check_value(name, getattr(params, name), meta["constraint"], owner, meta["unit"])

@@ -15,12 +15,29 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     import numpy as np
 
-__all__ = ["TIME_TOLERANCE", "MAX_STEPS", "TimeGrid", "whole_multiple"]
+__all__ = ["TIME_TOLERANCE", "MAX_STEPS", "MAX_COMMUNICATION_STEP", "TimeGrid", "check_step", "whole_multiple"]
 
 #: Relative tolerance for a time to count as a grid point (relative to the step size) [-].
 TIME_TOLERANCE = 1e-9
 #: The most communication steps one run may have (a year at 1 ms is 3.2e10).
 MAX_STEPS = 10**11
+#: The longest communication step the project's FMUs take [s]: a thousand of the controller's 1 ms
+#: sampling periods, a thousand of the plant's default max_substep. With the smallest sampling period and
+#: max_substep (1 us) one step is then at most 1e6 samples or 4e6 + 1000 internal steps of the plant
+#: (:func:`antislip_fmu.physics.integrator.substep_budget`): bounded work, whatever a host asks for.
+MAX_COMMUNICATION_STEP = 1.0
+
+
+def check_step(step: float) -> None:
+    """Check a communication step ``step`` [s] the project's models are asked to take.
+
+    Raises:
+        ValueError: ``step`` is not a number in ``(0, MAX_COMMUNICATION_STEP]`` (NaN and infinities
+            included).
+    """
+    if not 0.0 < step <= MAX_COMMUNICATION_STEP:
+        raise ValueError(f"a communication step must be > 0 s and at most {MAX_COMMUNICATION_STEP:g} s, "
+                         f"got {step!r} s")
 
 
 def whole_multiple(span: float, step: float) -> int | None:

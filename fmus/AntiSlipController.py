@@ -23,21 +23,15 @@ from pythonfmu.variables import Boolean, Integer, Real
 from antislip_fmu import __version__
 from antislip_fmu.control import AntiSlipController as Controller
 from antislip_fmu.control import ControllerParameters
-from antislip_fmu.control.controller import INPUT_NAMES, OUTPUT_NAMES, OUTPUTS
+from antislip_fmu.control.controller import INPUT_NAMES, INPUTS, OUTPUT_NAMES, OUTPUTS
 from antislip_fmu.control.sampling import SampledController
 from antislip_fmu.fmi_support import AdapterVariables, fmu_adapter
 
 #: FMI type of each Python type of the controller's outputs.
 FMI_TYPES = {float: Real, bool: Boolean, int: Integer}
 
-#: Each input of the controller (in the order of its INPUT_NAMES): (unit, description, start value).
-_INPUT_DECLARATIONS = {
-    "i": ("A", "measured armature current (current detector)", 0.0),
-    "w": ("rad/s", "measured wheel angular velocity (encoder)", 0.0),
-    "u_r": ("V", "voltage command", 0.3),
-}
-#: The inputs: (name, unit, description, start value).
-INPUTS = tuple((name, *_INPUT_DECLARATIONS[name]) for name in INPUT_NAMES)
+#: Start value of each input of the controller (declared with its unit and bounds in INPUTS) [its unit].
+_STARTS = {"i": 0.0, "w": 0.0, "u_r": 0.3}
 
 #: The controller's outputs as one tuple, in the order of ``OUTPUTS`` (one C-level call).
 _output_values = attrgetter(*OUTPUT_NAMES)
@@ -56,16 +50,16 @@ class AntiSlipController(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.ctrl = Controller(ControllerParameters())
-        self.ctrl.set_inputs(*(start for _name, _u, _d, start in INPUTS))
+        self.ctrl.set_inputs(*(_STARTS[name] for name in INPUT_NAMES))
         self.sampled = SampledController(self.ctrl)  # the controller's time on its sample grid
         self._initialised = False
         self.variables = AdapterVariables(self)
         self.variables.parameters(ControllerParameters, lambda name: getattr(self.ctrl.params, name),
                                   self._set_parameter)
         self._outputs = self._values_of = None  # the controller's outputs object and _values() of it
-        for k, (name, unit, text, _start) in enumerate(INPUTS):
+        for k, (name, unit, text, bounds) in enumerate(INPUTS):
             self.variables.real_input(name, unit, text, lambda k=k: self.sampled.inputs[k],
-                                      partial(self.sampled.set_input, name))
+                                      partial(self.sampled.set_input, name), bounds)
         for k, (name, python_type, unit, text, depends) in enumerate(OUTPUTS):
             self.variables.output(name, unit, text, partial(self._value, k), depends_on=depends,
                                   kind=FMI_TYPES[python_type])

@@ -11,7 +11,7 @@ from pythonfmu import DefaultExperiment, Fmi2Slave
 
 from antislip_fmu import __version__
 from antislip_fmu.fmi_support import AdapterVariables, fmu_adapter
-from antislip_fmu.physics.plant import PLANT_OUTPUTS, Plant, PlantParameters
+from antislip_fmu.physics.plant import PLANT_INPUT, PLANT_OUTPUTS, Plant, PlantParameters, check_input
 
 
 @fmu_adapter
@@ -31,8 +31,8 @@ class AntiSlipPlant(Fmi2Slave):
         self.variables = AdapterVariables(self)
         self.variables.parameters(PlantParameters, lambda name: getattr(self.plant.params, name),
                                   self.plant.set_parameter)
-        self.variables.real_input("u", "V", "voltage command to the current amplifier",
-                                  lambda: self.u, self._set_u)
+        name, unit, text, bounds = PLANT_INPUT
+        self.variables.real_input(name, unit, text, lambda: self.u, self._set_u, bounds)
         for name, unit, text in PLANT_OUTPUTS:
             self.variables.output(name, unit, text, partial(getattr, self.plant, name))
         # all outputs in one C-level call: a host reading them every step calls nothing per variable
@@ -40,7 +40,9 @@ class AntiSlipPlant(Fmi2Slave):
         self.variables.snapshot(names, partial(attrgetter(*names), self.plant))
 
     def _set_u(self, value: float) -> None:
-        self.u = float(value)
+        value = float(value)
+        check_input(value)  # refused when set, not at the next step
+        self.u = value
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         # a host's tolerance can tighten the internal integration, not loosen it below rtol; one that

@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import math
 import random
+import re
 
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from antislip_fmu.control import OUTPUT_NAMES, AntiSlipController, ControllerParameters, make_controller
+from antislip_fmu.errors import NumericalError
 from antislip_fmu.inprocess import pulse_train, run_closed_loop
 from antislip_fmu.parameters import ParameterError
 from antislip_fmu.physics.plant import PlantParameters
@@ -17,8 +19,12 @@ from antislip_fmu.physics.plant import PlantParameters
 
 # -- parameters ----------------------------------------------------------------------------------
 @pytest.mark.parametrize("name,value,fragment", [
-    ("T1", 0.0, "T1 = 0.0 must be > 0"),
-    ("T2", -1e-3, "T2 = -0.001 must be > 0"),
+    ("T1", 0.0, "T1 = 0.0 must lie in [1e-06, 1] s"),
+    ("T2", -1e-3, "T2 = -0.001 must lie in [1e-06, 1] s"),
+    ("T", 5e-324, "T = 5e-324 must lie in [1e-06, 1] s"),  # 2e320 samples per 1 ms step
+    ("T1", 1e308, "T1 = 1e+308 must lie in [1e-06, 1] s"),  # a delay line of 4e311 samples
+    ("T3", 1.5, "T3 = 1.5 must lie in [1e-06, 1] s"),
+    ("seek_period", 1e308, "seek_period = 1e+308 must lie in [1e-06, 1] s"),
     ("T3", math.nan, "T3 = nan must be a finite number"),
     ("T", math.inf, "T = inf must be a finite number"),
     ("lambda_f0", 0.0, "lambda_f0 = 0.0 must lie in (0, 1]"),
@@ -102,13 +108,59 @@ def test_reset_returns_to_the_initial_state_exactly():
     assert first == second
 
 
-def test_non_finite_inputs_raise():
+@pytest.mark.parametrize("bad,named", [
+    ((math.nan, 1.0, 0.3), "i = nan A"), ((0.1, math.inf, 0.3), "w = inf rad/s"), ((0.1, 1.0, -math.inf), "u_r = -inf V"),
+    ((1e308, 1.0, 0.3), r"i = 1e\+308 A"), ((0.1, -1.0000001e5, 0.3), r"w = -100000.01 rad/s must be finite and in "
+                                                                          r"\[-100000, 100000\] rad/s"),
+    ((0.1, 1.0, 1000.0000001), r"u_r = 1000.0000001 V must be finite and in \[-1000, 1000\] V"),
+])
+def test_inputs_outside_their_bounds_raise_naming_the_input(bad, named):
     ctrl = AntiSlipController()
-    for bad in [(math.nan, 1.0, 0.3), (0.1, math.inf, 0.3), (0.1, 1.0, -math.inf)]:
-        with pytest.raises(ValueError, match="controller inputs must be finite"):
-            ctrl.output(*bad)
-        with pytest.raises(ValueError, match="controller inputs must be finite"):
-            ctrl.update(*bad)
+    with pytest.raises(ValueError, match=f"controller input {named}"):
+        ctrl.output(*bad)
+    with pytest.raises(ValueError, match=f"controller input {named}"):
+        ctrl.update(*bad)
+    assert ctrl.inputs == (0.0, 0.0, 0.0) and ctrl.k == 0  # nothing changed
+
+
+def test_inputs_on_their_bounds_are_accepted():
+    ctrl = AntiSlipController()
+    for bounds in ((-1e4, -1e5, -1e3), (1e4, 1e5, 1e3)):
+        ctrl.output(*bounds)
+        assert ctrl.inputs == bounds
+
+
+def test_a_command_that_is_not_finite_is_an_error_naming_u():
+    """A radius of 5e-324 m is positive, yet the command is NaN: the output is refused, named."""
+    ctrl = make_controller(r=5e-324)
+    with pytest.raises(NumericalError, match=r"controller output u is not finite \(nan\) at sample 0 for the "
+                                             r"inputs \(i, w, u_r\) = \(0.3, 20.0, 0.3\)"):
+        ctrl.output(0.3, 20.0, 0.3)
+
+
+def test_an_initial_state_that_is_not_finite_is_an_error_naming_it():
+    with pytest.raises(NumericalError, match=r"controller state theta1_noslip is not finite \(inf\) at sample 0"):
+        AntiSlipController(ControllerParameters(r=1e308))  # J0 + M0 r^2 overflows
+
+
+def test_a_sample_whose_state_is_not_finite_fails_naming_it():
+    ctrl = AntiSlipController()
+    ctrl.update(0.3, 20.0, 0.3)
+    ctrl.J_hat = math.nan  # as an RLS step on overflowing data would leave it
+    with pytest.raises(NumericalError, match=r"controller state J_hat is not finite \(nan\) at sample 2"):
+        ctrl.update(0.3, 20.0, 0.3)
+
+
+@pytest.mark.parametrize("overrides,text", [
+    ({"C": 1e308}, "C = 1e+308, D = 0.00784 give an initial RLS covariance P0 theta0^2 beyond the largest number"),
+    ({"D": 1e308}, "D = 1e+308 give an initial RLS covariance"),
+    ({"w_observer": 1e308}, "w_observer = 1e+308 rad/s gives speed observer gains beyond the largest number"),
+])
+def test_parameters_whose_products_overflow_are_refused_naming_them(overrides, text):
+    """Each value is valid alone; the squares the controller makes of them are not numbers any more
+    (OverflowError before, which named nothing)."""
+    with pytest.raises(ParameterError, match=re.escape(text)):
+        make_controller(**overrides)
 
 
 def test_outputs_cover_the_contract():

@@ -91,8 +91,8 @@ def test_outputs_follow_the_inputs_at_the_same_instant(controller_fmu):
 
 
 @pytest.mark.parametrize("name,value,text", [
-    ("T1", -1.0, "T1 = -1.0 must be > 0"),
-    ("T2", 0.0, "T2 = 0.0 must be > 0"),
+    ("T1", -1.0, "T1 = -1.0 must lie in [1e-06, 1] s"),
+    ("T2", 0.0, "T2 = 0.0 must lie in [1e-06, 1] s"),
     ("lambda_f0", 1.5, "lambda_f0 = 1.5 must lie in (0, 1]"),
     ("lambda_f0", 0.0, "lambda_f0 = 0.0 must lie in (0, 1]"),
     ("J0", float("nan"), "J0 = nan must be a finite number"),

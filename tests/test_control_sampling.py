@@ -11,6 +11,8 @@ import pytest
 
 from antislip_fmu.control import AntiSlipController
 from antislip_fmu.control.sampling import SampledController, samples_reached
+from antislip_fmu.timegrid import MAX_COMMUNICATION_STEP
+from watchdog import within
 
 T = 1e-3
 
@@ -30,10 +32,21 @@ def test_where_a_step_takes_the_controller_on_its_grid(phase, step, expected):
     assert (n, after) == (expected[0], pytest.approx(expected[1], abs=1e-12))
 
 
-@pytest.mark.parametrize("step", [0.0, -T, float("nan"), float("inf")])
-def test_a_step_that_is_not_a_positive_finite_time_is_refused(step):
-    with pytest.raises(ValueError, match="positive finite"):
+@pytest.mark.parametrize("step", [0.0, -T, float("nan"), float("inf"), 1e300, MAX_COMMUNICATION_STEP * (1 + 1e-15)])
+def test_a_step_that_is_not_a_positive_time_of_at_most_one_second_is_refused(step):
+    with pytest.raises(ValueError, match="must be > 0 s and at most 1 s"):
         samples_reached(0.0, step, T)
+    sampled = SampledController(AntiSlipController())
+    with within(1.0), pytest.raises(ValueError, match="must be > 0 s and at most 1 s"):
+        sampled.step(step)  # without the check, 1e300 s would run 1e303 samples
+    assert sampled.controller.k == 0
+
+
+def test_the_longest_step_runs_its_samples_and_the_smallest_period_a_million_at_most():
+    """One second, the longest communication step, is 1000 samples at T = 1 ms and 1e6 at the
+    smallest sampling period T = 1 us (the work of one step is bounded)."""
+    assert samples_reached(0.0, MAX_COMMUNICATION_STEP, T) == (1000, 0.0)
+    assert samples_reached(0.0, MAX_COMMUNICATION_STEP, 1e-6) == (10**6, 0.0)
 
 
 def _outputs(ctrl):

@@ -1,13 +1,17 @@
 """Each block of the plant against analytic results."""
 
 import math
+import re
 
 import numpy as np
 import pytest
 from scipy.linalg import expm
 
+from antislip_fmu.errors import NumericalError
 from antislip_fmu.parameters import ParameterError
+from antislip_fmu.physics.integrator import AdaptiveIntegrator, substep_budget
 from antislip_fmu.physics.plant import Plant, PlantParameters
+from watchdog import within
 
 T = 1e-3
 
@@ -150,8 +154,102 @@ def test_parameters_that_make_no_sense_are_rejected():
             plant.set_parameter(name, value)
     with pytest.raises(ParameterError, match="no parameter 'mass'"):
         Plant().set_parameter("mass", 1.0)
-    with pytest.raises(ValueError, match="finite input"):
+    with pytest.raises(ValueError, match="plant input u = nan V must be finite"):
         Plant().step(float("nan"), T)
+
+
+# -- bounded work and finite results (tests/test_hostile_values.py: the same through the FMU) -------
+@pytest.mark.parametrize("value", [1e-12, 5e-324, 9.99e-7, 1.0 + 1e-12, 1e308])
+def test_max_substep_outside_1_us_to_1_s_is_refused(value):
+    text = f"plant parameter max_substep = {value!r} must lie in [1e-06, 1] s"
+    with pytest.raises(ParameterError, match=re.escape(text)):
+        Plant(PlantParameters(max_substep=value))
+    plant = Plant()
+    with pytest.raises(ParameterError, match=re.escape(text)):
+        plant.set_parameter("max_substep", value)
+    assert plant.params.max_substep == 1e-3
+
+
+@pytest.mark.parametrize("u,h,text", [
+    (0.3, 1e300, "a communication step must be > 0 s and at most 1 s, got 1e+300 s"),
+    (0.3, math.inf, "at most 1 s, got inf s"),
+    (0.3, math.nan, "at most 1 s, got nan s"),
+    (0.3, 0.0, "at most 1 s, got 0.0 s"),
+    (0.3, math.nextafter(1.0, 2.0), "at most 1 s, got 1.0000000000000002 s"),
+    (1e308, T, "plant input u = 1e+308 V must be finite and in [-1000, 1000] V"),
+    (math.nextafter(-1000.0, -math.inf), T, "plant input u = -1000.0000000000001 V must be finite"),
+])
+def test_a_step_too_long_or_a_command_beyond_its_bounds_is_refused_before_any_work(u, h, text):
+    plant = Plant()
+    plant.step(0.3, T)
+    before = (plant.t, plant.state(), plant.w_meas)
+    with within(1.0), pytest.raises(ValueError, match=re.escape(text)):
+        plant.step(u, h)  # without the check, 1e300 s would not return
+    assert (plant.t, plant.state(), plant.w_meas) == before
+
+
+def test_the_longest_step_and_the_bounds_of_the_command_are_accepted():
+    for u in (-1000.0, 1000.0):
+        plant = Plant()
+        with within(5.0):
+            plant.step(u, 1.0)
+        assert plant.t == 1.0 and all(math.isfinite(x) for x in plant.state())
+
+
+def test_the_budget_of_internal_steps_follows_max_substep():
+    assert substep_budget(1e-3, 1e-3) == 1004  # the project's runs take at most 36 (docs/plant.md)
+    assert substep_budget(1e-3, 1e-6) == 5000
+    assert substep_budget(1.0, 1e-6) == 4_001_000  # the most any accepted step may take
+
+
+def test_the_integrator_stops_a_model_too_stiff_for_its_budget_and_a_smaller_max_substep_lets_it_run():
+    """y' = -1e7 y: explicit Dormand-Prince is stable up to h of about 0.33 us, so 1 ms takes about
+    3000 steps: more than the 1004 allowed at max_substep = 1 ms, fewer than the 5000 at 1 us."""
+    def stiff(a, b, c, d):
+        return (-1e7 * a, 0.0, 0.0, 0.0)
+
+    coarse = AdaptiveIntegrator(1e-6, [1e-9] * 4, 1e-3)
+    coarse.allow(1e-3)
+    text = "more than 1004 internal steps for 0.001 s (4 per max_substep = 0.001 s, plus 1000)"
+    with pytest.raises(NumericalError, match=re.escape(text)):
+        coarse.integrate(stiff, (1.0, 0.0, 0.0, 0.0, 0.0, 0.0), 1e-3)
+    assert coarse.steps < 1004
+    fine = AdaptiveIntegrator(1e-6, [1e-9] * 4, 1e-6)
+    fine.allow(1e-3)
+    y, advanced, hit = fine.integrate(stiff, (1.0, 0.0, 0.0, 0.0, 0.0, 0.0), 1e-3)
+    assert (advanced, hit) == (1e-3, False) and 1004 < fine.steps <= 5000
+    assert abs(y[0]) < 1e-9  # exp(-1e4) is 0 in double precision
+
+
+def test_a_plant_stiffer_than_max_substep_allows_fails_the_step_and_runs_at_a_smaller_one():
+    """L = 1 uH (an electrical time constant of 0.2 us): more than 1004 internal steps per 1 ms
+    step at max_substep = 1 ms; at 1 us (5000 allowed) it runs."""
+    plant = Plant(PlantParameters(L=1e-6))
+    with pytest.raises(NumericalError, match=r"plant step from t = 0.0 s by 0.001 s: more than 1004 internal steps"):
+        plant.step(0.3, T)
+    plant = Plant(PlantParameters(L=1e-6, max_substep=1e-6))
+    for k in range(5):
+        plant.step(0.3, T, k * T)
+    assert all(math.isfinite(x) for x in plant.state())
+
+
+def test_a_state_or_output_that_is_not_finite_fails_naming_it():
+    plant = Plant(PlantParameters(v0=1e308))  # a valid start speed: the distance overflows after 1.797 s
+    with pytest.raises(NumericalError, match=r"plant state x is not finite \(inf\) at t = 1.79"):
+        for k in range(2000):
+            plant.step(0.3, T, k * T)
+    assert k == 1797
+    with pytest.raises(NumericalError, match=r"plant state w is not finite \(nan\)"):
+        Plant().set_state((0.0, 0.0, math.nan, 0.0, 0.0, 0.0))
+    with pytest.raises(NumericalError, match=r"plant output v_w is not finite \(inf\) at t = 0.0 s"):
+        Plant(PlantParameters(r=1e308)).set_state((0.0, 0.0, 10.0, 0.0, 0.0, 0.0))
+    with pytest.raises(NumericalError, match=r"plant output w_meas is not finite \(inf\) at t = 0.0 s"):
+        Plant(PlantParameters(S_v=5e-324))  # the noise's standard deviation in rad/s is infinite
+
+
+def test_a_stiff_failure_names_the_state_it_cannot_resolve():
+    with pytest.raises(NumericalError, match=r"fell below 1e-13 s: the error estimate of v is not finite"):
+        Plant(PlantParameters(M=5e-324)).step(0.3, T)
 
 
 def test_reset_returns_to_the_initial_state():

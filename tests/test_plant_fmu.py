@@ -100,12 +100,14 @@ def test_invalid_parameters_give_an_fmi_error_with_a_clear_message(plant_fmu):
 
 
 def test_nan_input_is_an_error_not_a_nan_output(plant_fmu):
+    """A NaN input is refused when set (not at the next step); the input keeps its value."""
     with logged_fmu(plant_fmu) as fmu:
         fmu.initialize()
-        fmu.set("u", float("nan"))
         with pytest.raises(FMICallException):
-            fmu.fmu.doStep(0.0, 1e-3)
-        assert any("finite input" in m for m in fmu.messages)
+            fmu.set("u", float("nan"))
+        assert any("plant input u = nan V must be finite and in [-1000, 1000] V" in m for m in fmu.messages)
+        assert fmu.get("u") == [0.3]
+        fmu.fmu.doStep(0.0, 1e-3)
 
 
 def _run(fmu, n, u=0.3):

@@ -63,8 +63,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from ..errors import ParameterError
-from ..parameters import check_value, describe, tunable_names
+from ..errors import ParameterError, check_finite
+from ..parameters import Range, check_value, describe, tunable_names
 from ..timegrid import TIME_TOLERANCE
 from .filters import Biquad, Lag, g0_coefficients, g1_coefficients, lag_coefficients
 from .observer import DisturbanceObserver
@@ -77,12 +77,22 @@ from .traction import TractionRegulator
 PHASE_NONE, PHASE_NOSLIP, PHASE_SLIP = 0, 1, 2
 
 
+#: The inputs, in the order of :attr:`AntiSlipController.inputs`: (name, unit, description, bounds). The
+#: bounds lie far beyond the paper's system (0.1 A, 100 rad/s, 0.3 V) and any wheel motor's (1e5 rad/s is
+#: about a million rpm): a value outside them is a fault, not a measurement, and is refused when set
+#: (:func:`check_inputs`).
+INPUTS = (
+    ("i", "A", "measured armature current (current detector)", Range(-1.0e4, 1.0e4)),
+    ("w", "rad/s", "measured wheel angular velocity (encoder)", Range(-1.0e5, 1.0e5)),
+    ("u_r", "V", "voltage command", Range(-1.0e3, 1.0e3)),
+)
+#: Names of the inputs, in the order of :attr:`AntiSlipController.inputs`.
+INPUT_NAMES = tuple(name for name, *_rest in INPUTS)
+(_I_LOW, _I_HIGH), (_W_LOW, _W_HIGH), (_U_R_LOW, _U_R_HIGH) = ((b.low, b.high) for *_rest, b in INPUTS)
+_FEEDTHROUGH = INPUT_NAMES
 #: Outputs of the controller at one sample: (name, Python type, unit, description, inputs it depends on at
 #: the same instant). :class:`ControllerOutputs` has one attribute per entry; the FMU adapter registers
 #: them (float as Real, bool as Boolean, int as Integer) and the in-process loop records them.
-#: Names of the inputs, in the order of :attr:`AntiSlipController.inputs`.
-INPUT_NAMES = ("i", "w", "u_r")
-_FEEDTHROUGH = INPUT_NAMES
 OUTPUTS = (
     ("u", float, "V", "voltage command to the amplifier: u_r - K_fb (r w - v_hat), or the traction mode's slip "
      "regulator", _FEEDTHROUGH),
@@ -108,13 +118,16 @@ OUTPUTS = (
 
 
 def check_inputs(i: float, w: float, u_r: float) -> None:
-    """Check the controller's inputs ``i`` [A], ``w`` [rad/s], ``u_r`` [V].
+    """Check the controller's inputs ``i`` [A], ``w`` [rad/s], ``u_r`` [V] against their bounds
+    (:data:`INPUTS`).
 
     Raises:
-        ValueError: an input is not finite.
+        ValueError: an input is not a number within its bounds (NaN included); the message names it.
     """
-    if not (math.isfinite(i) and math.isfinite(w) and math.isfinite(u_r)):
-        raise ValueError(f"controller inputs must be finite, got i={i!r}, w={w!r}, u_r={u_r!r}")
+    if not (_I_LOW <= i <= _I_HIGH and _W_LOW <= w <= _W_HIGH and _U_R_LOW <= u_r <= _U_R_HIGH):
+        for (name, unit, _text, bounds), value in zip(INPUTS, (i, w, u_r)):
+            if not bounds.low <= value <= bounds.high:
+                raise ValueError(f"controller input {name} = {value!r} {unit} must be finite and in {bounds} {unit}")
 
 
 class ControllerOutputs:
@@ -200,7 +213,7 @@ class AntiSlipController:
         meta = {n: m for n, _d, m in describe(ControllerParameters)}
         if name not in meta:
             raise ParameterError(f"the controller has no parameter {name!r}; parameters: {', '.join(meta)}")
-        value = check_value(name, value, meta[name]["constraint"], "controller parameter")
+        value = check_value(name, value, meta[name]["constraint"], "controller parameter", meta[name]["unit"])
         old = getattr(self.params, name)
         setattr(self.params, name, value)
         if not apply:
@@ -249,21 +262,32 @@ class AntiSlipController:
         theta2_0 = p.B0 + p.C * r2
         scale_b = max(theta2_0, p.J0 / 1.0)  # a finite prior even for B0 = 0: J0 per second
         P0 = p.P0
-        self._ns_init = ((theta1_0, theta2_0, p.D),
-                         (P0 * theta1_0 ** 2, P0 * scale_b ** 2, P0 * max(p.D, 1e-4) ** 2))
-        self._ns_bounds = ((p.J_min + p.M_min * r2, 0.0, 0.0),
-                           (p.J_max + p.M_max * r2, p.B_max + p.C * r2, 4.0 * p.D + 1e-2))
-        tau_max = 4.0 * p.D + 0.1
-        if self._paper:
-            self._sl_init = ((p.J0, p.B0), (P0 * p.J0 ** 2, P0 * scale_b ** 2))
-            self._sl_bounds = ((p.J_min, 0.0), (p.J_max, p.B_max))
-        else:
-            self._sl_init = ((p.J0, p.D), (P0 * p.J0 ** 2, P0 * max(p.D, 1e-4) ** 2))
-            self._sl_bounds = ((p.J_min, -tau_max), (p.J_max, tau_max))
+        try:
+            self._ns_init = ((theta1_0, theta2_0, p.D),
+                             (P0 * theta1_0 ** 2, P0 * scale_b ** 2, P0 * max(p.D, 1e-4) ** 2))
+            self._ns_bounds = ((p.J_min + p.M_min * r2, 0.0, 0.0),
+                               (p.J_max + p.M_max * r2, p.B_max + p.C * r2, 4.0 * p.D + 1e-2))
+            tau_max = 4.0 * p.D + 0.1
+            if self._paper:
+                self._sl_init = ((p.J0, p.B0), (P0 * p.J0 ** 2, P0 * scale_b ** 2))
+                self._sl_bounds = ((p.J_min, 0.0), (p.J_max, p.B_max))
+            else:
+                self._sl_init = ((p.J0, p.D), (P0 * p.J0 ** 2, P0 * max(p.D, 1e-4) ** 2))
+                self._sl_bounds = ((p.J_min, -tau_max), (p.J_max, tau_max))
+        except OverflowError:  # a square beyond the largest float (each parameter valid on its own)
+            raise ParameterError(
+                f"controller parameters P0 = {P0!r}, J0 = {p.J0!r}, M0 = {p.M0!r}, r = {p.r!r}, B0 = {p.B0!r}, "
+                f"C = {p.C!r}, D = {p.D!r} give an initial RLS covariance P0 theta0^2 beyond the largest number"
+            ) from None
 
     # -- state ------------------------------------------------------------------------------------
     def reset(self) -> None:
-        """Back to the initial state: everything at rest, estimates at the initial guesses."""
+        """Back to the initial state: everything at rest, estimates at the initial guesses.
+
+        Raises:
+            ParameterError: ``w_observer`` gives gains beyond the largest number.
+            NumericalError: the initial state is not finite (parameters that overflow together).
+        """
         p = self.params
         self._obs = DisturbanceObserver(p.T2, p.T, p.Kt, p.B0)
         self._lag_f = Lag(p.T3, p.T)  # T3 low-pass of the J-independent part of F_hat
@@ -305,9 +329,14 @@ class AntiSlipController:
         self._buffer = [None] * n
         self._index = 0
         self._sample = self._outputs = None  # of the current inputs and state, computed when asked for
-        self._speed_observer = (WheelSpeedObserver(self._w_observer, p.T, p.J0, p.B0, p.Kt, p.v0 / p.r)
-                                if self._w_observer > 0.0 else None)
+        try:
+            self._speed_observer = (WheelSpeedObserver(self._w_observer, p.T, p.J0, p.B0, p.Kt, p.v0 / p.r)
+                                    if self._w_observer > 0.0 else None)
+        except OverflowError:  # the gains grow with w_observer ** 3
+            raise ParameterError(f"controller parameter w_observer = {self._w_observer!r} rad/s gives speed observer "
+                                 f"gains beyond the largest number") from None
         self.k = 0  # samples advanced since reset
+        self._check_state()  # parameters that are each valid can still overflow together (r = 1e308)
 
     def _wheel_speed(self, w: float) -> float:
         """The wheel speed the controller works with [rad/s]: the measured ``w``, or with
@@ -325,7 +354,7 @@ class AntiSlipController:
         """Set the inputs of the current sample: ``i`` [A], ``w`` [rad/s], ``u_r`` [V].
 
         Raises:
-            ValueError: an input is not finite.
+            ValueError: an input is outside its bounds (:data:`INPUTS`) or not a number.
         """
         check_inputs(i, w, u_r)
         inputs = (i, w, u_r)
@@ -400,16 +429,25 @@ class AntiSlipController:
 
     def outputs(self) -> ControllerOutputs:
         """Outputs at the current sample for the inputs set (computed once per inputs and state;
-        treat the returned object as read-only)."""
+        treat the returned object as read-only).
+
+        Raises:
+            NumericalError: an output that depends on the inputs (``u``, ``tau_f_hat``, ``F_hat``,
+                ``v_hat``, ``slip_hat``, ``slip_detect``) is not finite; the message names it. The
+                others are the state, checked where it changes (:meth:`advance`, :meth:`reset`).
+        """
         out = self._outputs
         if out is not None:
             return out
         s = self._sample
         if s is None:
             s = self._sample = self._compute_sample(*self._inputs)
+        u, tau, F, v_hat, slip_hat, slip_det = fed = s[:6]  # the fields u .. slip_det of _Sample, in order
+        if not math.isfinite(u + tau + F + v_hat + slip_hat + slip_det):
+            check_finite(_FEEDTHROUGH_NAMES, fed, "controller output",
+                         f"at sample {self.k} for the inputs (i, w, u_r) = {self._inputs}")
         out = self._outputs = ControllerOutputs()
-        out.u, out.tau_f_hat, out.F_hat, out.v_hat, out.slip_hat, out.slip_detect = (
-            s.u, s.tau, s.F, s.v_hat, s.slip_hat, s.slip_det)
+        out.u, out.tau_f_hat, out.F_hat, out.v_hat, out.slip_hat, out.slip_detect = fed
         out.J_hat, out.B_hat, out.M_hat = self.J_hat, self.B_hat, self.M_hat
         ns = self._rls_ns
         out.theta1_noslip, out.theta2_noslip, out.theta3_noslip = ns.t1, ns.t2, ns.t3
@@ -423,7 +461,7 @@ class AntiSlipController:
         """Outputs at the current sample for inputs ``i`` [A], ``w`` [rad/s], ``u_r`` [V]; no state change.
 
         Raises:
-            ValueError: an input is not finite.
+            ValueError: an input is outside its bounds (:data:`INPUTS`) or not a number.
         """
         if (i, w, u_r) != self._inputs:
             self.set_inputs(i, w, u_r)
@@ -434,14 +472,18 @@ class AntiSlipController:
         """Advance the state by one period T with the inputs ``i`` [A], ``w`` [rad/s], ``u_r`` [V].
 
         Raises:
-            ValueError: an input is not finite.
+            ValueError: an input is outside its bounds (:data:`INPUTS`) or not a number.
         """
         if (i, w, u_r) != self._inputs:
             self.set_inputs(i, w, u_r)
         self.advance()
 
     def advance(self) -> None:
-        """Advance the state by one period T with the inputs set (:meth:`set_inputs`)."""
+        """Advance the state by one period T with the inputs set (:meth:`set_inputs`).
+
+        Raises:
+            NumericalError: the new state is not finite (the message names the output it makes).
+        """
         s = self._sample
         if s is None:
             s = self._compute_sample(*self._inputs)
@@ -480,9 +522,22 @@ class AntiSlipController:
         w_a_dot = self._f_wdot.update(w)
         s_a = self._f_sgn.update(1.0 if w > 0.0 else -1.0 if w < 0.0 else 0.0)
         self.k += 1
-        if not self._estimate:
-            return
-        self._estimation_step(w, slip_det, F, f1, (tau_a, w_a, w_a_dot, s_a, tau))
+        if self._estimate:
+            self._estimation_step(w, slip_det, F, f1, (tau_a, w_a, w_a_dot, s_a, tau))
+        self._check_state()
+
+    def _check_state(self) -> None:
+        """Check the state the outputs are made of: the estimates, the observer's and the body model's.
+
+        Raises:
+            NumericalError: a value is not finite; the message names it (the output it makes).
+        """
+        ns, sl, obs = self._rls_ns, self._rls_sl, self._obs
+        if not math.isfinite(self.J_hat + self.B_hat + self.M_hat + ns.t1 + ns.t2 + ns.t3 + sl.t1 + sl.t2 + sl.lam
+                             + ns.lam + obs.s1 + obs.s2 + self._p1 + self._px + self._v):
+            check_finite(_STATE_NAMES, (self.J_hat, self.B_hat, self.M_hat, ns.t1, ns.t2, ns.t3, sl.t1, sl.t2, sl.lam,
+                                        ns.lam, obs.s1, obs.s2, self._p1, self._px, self._v),
+                         "controller state", f"at sample {self.k}")
 
     def _bound_mass(self, u_r: float, v_wf: float) -> None:
         """Traction mode: the tyre grips (cutting torque lost force) or brakes although the command
@@ -567,6 +622,15 @@ class AntiSlipController:
         out = self.output(i, w, u_r)
         self.update(i, w, u_r)
         return out
+
+
+#: Names of the outputs :meth:`AntiSlipController.outputs` computes from the inputs, in its order.
+_FEEDTHROUGH_NAMES = ("u", "tau_f_hat", "F_hat", "v_hat", "slip_hat", "slip_detect")
+#: Names of the values :meth:`AntiSlipController._check_state` checks: the output each makes.
+_STATE_NAMES = ("J_hat", "B_hat", "M_hat", "theta1_noslip", "theta2_noslip", "theta3_noslip",
+                "J_hat (slip model)", "tau_c_hat (slip model; B_hat with slip_model = paper)", "lambda_f",
+                "lambda_f_noslip", "tau_f_hat (observer state)", "tau_f_hat (observer state)",
+                "v_hat (body momentum)", "v_hat (body momentum)", "v_hat")
 
 
 def make_controller(**overrides) -> AntiSlipController:

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 from ..errors import ParameterError
 from ..paper import TABLE_I
 from ..physics.tyre import SLIP_SPEED_FLOOR
-from ..parameters import parameter, tunable, validate as validate_fields
-from ..timegrid import whole_multiple
+from ..parameters import Range, parameter, tunable, validate as validate_fields
+from ..timegrid import MAX_COMMUNICATION_STEP, whole_multiple
 
 #: Controller modes: no feedback / feedback with the initial guesses / feedback with estimation.
 #: ``traction``: the command passed on while the tyre grips, slip held at a peak-seeking target when
@@ -54,16 +54,24 @@ def speed_sensor_of(encoder_ppr: int) -> str:
     return "encoder" if encoder_ppr > 0 else "speed_signal"
 
 
+#: Bounds of the sampling period and of the time constants and periods counted in samples [s]: 1 us to
+#: 1 s. The controller keeps (T2 + T3) / T samples of regression data and counts the others in samples,
+#: so their ratio to T is bounded too (at most 2e6 samples of memory); the paper samples at 1 ms with
+#: time constants of 5 to 40 ms.
+TIME_RANGE = Range(1.0e-6, MAX_COMMUNICATION_STEP)
+
+
 @dataclass
 class ControllerParameters:
     """Controller parameters in SI units (see docs/estimation.md and docs/controller.md)."""
 
     # sampling and dynamics
-    T: float = parameter(TABLE_I.T, "s", "sampling period of the controller", "positive")
-    T1: float = parameter(1.0e-2, "s", "time constant of the estimation filters G0, G1 (eq. 20)", "positive")
-    T2: float = parameter(1.0e-2, "s", "disturbance observer time constant, pole a = 1/T2 (eq. 7)", "positive")
+    T: float = parameter(TABLE_I.T, "s", "sampling period of the controller (a communication step of at most "
+                         "1 s then runs at most 1e6 samples)", TIME_RANGE)
+    T1: float = parameter(1.0e-2, "s", "time constant of the estimation filters G0, G1 (eq. 20)", TIME_RANGE)
+    T2: float = parameter(1.0e-2, "s", "disturbance observer time constant, pole a = 1/T2 (eq. 7)", TIME_RANGE)
     T3: float = parameter(5.0e-3, "s", "low-pass of the estimated drive force before the body model (Fig. 3)",
-                          "positive")
+                          TIME_RANGE)
     K_fb: float = tunable(1.0, "V.s/m", "feedback gain on r w - v_hat (eq. 12; 1 in the paper)", "nonnegative")
     u_fb_max: float = tunable(1.0, "V", "bound of the feedback correction |K_fb (r w - v_hat)|", "positive")
     mode: str = tunable("adaptive", "", "open_loop: u = u_r; fixed: feedback with J0, M0; "
@@ -87,11 +95,11 @@ class ControllerParameters:
                                            "of the mean force that reverses the seeking where the slip has not "
                                            "moved (the estimates settling; 1: only a vanished force; 0: as "
                                            "seek_deadband)", "nonnegative")
-    seek_period: float = parameter(0.04, "s", "traction mode: period of the peak seeking", "positive")
+    seek_period: float = parameter(0.04, "s", "traction mode: period of the peak seeking", TIME_RANGE)
     seek_fast_steps: int = parameter(6, "1", "traction mode: steps of the peak seeking at seek_period at the start "
                                      "of an episode", "nonnegative")
     seek_period_settled: float = parameter(0.08, "s", "traction mode: period of the peak seeking after the fast "
-                                           "steps", "positive")
+                                           "steps", TIME_RANGE)
     slip_speed_min: float = parameter(0.05, "m/s", "traction mode: speed below which the target slip velocity "
                                       "stays slip_target * slip_speed_min (the regulator's floor at standstill)",
                                       "positive")

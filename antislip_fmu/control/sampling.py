@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 
-from ..timegrid import TIME_TOLERANCE, whole_multiple
+from ..timegrid import TIME_TOLERANCE, check_step, whole_multiple
 from .controller import AntiSlipController, INPUT_NAMES, check_inputs
 
 
@@ -45,10 +45,10 @@ def samples_reached(phase: float, step_size: float, T: float) -> tuple[int, floa
         :data:`~antislip_fmu.timegrid.TIME_TOLERANCE`).
 
     Raises:
-        ValueError: ``step_size`` is not a positive finite number of seconds.
+        ValueError: ``step_size`` is not in ``(0, MAX_COMMUNICATION_STEP]`` (at most 1 s:
+            :func:`~antislip_fmu.timegrid.check_step`).
     """
-    if not (step_size > 0.0 and math.isfinite(step_size)):
-        raise ValueError(f"a communication step must be a positive finite number of seconds, got {step_size!r}")
+    check_step(step_size)
     x = phase + step_size / T  # periods from the last instant reached to the end of the step
     n = whole_multiple(x, 1.0)
     if n is not None:
@@ -96,7 +96,7 @@ class SampledController:
         (the outputs follow them), between two instants for the next instant (the outputs hold).
 
         Raises:
-            ValueError: an input is not finite.
+            ValueError: an input is outside its bounds or not a number (:func:`~.controller.check_inputs`).
         """
         if self._pending is None:
             self.controller.set_inputs(i, w, u_r)
@@ -111,10 +111,12 @@ class SampledController:
         self.set_inputs(*inputs)
 
     def step(self, step_size: float) -> int:
-        """Advance by one communication step of ``step_size`` [s]; returns the samples run.
+        """Advance by one communication step of ``step_size`` [s]; returns the samples run (at most
+        ``MAX_COMMUNICATION_STEP / T``: 1000 at T = 1 ms, 1e6 at the smallest T of 1 us).
 
         Raises:
-            ValueError: ``step_size`` is not a positive finite number of seconds.
+            ValueError: ``step_size`` is not in ``(0, MAX_COMMUNICATION_STEP]``.
+            NumericalError: a sample's state is not finite (:meth:`AntiSlipController.advance`).
         """
         controller = self.controller
         T = controller.params.T

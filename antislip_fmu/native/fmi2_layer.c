@@ -737,6 +737,20 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicationPoin
             communicationStepSize);
         return fmi2Error;
     }
+    /* Communication points advance by the step: a step starts where the last successful one ended
+     * (c->time; the start time before the first step), within antislip_fmu.timegrid.TIME_TOLERANCE
+     * (1e-9) of the step size, plus 4 units in the last place of the time for a host that computes
+     * t_k = t_0 + k h instead of adding its steps. A NaN point fails the comparison. */
+    const double time_tolerance = 1e-9, unit_roundoff = 2.220446049250313e-16;
+    double gap = currentCommunicationPoint - c->time, magnitude = c->time < 0 ? -c->time : c->time;
+    if (gap < 0) gap = -gap;
+    if (!(gap <= time_tolerance * communicationStepSize + 4.0 * unit_roundoff * magnitude)) {
+        say(c, fmi2Error, "logStatusError",
+            "fmi2DoStep: currentCommunicationPoint = %.17g s is not the last successful time t = %.17g s: a step "
+            "must start where the last one ended (communication points advance by the step size)",
+            currentCommunicationPoint, c->time);
+        return fmi2Error;
+    }
     PyGILState_STATE gil = PyGILState_Ensure();
     PyObject *t = PyFloat_FromDouble(currentCommunicationPoint), *h = PyFloat_FromDouble(communicationStepSize);
     int completed = 0;

@@ -15,11 +15,22 @@ Step size over a call: the step carried from the previous call is used up to ``m
 the rest of the interval needs two steps of it, two equal steps are taken instead of a long one and
 a short rest (same count, each further from the error limit, so fewer rejections), and a step cut
 short by the interval's end may enlarge the carried step but not shrink it.
+
+Bounded work: :meth:`AdaptiveIntegrator.allow` gives the integrator a budget of internal steps
+(accepted or rejected) for the next ``duration`` seconds, :func:`substep_budget`: on average
+:data:`STEPS_PER_MAX_SUBSTEP` steps per ``max_substep`` of it plus :data:`EXTRA_STEPS` (for the
+transients after a change of input and the events). A model stiffer than that fails with a
+:class:`~antislip_fmu.errors.NumericalError` that says so, instead of running on for hours: a smaller
+``max_substep`` buys a larger budget.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Callable, Sequence
+
+from ..errors import NumericalError
+from ..timegrid import TIME_TOLERANCE
 
 State = tuple  # (y0, y1, y2, y3, q0, q1)
 RHS = Callable[[float, float, float, float], tuple]
@@ -34,6 +45,21 @@ _B1, _B3, _B4, _B5, _B6 = 35 / 384, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84
 _E1, _E3, _E4, _E5, _E6, _E7 = 71 / 57600, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40
 
 _SAFETY, _MIN_FACTOR, _MAX_FACTOR = 0.9, 0.2, 5.0
+
+#: Internal steps allowed on average per ``max_substep`` of an interval [-] (:func:`substep_budget`).
+STEPS_PER_MAX_SUBSTEP = 4
+#: Internal steps allowed per interval on top of those [-]. The paper's closed loop and the evaluation
+#: cases (4 surfaces, driving and braking, every mode, with and without encoder) take at most 36
+#: Dormand-Prince evaluations, event location included, in a 1 ms step at max_substep = 1 ms.
+EXTRA_STEPS = 1000
+
+
+def substep_budget(duration: float, max_substep: float) -> int:
+    """Internal steps (accepted or rejected) allowed for an interval of ``duration`` [s] at a largest
+    internal step ``max_substep`` [s]: ``STEPS_PER_MAX_SUBSTEP * ceil(duration / max_substep) +
+    EXTRA_STEPS`` (1004 for 1 ms at 1 ms, 5000 for 1 ms at 1 us; a ratio within TIME_TOLERANCE of a
+    whole number is that number)."""
+    return STEPS_PER_MAX_SUBSTEP * math.ceil(duration / max_substep - TIME_TOLERANCE) + EXTRA_STEPS
 
 
 def dopri5_step(f: RHS, y: State, k1: tuple, h: float) -> tuple[State, tuple, tuple]:
@@ -91,17 +117,34 @@ class AdaptiveIntegrator:
         atol: absolute tolerances of the four states (units of the states).
         max_substep: largest internal step [s].
         min_substep: smallest internal step [s]; below it the integration fails loudly.
+        names: names of the four states, for the error messages.
+
+    Attributes:
+        budget: internal steps (accepted or rejected) :meth:`integrate` may still take; set for an
+            interval by :meth:`allow` (unlimited until then).
     """
 
-    def __init__(self, rtol: float, atol: Sequence[float], max_substep: float, min_substep: float = 1e-13):
+    def __init__(self, rtol: float, atol: Sequence[float], max_substep: float, min_substep: float = 1e-13,
+                 names: Sequence[str] = ("y0", "y1", "y2", "y3")):
         if len(atol) != 4:
             raise ValueError(f"atol needs 4 entries (one per state), got {len(atol)}")
         self.rtol = rtol
         self.atol = tuple(atol)
         self.max_substep = max_substep
         self.min_substep = min_substep
+        self.names = tuple(names)
         self.h = max_substep  # step size carried over between calls [s]
         self.steps = 0  # accepted steps since construction
+        self.budget = math.inf
+        self._allowed = (math.inf, math.inf)  # (duration [s], budget) of the last allow()
+
+    def allow(self, duration: float) -> None:
+        """Allow :func:`substep_budget` internal steps for the next ``duration`` [s] of integration
+        (one or more :meth:`integrate` calls)."""
+        allowed = self._allowed
+        if duration != allowed[0]:  # a host steps by one size: computed once
+            allowed = self._allowed = (duration, substep_budget(duration, self.max_substep))
+        self.budget = allowed[1]
 
     def integrate(self, f: RHS, y: State, duration: float,
                   event: Callable[[State], float] | None = None) -> tuple[State, float, bool]:
@@ -117,8 +160,13 @@ class AdaptiveIntegrator:
 
         Returns:
             ``(y_end, time_advanced, event_hit)``; the state just past the sign change on a hit.
+
+        Raises:
+            NumericalError: the step size fell below ``min_substep``, or the :attr:`budget` of internal
+                steps is used up.
         """
         t = 0.0
+        left = self.budget
         k1 = f(y[0], y[1], y[2], y[3])
         g0 = event(y) if event is not None else 0.0
         max_factor = _MAX_FACTOR
@@ -133,6 +181,9 @@ class AdaptiveIntegrator:
                 # two equal steps to the end instead of a long one and a short rest: the same number
                 # of steps, each further from the error limit, so far fewer are rejected
                 h = 0.5 * remaining
+            if left <= 0:
+                raise self._over_budget()
+            left -= 1
             y_new, err, k7 = dopri5_step(f, y, k1, h)
             # RMS over the four states of the error scaled by atol + rtol max(|y|, |y_new|), written out
             # (|y| by comparison, not abs()/max() calls): this runs once per internal step
@@ -151,8 +202,7 @@ class AdaptiveIntegrator:
                 max_factor = 1.0  # no growth right after a rejection (Hairer, Norsett & Wanner II.4)
                 self.h = h * (_MIN_FACTOR if norm != norm else max(_MIN_FACTOR, _SAFETY * norm ** -0.2))
                 if self.h < self.min_substep:
-                    raise FloatingPointError(
-                        f"internal step {self.h:.3g} s fell below {self.min_substep:.3g} s at state {y}")
+                    raise self._too_small(y, (e0, e1, e2, e3))
                 continue
             if event is not None:
                 g1 = event(y_new)
@@ -160,6 +210,7 @@ class AdaptiveIntegrator:
                     fraction = self._locate(f, y, k1, h, event, g0, g1)
                     y_hit = dopri5_step(f, y, k1, fraction * h)[0] if fraction < 1.0 else y_new
                     self.steps += 1
+                    self.budget = left
                     return y_hit, t + fraction * h, True
                 g0 = g1
             self.steps += 1
@@ -171,7 +222,28 @@ class AdaptiveIntegrator:
                 # enlarge the carried step but never shrinks it below what was tried before
                 self.h = h * factor
             max_factor = _MAX_FACTOR
+        self.budget = left
         return y, duration, False
+
+    def _too_small(self, y: State, scaled: tuple) -> NumericalError:
+        """The error of a step size below ``min_substep``, naming the states whose scaled error
+        estimates ``scaled`` (error over tolerance, per state) are not finite, or else the largest."""
+        bad = [name for name, e in zip(self.names, scaled) if not math.isfinite(e)]
+        if bad:
+            what = f"the error estimate of {', '.join(bad)} is not finite"
+        else:
+            worst = max(range(4), key=lambda j: abs(scaled[j]))
+            what = f"the error estimate of {self.names[worst]} is {scaled[worst]:.3g} times its tolerance"
+        return NumericalError(f"internal step {self.h:.3g} s fell below {self.min_substep:.3g} s: {what} "
+                              f"(state {', '.join(self.names)} = {y[:4]})")
+
+    def _over_budget(self) -> NumericalError:
+        """The error of a used-up :attr:`budget`."""
+        duration, budget = self._allowed
+        return NumericalError(
+            f"more than {budget} internal steps for {duration:g} s ({STEPS_PER_MAX_SUBSTEP} per max_substep = "
+            f"{self.max_substep:g} s, plus {EXTRA_STEPS}): the model is stiffer than max_substep allows; lower "
+            f"max_substep (which allows more steps) or the communication step")
 
     @staticmethod
     def _locate(f: RHS, y: State, k1: tuple, h: float, event, g0: float, g1: float) -> float:

@@ -18,9 +18,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..errors import ParameterError, closest_name
+from ..errors import NumericalError, ParameterError, check_finite, closest_name
 from ..paper import TABLE_I
-from ..parameters import check_value, describe, parameter, tunable, validate
+from ..parameters import Range, check_value, describe, parameter, tunable, validate
+from ..timegrid import MAX_COMMUNICATION_STEP, check_step
 from .dynamics import applied_wheel_torque, coulomb_friction, derivative_factory
 from .integrator import AdaptiveIntegrator
 from .sensor import SpeedSensor
@@ -28,6 +29,14 @@ from .tyre import DEFAULT_SURFACE, MAGIC_FORMULA_FORMS, SLIP_SPEED_FLOOR, SURFAC
 
 #: Allowed values of :attr:`PlantParameters.surface`: the named surfaces, or ``"custom"`` for mf_B..mf_E.
 SURFACE_CHOICES = (*SURFACES, "custom")
+
+#: The plant's input: (name, unit, description, bounds). The bounds of the voltage command are a thousand
+#: times an analogue command's usual +-1 V (the paper drives with 0.3 V): what lies beyond is no command
+#: but a fault, refused when set (:func:`check_input`).
+PLANT_INPUT = ("u", "V", "voltage command to the current amplifier", Range(-1000.0, 1000.0))
+#: Bounds of the input ``u`` [V].
+U_RANGE = PLANT_INPUT[3]
+_U_LOW, _U_HIGH = U_RANGE.low, U_RANGE.high
 
 
 @dataclass
@@ -70,7 +79,9 @@ class PlantParameters:
     noise_seed: int = parameter(1, "", "seed of the measurement noise", "finite")
     encoder_ppr: int = tunable(0, "", "encoder pulses per revolution for w_meas (0: no quantisation)", "nonnegative")
     rtol: float = tunable(1.0e-7, "1", "relative tolerance of the internal integration", "fraction")
-    max_substep: float = tunable(1.0e-3, "s", "largest internal integration step", "positive")
+    max_substep: float = tunable(1.0e-3, "s", "largest internal integration step, 1 us to 1 s (the integrator "
+                                 "takes smaller steps where the dynamics need them, up to 4 per max_substep of "
+                                 "a communication step plus 1000)", Range(1.0e-6, MAX_COMMUNICATION_STEP))
 
     def magic_formula(self) -> MagicFormula:
         """Magic Formula coefficients of the selected surface."""
@@ -134,7 +145,8 @@ class Plant:
         if name not in meta:
             raise ParameterError(f"the plant has no parameter {name!r}{closest_name(name, meta)}; "
                                  f"parameters: {', '.join(meta)}")
-        setattr(self.params, name, check_value(name, value, meta[name]["constraint"], "plant parameter"))
+        setattr(self.params, name, check_value(name, value, meta[name]["constraint"], "plant parameter",
+                                                   meta[name]["unit"]))
         self._refresh()
 
     def limit_rtol(self, tolerance: float | None) -> None:
@@ -167,7 +179,8 @@ class Plant:
         self._breakaway_margin = lambda y: abs(self._applied_torque(y)) - p.D
         old = getattr(self, "_integrator", None)
         rtol = self.integration_rtol
-        self._integrator = AdaptiveIntegrator(rtol, [rtol * s for s in _STATE_SCALE], p.max_substep)
+        self._integrator = AdaptiveIntegrator(rtol, [rtol * s for s in _STATE_SCALE], p.max_substep,
+                                              names=_STATE_NAMES[:4])
         if old is not None:
             self._integrator.h = min(old.h, p.max_substep)
         if hasattr(self, "_sensor"):
@@ -189,40 +202,63 @@ class Plant:
         self._integrator.h = p.max_substep
         self._sensor = SpeedSensor(p)
         self._update_outputs()
-        self.w_meas = self._sensor.measure(self.w, self.theta, None)
+        self._measure(None)
+
+    def _measure(self, h: float | None) -> None:
+        """Take the measured speed ``w_meas`` [rad/s] after a step of ``h`` [s] (None: at the start).
+
+        Raises:
+            NumericalError: it is not finite.
+        """
+        w_meas = self._sensor.measure(self.w, self.theta, h)
+        if not math.isfinite(w_meas):
+            check_finite(("w_meas",), (w_meas,), "plant output", f"at t = {self.t!r} s")
+        self.w_meas = w_meas
 
     def step(self, u: float, h: float, t: float | None = None) -> None:
         """Advance the plant by ``h`` [s] from time ``t`` [s] (default: the current time) with the
         voltage command ``u`` [V] held constant; afterwards ``self.t = t + h``.
 
+        The work is bounded: at most :func:`~.integrator.substep_budget` internal steps (4 per
+        ``max_substep`` of ``h``, plus 1000) and 1000 stick/slip transitions.
+
         Raises:
-            ValueError: ``u`` or ``h`` is not finite, or ``h`` is not positive.
+            ValueError: ``u`` is not a number in :data:`U_RANGE`, or ``h`` is not in
+                ``(0, MAX_COMMUNICATION_STEP]`` (:func:`~antislip_fmu.timegrid.check_step`).
+            NumericalError: the step needs more internal steps than that, or a state or output is not
+                finite after it (the message names it).
         """
-        if not (math.isfinite(u) and math.isfinite(h) and h > 0.0):
-            raise ValueError(f"plant step needs a finite input u and a step h > 0, got u={u!r}, h={h!r}")
+        if not (_U_LOW <= u <= _U_HIGH and 0.0 < h <= MAX_COMMUNICATION_STEP):  # the two checks, inline
+            check_input(u)
+            check_step(h)
         start = self.t if t is None else t
-        integrate = self._integrator.integrate
+        integrator = self._integrator
+        integrator.allow(h)
+        integrate = integrator.integrate
         remaining = h
         y = self._y
         stuck, direction = self._mode(y)
-        for _segment in range(1000):
-            rhs = self._make_rhs(u, stuck, direction)
-            y, advanced, hit = integrate(rhs, y, remaining, self._breakaway_margin if stuck else _wheel_speed)
-            remaining -= advanced
-            if hit:
-                if stuck:  # break-away: the applied torque has just reached +-D
-                    stuck, direction = False, (1.0 if self._applied_torque(y) > 0.0 else -1.0)
-                else:  # the wheel comes to rest exactly here; it sticks or reverses
-                    y = (y[0], y[1], 0.0, y[3], y[4], y[5])
-                    stuck, direction = self._mode(y)
-            if not hit or remaining <= 1e-15 * h:
-                break
-        else:
-            raise FloatingPointError(f"more than 1000 stick/slip transitions in one step at t = {start} s")
+        try:
+            for _segment in range(1000):
+                rhs = self._make_rhs(u, stuck, direction)
+                y, advanced, hit = integrate(rhs, y, remaining, self._breakaway_margin if stuck else _wheel_speed)
+                remaining -= advanced
+                if hit:
+                    if stuck:  # break-away: the applied torque has just reached +-D
+                        stuck, direction = False, (1.0 if self._applied_torque(y) > 0.0 else -1.0)
+                    else:  # the wheel comes to rest exactly here; it sticks or reverses
+                        y = (y[0], y[1], 0.0, y[3], y[4], y[5])
+                        stuck, direction = self._mode(y)
+                if not hit or remaining <= 1e-15 * h:
+                    break
+            else:
+                raise NumericalError("more than 1000 stick/slip transitions")
+        except NumericalError as error:
+            raise NumericalError(f"plant step from t = {start!r} s by {h!r} s: {error}") from None
         self._y = y
         self.t = start + h
         self._update_outputs()
-        self.w_meas = self._sensor.measure(self.w, self.theta, h)
+        self._measure(h)
 
     def _mode(self, y) -> tuple[bool, float]:
         """Friction mode at state ``y``: ``(stuck, direction)``.
@@ -238,12 +274,16 @@ class Plant:
         return True, 0.0
 
     def _update_outputs(self) -> None:
-        """Compute the algebraic outputs from the state (and check that it is finite)."""
+        """Compute the algebraic outputs from the state.
+
+        Raises:
+            NumericalError: a state or an output is not finite (the message names the first).
+        """
         p = self.params
         y = self._y
-        for value in y:
-            if not math.isfinite(value):
-                raise FloatingPointError(f"plant state is not finite at t = {self.t} s: {y}")
+        # one sum for the test: it is not finite if a value is not (or, rarely, if it overflows)
+        if not math.isfinite(y[0] + y[1] + y[2] + y[3] + y[4] + y[5]):
+            check_finite(_STATE_NAMES, y, "plant state", f"at t = {self.t!r} s")
         self.e_i, self.i, self.w, self.v, self.theta, self.x = y
         self.v_w = p.r * self.w
         self.slip = slip_ratio(self.v_w, self.v, p.v_eps)
@@ -252,6 +292,9 @@ class Plant:
         self.stuck, direction = self._mode(y)
         applied = applied_wheel_torque(self.i, self.w, self.F, p.Kt, p.B, p.r)
         self.tau_f = self.F * p.r + coulomb_friction(direction, applied, p.D, self.stuck)
+        derived = (self.v_w, self.slip, self.mu, self.F, self.tau_f)
+        if not math.isfinite(derived[0] + derived[1] + derived[2] + derived[3] + derived[4]):
+            check_finite(_DERIVED_NAMES, derived, "plant output", f"at t = {self.t!r} s")
 
     def state(self) -> tuple:
         """The state vector (e_i [V], i [A], w [rad/s], v [m/s], theta [rad], x [m])."""
@@ -276,10 +319,25 @@ class Plant:
         current time (for computations that move along a prescribed path, such as the traction limit).
 
         Raises:
-            FloatingPointError: a value is not finite.
+            NumericalError: a value is not finite.
         """
         self._y = tuple(float(value) for value in state)
         self._update_outputs()
+
+
+#: Names of the state vector's entries (each also an output), and of the outputs computed from it.
+_STATE_NAMES = ("e_i", "i", "w", "v", "theta", "x")
+_DERIVED_NAMES = ("v_w", "slip", "mu", "F", "tau_f")
+
+
+def check_input(u: float) -> None:
+    """Check the plant's input, the voltage command ``u`` [V], against :data:`U_RANGE`.
+
+    Raises:
+        ValueError: ``u`` is not a number in :data:`U_RANGE` (NaN included).
+    """
+    if not _U_LOW <= u <= _U_HIGH:
+        raise ValueError(f"plant input u = {u!r} V must be finite and in {U_RANGE} V")
 
 
 def _wheel_speed(y) -> float:
