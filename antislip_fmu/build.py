@@ -33,7 +33,6 @@ from pathlib import Path
 from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
-import pythonfmu
 from pythonfmu import Fmi2Slave
 from pythonfmu import __version__ as PYTHONFMU_VERSION
 

@@ -26,7 +26,7 @@ import pytest
 from antislip_fmu.hosts import c_host_command, parse_c_host_output
 from antislip_fmu.hosts.isolation import NamespaceUnavailable, python_installations, without_python
 from antislip_fmu.native.runtime import build_paths
-from native_hosts import BARE_ENV, ExtractedFMU, compile_c_host, compile_test_host, require, run_c_host
+from native_hosts import BARE_ENV, ExtractedFMU, compile_c_host, compile_test_host, require
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent

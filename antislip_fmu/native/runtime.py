@@ -133,11 +133,6 @@ class RuntimeFiles:
     extension_modules: tuple[str, ...]
     left_out: dict[str, str]
 
-    @property
-    def size(self) -> int:
-        """Bytes of the runtime's files, uncompressed."""
-        return sum(len(data) for data in self.files.values())
-
 
 def stdlib_zip_name(version: str) -> str:
     """File name of the zipped standard library: ``python311.zip`` for ``"3.11"``."""
