@@ -533,11 +533,10 @@ class AntiSlipController:
             NumericalError: a value is not finite; the message names it (the output it makes).
         """
         ns, sl, obs = self._rls_ns, self._rls_sl, self._obs
-        if not math.isfinite(self.J_hat + self.B_hat + self.M_hat + ns.t1 + ns.t2 + ns.t3 + sl.t1 + sl.t2 + sl.lam
-                             + ns.lam + obs.s1 + obs.s2 + self._p1 + self._px + self._v):
-            check_finite(_STATE_NAMES, (self.J_hat, self.B_hat, self.M_hat, ns.t1, ns.t2, ns.t3, sl.t1, sl.t2, sl.lam,
-                                        ns.lam, obs.s1, obs.s2, self._p1, self._px, self._v),
-                         "controller state", f"at sample {self.k}")
+        values = (self.J_hat, self.B_hat, self.M_hat, ns.t1, ns.t2, ns.t3, sl.t1, sl.t2, sl.lam, ns.lam, obs.s1, obs.s2,
+                  self._p1, self._px, self._v)  # in the order of _STATE_NAMES
+        if not math.isfinite(sum(values)):  # one test: not finite if a value is not (or the sum overflows)
+            check_finite(_STATE_NAMES, values, "controller state", f"at sample {self.k}")
 
     def _bound_mass(self, u_r: float, v_wf: float) -> None:
         """Traction mode: the tyre grips (cutting torque lost force) or brakes although the command
