@@ -47,11 +47,11 @@ class NamespaceUnavailable(AntislipError):
     """A private mount namespace cannot be made here (not root, or no ``unshare``)."""
 
 
-def python_installations() -> tuple[list[str], list[str]]:
+def python_installations(also_hide: tuple[str | os.PathLike, ...] = ()) -> tuple[list[str], list[str]]:
     """(folders, files) that make up the Python installations of this machine: every pyenv root,
     this interpreter's prefixes and virtual environment, the system standard libraries, interpreter
-    executables and shared libpythons (only those that exist)."""
-    folders = set()
+    executables and shared libpythons, and the folders ``also_hide`` (only those that exist)."""
+    folders = {os.path.realpath(f) for f in also_hide}
     pyenv = os.environ.get("PYENV_ROOT") or str(Path.home() / ".pyenv")
     for prefix in (pyenv, sys.prefix, sys.base_prefix, sys.exec_prefix, sys.base_exec_prefix,
                    os.environ.get("VIRTUAL_ENV", "")):
@@ -103,8 +103,6 @@ def without_python(command: list[str], home: str | os.PathLike | None = None,
         NamespaceUnavailable: see :func:`require_namespace`.
     """
     unshare = require_namespace()
-    folders, files = python_installations()
-    extra = [os.path.realpath(f) for f in also_hide if os.path.isdir(f)]
-    folders = sorted(set(folders) | {f for f in extra if not any(f.startswith(g + "/") for g in folders)})
+    folders, files = python_installations(also_hide)
     return [unshare, "--mount", "--propagation", "private", "sh", "-c", HIDING_SCRIPT, "hide-python",
             str(home or ""), *folders, "--", *files, "--", *command]
