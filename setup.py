@@ -2,7 +2,7 @@
 and the master's C stepping loop is compiled.
 
 A wheel installs the top-level ``fmus/`` and ``scenarios/`` folders as ``antislip_fmu/fmu_sources``
-and ``antislip_fmu/scenarios`` (see ``antislip_fmu/locations.py``), so an installed package builds
+and ``antislip_fmu/scenarios`` (see ``antislip_fmu/files/locations.py``), so an installed package builds
 FMUs and runs the shipped scenarios from any folder. pyproject.toml cannot map extra folders next
 to the packages it finds; everything else about the package is declared there.
 

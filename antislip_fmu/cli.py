@@ -17,7 +17,7 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
-    from .build import build_all
+    from .export.build import build_all
 
     try:
         paths = build_all(dest_dir=args.output, source_dir=args.source)
@@ -30,7 +30,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
 
 def scenario_file(argument: str) -> Path:
     """The scenario file a command line names: a path, or the name of a shipped scenario."""
-    from .locations import SCENARIO_DIR
+    from .files.locations import SCENARIO_DIR
 
     path = Path(argument)
     shipped = SCENARIO_DIR / f"{argument}.toml"
@@ -46,7 +46,7 @@ def _known_failures() -> tuple[type, ...]:
     """Exceptions that end a command with one line and an exit code instead of a traceback: the
     project's own, and any failure of the operating system to read or write a file (a run's
     output folder is replaced as a whole, so a write that fails leaves no half-written result)."""
-    from .build import BuildError
+    from .export.build import BuildError
     from .errors import AntislipError
 
     return AntislipError, BuildError, OSError
@@ -75,7 +75,7 @@ def _report(verb: str, exc: BaseException) -> int:
 def _stream_file(out_dir: Path) -> Path:
     """Where a streamed run writes its rows: in the claimed output folder's work folder (a killed
     run's file is removed by the next run into the folder), moved into the folder at the end."""
-    from .outputs import work_folder
+    from .files.output_folder import work_folder
 
     return work_folder(out_dir) / "result.csv"
 
@@ -83,9 +83,9 @@ def _stream_file(out_dir: Path) -> Path:
 def _cmd_run(args: argparse.Namespace) -> int:
     from .cosim.interrupts import deferred_interrupts
     from .errors import RunError
-    from .outputs import claimed_output_folder
-    from .progress import ProgressBar
-    from .runner import scenario_master, write_run
+    from .files.output_folder import claimed_output_folder
+    from .running.progress import ProgressBar
+    from .running.runner import scenario_master, write_run
     from .scenario import load_scenario
 
     out_dir = args.output if args.output is not None else Path("out") / Path(args.scenario).stem
@@ -122,7 +122,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _write_boundaries(result, config, out_dir: Path) -> list[Path]:
     """``--record-boundaries``: each FMU's inputs as FMPy input files and the commands that replay them."""
-    from .boundaries import write_boundaries
+    from .running.boundaries import write_boundaries
     from .errors import InputError
 
     try:
@@ -132,7 +132,7 @@ def _write_boundaries(result, config, out_dir: Path) -> list[Path]:
 
 
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
-    from .ssp import export_ssp
+    from .running.ssp import export_ssp
 
     try:
         export = export_ssp(scenario_file(args.scenario), args.output, fmu_dir=args.fmu_dir)
@@ -145,7 +145,7 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from .demo import run_demo
+    from .running.demo import run_demo
 
     try:
         run_demo(args.output, fmu_dir=args.fmu_dir, scenario_dir=args.scenarios, stream=sys.stdout)
@@ -155,7 +155,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_doctor(args: argparse.Namespace) -> int:
-    from .doctor import diagnose, failed, format_table
+    from .hosts.doctor import diagnose, failed, format_table
 
     try:
         checks = diagnose(args.fmu_dir)
@@ -166,7 +166,7 @@ def _cmd_doctor(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .progress import ProgressBar
+    from .running.progress import ProgressBar
     from .studies import load_study, run_study
 
     out_dir = args.output if args.output is not None else Path("out") / Path(args.study).stem

@@ -2,7 +2,7 @@
 
 Runs the paper's adaptive scenario (2 s = 2000 steps) and prints microseconds per communication step:
 
-* ``in-process``       -- :func:`antislip_fmu.inprocess.run_closed_loop` (plant and controller objects,
+* ``in-process``       -- :func:`antislip_fmu.running.inprocess.run_closed_loop` (plant and controller objects,
   no FMI: the baseline, measured in the same run);
 * ``co-sim (GS)``      -- the project's master on the two FMUs, Gauss-Seidel, every output recorded
   (``Master.run`` as a whole: loading and freeing included);
@@ -22,13 +22,13 @@ import sys
 import tempfile
 import time
 
-from antislip_fmu.build import build_all
+from antislip_fmu.export.build import build_all
 from antislip_fmu.control.parameters import ControllerParameters
-from antislip_fmu.inprocess import run_closed_loop
+from antislip_fmu.running.inprocess import run_closed_loop
 from antislip_fmu.physics.plant import PlantParameters
-from antislip_fmu.runner import make_master
+from antislip_fmu.running.runner import make_master
 from antislip_fmu.scenario import load_scenario
-from antislip_fmu.demo import SCENARIO_DIR
+from antislip_fmu.running.demo import SCENARIO_DIR
 
 
 def main(argv=None) -> int:

@@ -28,7 +28,7 @@ ROOT = HERE.parent
 
 
 def build(work: Path) -> dict[str, Path]:
-    from antislip_fmu.build import build_all
+    from antislip_fmu.export.build import build_all
 
     fmus = {path.stem: path for path in build_all(dest_dir=work / "fmus")}
     fmus["AntiSlipPlant (PythonFMU 0.7.0)"] = legacy_plant(work)

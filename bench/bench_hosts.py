@@ -26,9 +26,9 @@ from pathlib import Path
 import numpy as np
 
 from antislip_fmu import hosts
-from antislip_fmu.build import build_all
-from antislip_fmu.locations import SCENARIO_DIR
-from antislip_fmu.ssp import export_ssp
+from antislip_fmu.export.build import build_all
+from antislip_fmu.files.locations import SCENARIO_DIR
+from antislip_fmu.running.ssp import export_ssp
 
 SCENARIO = SCENARIO_DIR / "paper_adaptive.toml"
 STEPS, H = 2000, 1e-3
@@ -36,7 +36,7 @@ STEPS, H = 2000, 1e-3
 PROJECT_RUN = """
 import sys, tomllib, numpy as np
 from antislip_fmu.hosts import project_trajectory
-from antislip_fmu.runner import run_scenario
+from antislip_fmu.running.runner import run_scenario
 with open(sys.argv[1], "rb") as handle:
     scenario = tomllib.load(handle)
 scenario["scenario"]["algorithm"] = sys.argv[2]

@@ -22,8 +22,8 @@ from pathlib import Path
 
 CHILD = r"""
 import json, resource, sys, time, dataclasses
-from antislip_fmu.locations import SCENARIO_DIR
-from antislip_fmu.runner import run_scenario, write_run
+from antislip_fmu.files.locations import SCENARIO_DIR
+from antislip_fmu.running.runner import run_scenario, write_run
 from antislip_fmu.scenario import load_scenario
 minutes, out, streamed = float(sys.argv[1]), sys.argv[2], sys.argv[3] == "streamed"
 scenario = dataclasses.replace(load_scenario(SCENARIO_DIR / "paper_adaptive.toml"), stop_time=60.0 * minutes)
@@ -41,7 +41,7 @@ def main(argv=None) -> int:
     parser.add_argument("--minutes", type=float, nargs="+", default=[1.0, 10.0])
     parser.add_argument("--in-memory", action="store_true", help="also run the in-memory cases")
     args = parser.parse_args(argv)
-    from antislip_fmu.runner import ensure_fmus
+    from antislip_fmu.running.runner import ensure_fmus
 
     with tempfile.TemporaryDirectory(prefix="bench_long_") as work:
         fmu_dir = Path(work) / "fmus"

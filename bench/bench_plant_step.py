@@ -78,7 +78,7 @@ def main(argv=None) -> int:
     try:
         path = args.fmu
         if path is None:
-            from antislip_fmu.build import FMU_SOURCE_DIR, build_fmu
+            from antislip_fmu.export.build import FMU_SOURCE_DIR, build_fmu
             path = build_fmu(FMU_SOURCE_DIR / "AntiSlipPlant.py", workdir)
         md = read_model_description(str(path))
         vr = {v.name: v.valueReference for v in md.modelVariables}

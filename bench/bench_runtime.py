@@ -27,7 +27,7 @@ import zipfile
 from pathlib import Path
 
 from antislip_fmu import hosts
-from antislip_fmu.build import build_all
+from antislip_fmu.export.build import build_all
 from antislip_fmu.hosts.isolation import NamespaceUnavailable, without_python
 
 REPEATS = 7

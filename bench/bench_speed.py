@@ -4,7 +4,7 @@ The paper's adaptive scenario (2 s at 1 ms = 2000 steps), each case in a fresh p
 interleaved round by round (so a change in the machine's load hits all of them alike), the median
 of ``--repeat`` rounds (at least 5). What is timed, per case:
 
-* ``in-process``: :func:`antislip_fmu.inprocess.run_closed_loop` -- plant and controller objects
+* ``in-process``: :func:`antislip_fmu.running.inprocess.run_closed_loop` -- plant and controller objects
   without FMI, every output recorded (the whole call);
 * ``project GS`` / ``project Jacobi``: this project's master on the two FMUs, every output
   recorded: ``metadata.loop_time``, the stepping loop alone (exchange, recording, doStep; loading,
@@ -31,9 +31,9 @@ import sys
 import tempfile
 from pathlib import Path
 
-from antislip_fmu.build import build_all
-from antislip_fmu.locations import SCENARIO_DIR
-from antislip_fmu.ssp import export_ssp
+from antislip_fmu.export.build import build_all
+from antislip_fmu.files.locations import SCENARIO_DIR
+from antislip_fmu.running.ssp import export_ssp
 
 SCENARIO = SCENARIO_DIR / "paper_adaptive.toml"
 STEPS, H = 2000, 1e-3
@@ -43,7 +43,7 @@ CHILDREN = {
     "in-process": """
 import sys, time, json
 from antislip_fmu.control.parameters import ControllerParameters
-from antislip_fmu.inprocess import run_closed_loop
+from antislip_fmu.running.inprocess import run_closed_loop
 from antislip_fmu.physics.plant import PlantParameters
 start = time.perf_counter()
 run_closed_loop(PlantParameters(), ControllerParameters(mode="adaptive"), 0.3, int(sys.argv[4]) * float(sys.argv[5]))
@@ -51,13 +51,13 @@ print(json.dumps({"seconds": time.perf_counter() - start}))
 """,
     "project GS": """
 import sys, json
-from antislip_fmu.runner import run_scenario
+from antislip_fmu.running.runner import run_scenario
 result = run_scenario(sys.argv[1], fmu_dir=sys.argv[2])
 print(json.dumps({"seconds": result.metadata.loop_time}))
 """,
     "project Jacobi": """
 import sys, json, dataclasses
-from antislip_fmu.runner import run_scenario
+from antislip_fmu.running.runner import run_scenario
 from antislip_fmu.scenario import load_scenario
 result = run_scenario(dataclasses.replace(load_scenario(sys.argv[1]), algorithm="jacobi"), fmu_dir=sys.argv[2])
 print(json.dumps({"seconds": result.metadata.loop_time}))

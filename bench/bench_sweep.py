@@ -25,7 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from antislip_fmu.runner import ensure_fmus
+from antislip_fmu.running.runner import ensure_fmus
 from antislip_fmu.studies import run_study
 from antislip_fmu.studies.table import read_table
 

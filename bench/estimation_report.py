@@ -19,7 +19,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from antislip_fmu.control import AntiSlipController, ControllerParameters  # noqa: E402
-from antislip_fmu.inprocess import pulse_train, run_closed_loop  # noqa: E402
+from antislip_fmu.running.inprocess import pulse_train, run_closed_loop  # noqa: E402
 from antislip_fmu.paper import TABLE_I  # noqa: E402
 from antislip_fmu.physics.plant import Plant, PlantParameters  # noqa: E402
 

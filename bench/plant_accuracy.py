@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from reference import driven_reference, open_loop_reference  # noqa: E402
 
 from antislip_fmu.control.parameters import ControllerParameters  # noqa: E402
-from antislip_fmu.inprocess import run_closed_loop  # noqa: E402
+from antislip_fmu.running.inprocess import run_closed_loop  # noqa: E402
 from antislip_fmu.physics.plant import Plant, PlantParameters  # noqa: E402
 
 

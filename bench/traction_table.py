@@ -24,7 +24,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from antislip_fmu.evaluation import Case, run_case  # noqa: E402
+from antislip_fmu.pair.cases import Case  # noqa: E402
+from antislip_fmu.running.evaluation import run_case  # noqa: E402
 
 SURFACES = ("paper_snow", "dry_asphalt", "wet_asphalt", "snow", "ice", "surface_change")
 MODES = (("open_loop", "open loop"), ("adaptive", "paper K_fb=1"), ("traction", "traction"))
@@ -87,7 +88,7 @@ def _open_loop(M: float, command, stop_time: float, noise_enabled: bool = True):
     """The open-loop run (controller mode ``open_loop``: u = u_r) of the vehicle of mass ``M`` [kg] on the
     paper's snow under ``command(t)`` [V] for ``stop_time`` [s]: its recorded rows, one per 1 ms."""
     from antislip_fmu.control.parameters import ControllerParameters
-    from antislip_fmu.inprocess import run_closed_loop
+    from antislip_fmu.running.inprocess import run_closed_loop
     from antislip_fmu.physics.plant import PlantParameters
 
     return run_closed_loop(PlantParameters(surface="paper_snow", M=M, noise_enabled=noise_enabled),

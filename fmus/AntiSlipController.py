@@ -25,7 +25,7 @@ from antislip_fmu.control import AntiSlipController as Controller
 from antislip_fmu.control import ControllerParameters
 from antislip_fmu.control.controller import INPUT_NAMES, INPUTS, OUTPUT_NAMES, OUTPUTS
 from antislip_fmu.control.sampling import SampledController
-from antislip_fmu.fmi_support import AdapterVariables, fmu_adapter
+from antislip_fmu.export.adapters import AdapterVariables, fmu_adapter
 
 #: FMI type of each Python type of the controller's outputs.
 FMI_TYPES = {float: Real, bool: Boolean, int: Integer}

@@ -10,7 +10,7 @@ from operator import attrgetter
 from pythonfmu import DefaultExperiment, Fmi2Slave
 
 from antislip_fmu import __version__
-from antislip_fmu.fmi_support import AdapterVariables, fmu_adapter
+from antislip_fmu.export.adapters import AdapterVariables, fmu_adapter
 from antislip_fmu.physics.plant import PLANT_INPUT, PLANT_OUTPUTS, Plant, PlantParameters, check_input
 
 

@@ -13,7 +13,7 @@ sys.path.insert(0, str(Path(__file__).parent))  # tests/reference.py and friends
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory) -> dict[str, Path]:
     """Model name -> path of the freshly built FMU (``antislip build`` into a temporary folder)."""
-    from antislip_fmu.build import build_all
+    from antislip_fmu.export.build import build_all
 
     dest = tmp_path_factory.mktemp("fmus")
     return {path.stem: path for path in build_all(dest_dir=dest)}

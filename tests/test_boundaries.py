@@ -49,7 +49,7 @@ def test_the_boundary_of_a_table_input_is_what_the_master_applied(cosim_fmus):
     """A table on a discrete Real input is held between its points by the master, on a continuous one
     interpolated: the recorded boundary of each is the value its FMU received, checked through the
     FMUs' own outputs (Hold: y = u; Gain: y = k u)."""
-    from antislip_fmu.boundaries import boundary_inputs
+    from antislip_fmu.running.boundaries import boundary_inputs
     from antislip_fmu.cosim import Master, System
 
     system = System()

@@ -100,7 +100,7 @@ def test_demo_writes_the_comparison_and_prints_the_metrics_table(tmp_path, built
 def test_an_incomplete_result_is_not_written_as_a_result(tmp_path):
     """A failed run leaves result.incomplete.csv and metadata.json, never result.csv or metrics."""
     from antislip_fmu.cosim import Result, ResultMetadata
-    from antislip_fmu.runner import write_run
+    from antislip_fmu.running.runner import write_run
     from antislip_fmu.scenario import load_scenario
 
     data = np.zeros(3, dtype=[("time", float), ("plant.w", float)])

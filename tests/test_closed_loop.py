@@ -11,11 +11,11 @@ import pytest
 
 from antislip_fmu.control.controller import OUTPUT_NAMES, AntiSlipController
 from antislip_fmu.control.parameters import ControllerParameters
-from antislip_fmu.inprocess import run_closed_loop
+from antislip_fmu.running.inprocess import run_closed_loop
 from antislip_fmu.physics.plant import Plant, PlantParameters
-from antislip_fmu.runner import run_scenario
+from antislip_fmu.running.runner import run_scenario
 from antislip_fmu.scenario import load_scenario
-from antislip_fmu.demo import SCENARIO_DIR
+from antislip_fmu.running.demo import SCENARIO_DIR
 
 
 def scenario(name: str, **changes):

@@ -12,8 +12,8 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from antislip_fmu.control import OUTPUT_NAMES, AntiSlipController, ControllerParameters, make_controller
 from antislip_fmu.errors import NumericalError
-from antislip_fmu.inprocess import pulse_train, run_closed_loop
-from antislip_fmu.parameters import ParameterError
+from antislip_fmu.running.inprocess import pulse_train, run_closed_loop
+from antislip_fmu.declarations import ParameterError
 from antislip_fmu.physics.plant import PlantParameters
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import pytest
 
 from antislip_fmu.control import AntiSlipController, ControllerParameters
-from antislip_fmu.inprocess import pulse_train, run_closed_loop
+from antislip_fmu.running.inprocess import pulse_train, run_closed_loop
 from antislip_fmu.physics.plant import Plant, PlantParameters
 
 J, R = 4.00e-5, 0.03  # Table I

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from antislip_fmu.cosim import Master, SimulationError, System
-from antislip_fmu.scratch import private_root
+from antislip_fmu.files.scratch import private_root
 
 
 

@@ -9,7 +9,8 @@ import os
 import numpy as np
 import pytest
 
-from antislip_fmu.cosim import Master, System, atomic_write, read_csv, write_csv
+from antislip_fmu.cosim import Master, System, read_csv, write_csv
+from antislip_fmu.files.atomic import atomic_write
 from antislip_fmu.cosim.recording import Recorder, Result, ResultMetadata
 
 

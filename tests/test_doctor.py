@@ -11,7 +11,8 @@ import sys
 import zipfile
 from pathlib import Path
 
-from antislip_fmu import doctor, hosts
+from antislip_fmu import hosts
+from antislip_fmu.hosts import doctor
 from native_hosts import require
 from processes import ANTISLIP
 

@@ -36,7 +36,7 @@ from fmpy.fmi2 import fmi2LastSuccessfulTime
 
 from antislip_fmu.control.controller import INPUTS as CONTROLLER_INPUTS
 from antislip_fmu.control.parameters import ControllerParameters
-from antislip_fmu.parameters import Range, describe
+from antislip_fmu.declarations import Range, describe
 from antislip_fmu.physics.plant import PLANT_INPUT, PlantParameters
 from antislip_fmu.timegrid import MAX_COMMUNICATION_STEP, TIME_TOLERANCE
 import watchdog

@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 
 from antislip_fmu import hosts
-from antislip_fmu.locations import SCENARIO_DIR
-from antislip_fmu.runner import run_scenario
-from antislip_fmu.ssp import export_ssp
+from antislip_fmu.files.locations import SCENARIO_DIR
+from antislip_fmu.running.runner import run_scenario
+from antislip_fmu.running.ssp import export_ssp
 from native_hosts import fmpy_only_venv, require
 
 HERE = Path(__file__).resolve().parent

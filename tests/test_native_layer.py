@@ -124,7 +124,7 @@ def test_three_hundred_cycles_leave_memory_sys_path_and_modules_as_they_were(bui
 def test_two_builds_of_the_plant_with_different_code_each_run_their_own(built_fmus, tmp_path):
     """A second build whose default command is 0.6 V instead of 0.3 V: in one process, each FMU runs
     its own code (its private package), in either order."""
-    from antislip_fmu.build import FMU_SOURCE_DIR, build_fmu
+    from antislip_fmu.export.build import FMU_SOURCE_DIR, build_fmu
 
     script = tmp_path / "src" / "AntiSlipPlant.py"
     script.parent.mkdir()

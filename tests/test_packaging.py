@@ -44,7 +44,7 @@ def _antislip(installed, *args, timeout=600):
 
 
 def test_the_installed_package_is_the_one_that_runs(installed):
-    done = subprocess.run([sys.executable, "-c", "import antislip_fmu.locations as l; print(l.FMU_SOURCE_DIR); "
+    done = subprocess.run([sys.executable, "-c", "import antislip_fmu.files.locations as l; print(l.FMU_SOURCE_DIR); "
                            "print(l.SCENARIO_DIR)"], cwd=installed["cwd"], env=installed["env"],
                           capture_output=True, text=True, check=True)
     sources, scenarios = (Path(line) for line in done.stdout.split())

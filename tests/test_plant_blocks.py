@@ -8,7 +8,7 @@ import pytest
 from scipy.linalg import expm
 
 from antislip_fmu.errors import NumericalError
-from antislip_fmu.parameters import ParameterError
+from antislip_fmu.declarations import ParameterError
 from antislip_fmu.physics.integrator import AdaptiveIntegrator, substep_budget
 from antislip_fmu.physics.plant import Plant, PlantParameters
 from watchdog import within

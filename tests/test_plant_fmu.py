@@ -79,8 +79,8 @@ def test_fmu_in_the_closed_loop_matches_reference_integration(fmu_dir):
     i vs. solve_ivp(DOP853, rtol 1e-11) driven by the same commands u_k, within 1e-4 (max error over
     the run / max |reference|). The command changes every step, so the amplifier's transient is
     excited at every step: this is where the internal step control is tested hardest."""
-    from antislip_fmu.demo import SCENARIO_DIR
-    from antislip_fmu.runner import run_scenario
+    from antislip_fmu.running.demo import SCENARIO_DIR
+    from antislip_fmu.running.runner import run_scenario
 
     result = run_scenario(SCENARIO_DIR / "paper_adaptive.toml", fmu_dir=fmu_dir)
     ref = driven_reference(result["controller.u"][:-1], result.metadata.step_size)
@@ -232,7 +232,7 @@ print("survived")
 
 def test_fmu_errors_do_not_corrupt_the_host_interpreter(plant_fmu, tmp_path):
     """Regression: PythonFMU 0.7.0 over-releases objects on every Python exception (see
-    ``antislip_fmu.fmi_support.fmu_adapter``); without the guard this run segfaults."""
+    ``antislip_fmu.export.adapters.fmu_adapter``); without the guard this run segfaults."""
     script = tmp_path / "errors_then_runs.py"
     script.write_text(CRASH_SCRIPT)
     run = subprocess.run([sys.executable, str(script), str(plant_fmu), str(Path(__file__).parent)],
@@ -244,12 +244,12 @@ def test_fmu_errors_do_not_corrupt_the_host_interpreter(plant_fmu, tmp_path):
 BUILD_AFTER_RUN = r"""
 import sys, tempfile, zipfile
 if sys.argv[2] == "build-first":
-    import antislip_fmu.build
+    import antislip_fmu.export.build
 path_before = list(sys.path)
 from fmpy import simulate_fmu
 simulate_fmu(sys.argv[1], stop_time=0.01)
 assert sys.path == path_before, "running an FMU changed sys.path"
-from antislip_fmu.build import build_all
+from antislip_fmu.export.build import build_all
 paths = build_all(dest_dir=tempfile.mkdtemp())
 print("binaries:", [n for n in zipfile.ZipFile(paths[0]).namelist() if n.startswith("binaries/linux64")])
 """

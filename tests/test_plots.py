@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from antislip_fmu.cosim import Result, ResultMetadata
-from antislip_fmu.metrics import compute_metrics
-from antislip_fmu.plots import START_WINDOW, scenario_figures
+from antislip_fmu.running.metrics import compute_metrics
+from antislip_fmu.running.plots import START_WINDOW, scenario_figures
 
 TRUE = {"Kt": 0.07154, "J": 4e-5, "B": 2.48e-5, "M": 0.06, "N": 0.7, "slip_peak": 0.0995}
 

@@ -18,10 +18,10 @@ from hypothesis import strategies as st
 
 from antislip_fmu import cli
 from antislip_fmu.errors import ScenarioError
-from antislip_fmu.outputs import claimed_output_folder
-from antislip_fmu.runner import run_scenario, write_run
+from antislip_fmu.files.output_folder import claimed_output_folder
+from antislip_fmu.running.runner import run_scenario, write_run
 from antislip_fmu.scenario import load_scenario
-from antislip_fmu.scratch import ScratchFolder, private_root
+from antislip_fmu.files.scratch import ScratchFolder, private_root
 from processes import ANTISLIP, ROOT, default_interrupt
 
 SHORT = "[scenario]\nstop_time = 0.02\nstep_size = 1e-3\n[command]\ntype = 'step'\namplitude = 0.3\n"

@@ -13,9 +13,9 @@ import pytest
 
 from antislip_fmu.cosim import Master, write_csv
 from antislip_fmu.cosim.profiling import CATEGORIES
-from antislip_fmu.demo import SCENARIO_DIR
+from antislip_fmu.running.demo import SCENARIO_DIR
 from antislip_fmu.errors import ConfigurationError
-from antislip_fmu.preparation import make_master
+from antislip_fmu.running.preparation import make_master
 from antislip_fmu.scenario import load_scenario
 
 
@@ -158,7 +158,7 @@ def test_the_accessor_plans_refuse_references_of_another_type():
     from pythonfmu import Fmi2Slave
     from pythonfmu.variables import Integer
 
-    from antislip_fmu.fmi_support import AdapterVariables, fmu_adapter
+    from antislip_fmu.export.adapters import AdapterVariables, fmu_adapter
 
     @fmu_adapter
     class Tiny(Fmi2Slave):

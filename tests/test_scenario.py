@@ -9,8 +9,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from antislip_fmu.commands import PulseCommand, RampCommand, StepCommand, TableCommand
-from antislip_fmu.scenario import DEFAULT_CONNECTIONS, ScenarioError, load_scenario
+from antislip_fmu.scenario.signals import PulseCommand, RampCommand, StepCommand, TableCommand
+from antislip_fmu.pair import Pair
+from antislip_fmu.scenario import ScenarioError, load_scenario
+
+DEFAULT_CONNECTIONS = Pair("plant", "controller").connections()
 
 BASE = {
     "scenario": {"stop_time": 0.01, "step_size": 1e-3},
@@ -120,23 +123,56 @@ def test_conditions_parse_with_or_without_spaces_and_stay_parsed():
         assert (condition.variable, condition.operator, condition.threshold) == ("plant.x", ">=", 1e-4)
 
 
-def test_fmus_naming_both_instances_keeps_the_pair(tmp_path):
+def test_fmus_naming_both_instances_keeps_the_pair(plant_fmu, controller_fmu):
     """``[fmus]`` naming plant and controller: still the AntiSlip pair, with those files."""
-    scenario = load_scenario({**BASE, "fmus": {"plant": str(tmp_path / "p.fmu"), "controller": str(tmp_path / "c.fmu")}})
+    scenario = load_scenario({**BASE, "fmus": {"plant": str(plant_fmu), "controller": str(controller_fmu)}})
     assert [(i.name, i.model) for i in scenario.instances] == [("plant", "AntiSlipPlant"),
                                                                ("controller", "AntiSlipController")]
     assert scenario.connections == DEFAULT_CONNECTIONS
 
 
-def test_other_fmus_take_their_instances_connections_and_command_target_from_the_file():
+def test_the_pair_is_recognised_by_model_name_whatever_its_instances_are_called(plant_fmu, controller_fmu):
+    """Instances ``car`` and ``ecu`` running the project's FMUs are the pair: its closed loop, command
+    target, parameter checks and road apply to them by their names."""
+    doc = {"scenario": {"stop_time": 0.01, "step_size": 1e-3}, "fmus": {"car": str(plant_fmu), "ecu": str(controller_fmu)},
+           "command": {"type": "constant", "value": 0.3}, "car": {"encoder_ppr": 2000},
+           "road": [{"at_time": 0.005, "surface": "ice"}]}
+    scenario = load_scenario(doc)
+    assert scenario.pair == Pair("car", "ecu") and scenario.command_target == "ecu.u_r"
+    assert scenario.connections == Pair("car", "ecu").connections()
+    assert scenario.instance("ecu").parameters["speed_sensor"] == "encoder"  # follows the plant's encoder
+    assert scenario.run_events()[0][1].target == "car.surface"
+    with pytest.raises(ScenarioError, match=r"car\.M: .*must be > 0"):
+        load_scenario({**doc, "car": {"M": -1.0}})
+
+
+def test_a_foreign_fmu_named_plant_is_checked_against_its_own_model_description(cosim_fmus, fmu_dir):
+    """An instance called ``plant`` that runs another FMU is not taken for the AntiSlip plant: its
+    values are checked against that FMU's variables (and the pair's defaults do not apply)."""
+    from antislip_fmu.running.runner import run_scenario
+
+    doc = {"scenario": {"stop_time": 0.01, "step_size": 1e-3}, "fmus": {"plant": str(cosim_fmus["Gain"])},
+           "plant": {"k": 2.0}, "command": {"type": "constant", "value": 1.0, "target": "plant.u"}}
+    scenario = load_scenario(doc)
+    assert scenario.models == {"plant": "CosimGain"} and scenario.pair is None and scenario.plant is None
+    result = run_scenario(scenario, fmu_dir=fmu_dir)
+    assert result["plant.y"][-1] == 2.0
+    with pytest.raises(ScenarioError, match=r"plant\.M: FMU instance 'plant' \(CosimGain\.fmu\) has no variable 'M'; .*parameters: k"):
+        run_scenario(load_scenario({**doc, "plant": {"M": 0.09}}), fmu_dir=fmu_dir)
+    with pytest.raises(ScenarioError, match="connections: are required: the instances .*plant runs CosimGain"):
+        load_scenario({**doc, "fmus": {"plant": str(cosim_fmus["Gain"]), "controller": str(fmu_dir / "AntiSlipController.fmu")}})
+
+
+def test_other_fmus_take_their_instances_connections_and_command_target_from_the_file(cosim_fmus):
+    a, b = str(cosim_fmus["Source"]), str(cosim_fmus["Gain"])
     scenario = load_scenario({"scenario": {"stop_time": 0.01, "step_size": 1e-3},
-                              "fmus": {"src": "a.fmu", "gain": "b.fmu"}, "gain": {"k": 2.0},
+                              "fmus": {"src": a, "gain": b}, "gain": {"k": 2.0},
                               "connections": [{"from": "src.y", "to": "gain.u"}],
                               "command": {"type": "constant", "value": 1.0, "target": "src.a0"}})
     assert [i.name for i in scenario.instances] == ["src", "gain"] and scenario.order == ("src", "gain")
     assert scenario.instance("gain").parameters == {"k": 2.0} and scenario.command_target == "src.a0"
     with pytest.raises(ScenarioError, match="command.target: is required when the instances are not the AntiSlip"):
-        load_scenario({"scenario": {"stop_time": 0.01, "step_size": 1e-3}, "fmus": {"src": "a.fmu"},
+        load_scenario({"scenario": {"stop_time": 0.01, "step_size": 1e-3}, "fmus": {"src": a},
                        "command": {"type": "constant", "value": 1.0}})
 
 
@@ -155,7 +191,7 @@ def test_a_file_nested_5000_levels_deep_is_refused_in_one_line(tmp_path):
 
 
 def test_shipped_scenarios_load():
-    from antislip_fmu.demo import SCENARIO_DIR
+    from antislip_fmu.running.demo import SCENARIO_DIR
 
     names = {p.stem for p in SCENARIO_DIR.glob("*.toml")}
     assert {"paper_open_loop", "paper_adaptive", "mass_plus_50", "surface_change", "dry_asphalt", "braking"} <= names

@@ -11,7 +11,7 @@ import fmpy
 import pytest
 from lxml import etree
 
-from antislip_fmu.ssp import PARAMETER_SET, export_ssp
+from antislip_fmu.running.ssp import PARAMETER_SET, export_ssp
 from processes import ROOT
 
 SCENARIOS = ROOT / "scenarios"

@@ -16,7 +16,7 @@ import pytest
 
 import antislip_fmu.cosim.master as master_module
 import antislip_fmu.cosim.plan as plan_module
-from antislip_fmu.commands import PulseCommand
+from antislip_fmu.scenario.signals import PulseCommand
 from antislip_fmu.cosim import Master, System
 from antislip_fmu.timegrid import TimeGrid
 from antislip_fmu.native.compiler import c_compiler

@@ -10,7 +10,8 @@ import pytest
 from antislip_fmu.control.parameters import ControllerParameters
 from antislip_fmu.control.traction import TractionRegulator
 from antislip_fmu.control.speed_observer import WheelSpeedObserver
-from antislip_fmu.evaluation import Case, run_case
+from antislip_fmu.pair.cases import Case
+from antislip_fmu.running.evaluation import run_case
 from antislip_fmu.physics.limit import traction_limit
 from antislip_fmu.physics.plant import Plant, PlantParameters
 
@@ -134,7 +135,7 @@ def test_a_scenario_with_the_plants_encoder_gets_the_controllers_encoder_setting
     """The shipped encoder scenario states the encoder once (plant.encoder_ppr); the controller's
     speed_sensor follows it, unless the scenario sets it, also where the pair's files are given; a plant
     without an encoder adds nothing."""
-    from antislip_fmu.demo import SCENARIO_DIR
+    from antislip_fmu.running.demo import SCENARIO_DIR
     from antislip_fmu.scenario import load_scenario
 
     assert load_scenario(SCENARIO_DIR / "traction_encoder.toml").controller["speed_sensor"] == "encoder"
@@ -186,7 +187,7 @@ def test_abs_keeps_the_wheel_turning_and_stops_near_the_limit(surface):
 
 def test_the_command_is_untouched_while_the_tyre_grips():
     """Dry asphalt at 0.3 V: after the break-away, u equals u_r exactly at every sample."""
-    from antislip_fmu.inprocess import run_closed_loop
+    from antislip_fmu.running.inprocess import run_closed_loop
 
     res = run_closed_loop(PlantParameters(surface="dry_asphalt"), ControllerParameters(mode="traction"), 0.3, 2.0)
     late = res["time"] >= 0.1
@@ -241,7 +242,7 @@ def test_amplifier_limits_bound_the_plant_and_the_limit_follows():
     for k in range(300):
         plant.step(1.0, 1e-3, k * 1e-3)
     assert plant.i <= 0.2
-    from antislip_fmu.inprocess import run_closed_loop
+    from antislip_fmu.running.inprocess import run_closed_loop
 
     params = PlantParameters(surface="ice", i_max=0.3)
     res = run_closed_loop(params, ControllerParameters(mode="traction"), 1.0, 2.0)
@@ -254,9 +255,9 @@ def test_traction_scenario_through_the_fmus_equals_the_in_process_loop(built_fmu
     metrics.json reports the distance against the limit."""
     import json
 
-    from antislip_fmu.demo import SCENARIO_DIR
-    from antislip_fmu.inprocess import run_closed_loop
-    from antislip_fmu.runner import run_scenario, write_run
+    from antislip_fmu.running.demo import SCENARIO_DIR
+    from antislip_fmu.running.inprocess import run_closed_loop
+    from antislip_fmu.running.runner import run_scenario, write_run
 
     result = run_scenario(SCENARIO_DIR / "traction_snow.toml", fmu_dir=built_fmus["AntiSlipPlant"].parent)
     reference = run_closed_loop(PlantParameters(), ControllerParameters(mode="traction"), 0.3, 2.0)
@@ -273,8 +274,8 @@ def test_the_encoder_scenario_through_the_fmus_reaches_95_percent(built_fmus, tm
     FMUs and the master reaches >= 95 % of the limit in its metrics.json, slip <= 0.3 after 0.1 s."""
     import json
 
-    from antislip_fmu.demo import SCENARIO_DIR
-    from antislip_fmu.runner import run_scenario, write_run
+    from antislip_fmu.running.demo import SCENARIO_DIR
+    from antislip_fmu.running.runner import run_scenario, write_run
 
     result = run_scenario(SCENARIO_DIR / "traction_encoder.toml", fmu_dir=built_fmus["AntiSlipPlant"].parent)
     write_run(result, tmp_path, figures=False)
@@ -287,14 +288,19 @@ def test_road_changes_leave_the_callers_parameters_alone():
     """The in-process loop applies the road to its own copy of the plant parameters, so the limit
     computed afterwards from the same object starts on the right surface (a bug found by comparing
     the evaluation table with the FMU run of the same scenario)."""
-    from antislip_fmu.evaluation import SURFACE_CHANGE_ROAD
-    from antislip_fmu.inprocess import run_closed_loop
+    from antislip_fmu.pair.road import road_events
+    from antislip_fmu.pair.truth import physical_limit
+    from antislip_fmu.running.inprocess import run_closed_loop
+    from antislip_fmu.scenario import load_scenario
+    from antislip_fmu.timegrid import TimeGrid
 
+    scenario = load_scenario(Case("surface_change", 1.0, "traction", stop_time=3.0).document())
+    events = road_events(scenario.road, "plant")
     params = PlantParameters()
-    res = run_closed_loop(params, ControllerParameters(mode="traction"), 1.0, 3.0, road=SURFACE_CHANGE_ROAD)
+    res = run_closed_loop(params, ControllerParameters(mode="traction"), 1.0, 3.0, events=events)
     assert params.surface == "paper_snow" and res["plant.mu_peak"][-1] == pytest.approx(1.0)  # on dry asphalt
     m = run_case(Case("surface_change", 1.0, "traction", stop_time=3.0))
-    limit = traction_limit(PlantParameters(), lambda _t: 1.0, 3.0, road=SURFACE_CHANGE_ROAD)
+    limit = physical_limit({}, np.full(3001, 1.0), TimeGrid.checked(0.0, 3.0, 1e-3), events)
     assert m["limit_distance"] == pytest.approx(limit.distance, rel=1e-12)
     assert m["distance_vs_limit"] >= 97.0
 
@@ -302,12 +308,12 @@ def test_road_changes_leave_the_callers_parameters_alone():
 def test_a_road_with_less_grip_later_in_an_episode_is_followed_not_released():
     """Dry asphalt, then ice from 0.3 s at 1 V: the force drop restarts the peak seeking instead of
     releasing the regulator, so the slip stays below 0.3 from 0.1 s after the change."""
-    from antislip_fmu.inprocess import run_closed_loop
-    from antislip_fmu.scenario import RoadChange
+    from antislip_fmu.pair.road import RoadChange
+    from antislip_fmu.running.inprocess import run_closed_loop
 
-    road = (RoadChange("ice", at_time=0.3),)
+    events = (RoadChange("ice", at_time=0.3).event("plant"),)
     res = run_closed_loop(PlantParameters(surface="dry_asphalt"), ControllerParameters(mode="traction"), 1.0, 2.0,
-                          road=road)
+                          events=events)
     late = res["time"] >= 0.4
     assert np.max(np.abs(res["plant.slip"][late])) <= 0.3
     assert np.min(res["controller.u"][late]) < 0.5  # still regulating on ice

@@ -1,7 +1,7 @@
 """Build the master's test FMUs from their real source files in ``tests/fmus/``.
 
 * ``tests/fmus/Cosim<Name>.py``: one pythonfmu slave class per script, built like the project's own
-  FMUs (``antislip_fmu.build.build_fmu``: the project's native layer, the script's imports bundled):
+  FMUs (``antislip_fmu.export.build.build_fmu``: the project's native layer, the script's imports bundled):
   Source, Gain, Integrator, Failing, Echo, Hold (a discrete Real input).
 * ``tests/fmus/Cosim<Name>/``: a plain C FMU, ``Cosim<Name>.c`` and ``modelDescription.xml``, compiled
   with the system C compiler against fmpy's FMI 2.0 headers: Stop (asks to end the simulation).
@@ -52,7 +52,7 @@ def build_test_fmus(dest: str | os.PathLike, names: tuple[str, ...] | None = Non
     Returns:
         the path of each built ``.fmu`` file by short name (``"Gain"`` -> ``dest/CosimGain.fmu``).
     """
-    from antislip_fmu.build import build_fmu
+    from antislip_fmu.export.build import build_fmu
 
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)

@@ -63,8 +63,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from ..declarations import Range, check_value, describe, tunable_names
 from ..errors import ParameterError, check_finite
-from ..parameters import Range, check_value, describe, tunable_names
 from ..timegrid import TIME_TOLERANCE
 from .filters import Biquad, Lag, g0_coefficients, g1_coefficients, lag_coefficients
 from .observer import DisturbanceObserver

@@ -11,10 +11,10 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from ..declarations import Range, parameter, tunable, validate as validate_fields
 from ..errors import ParameterError
 from ..paper import TABLE_I
 from ..physics.tyre import SLIP_SPEED_FLOOR
-from ..parameters import Range, parameter, tunable, validate as validate_fields
 from ..timegrid import MAX_COMMUNICATION_STEP, whole_multiple
 
 #: Controller modes: no feedback / feedback with the initial guesses / feedback with estimation.

@@ -24,7 +24,7 @@ with all others in :mod:`antislip_fmu.errors`.
 
 Example::
 
-    from antislip_fmu.cosim import System, Master, write_csv
+    from . import System, Master, write_csv
 
     system = System()
     system.add_fmu("plant", "fmus/AntiSlipPlant.fmu")
@@ -39,7 +39,7 @@ from ..errors import ConfigurationError, RunInterrupted, SimulationError
 from .events import ThresholdEvent, TimedEvent
 from .inputs import ExternalInput
 from .master import ALGORITHMS, GAUSS_SEIDEL, JACOBI, Master, simulate
-from .recording import Result, ResultMetadata, atomic_write, read_csv, write_csv
+from .recording import Result, ResultMetadata, read_csv, write_csv
 from .references import Condition, parse_condition, parse_reference
 from .system import Connection, FmuSpec, System
 
@@ -60,7 +60,6 @@ __all__ = [
     "System",
     "ThresholdEvent",
     "TimedEvent",
-    "atomic_write",
     "parse_condition",
     "parse_reference",
     "read_csv",

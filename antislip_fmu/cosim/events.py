@@ -21,12 +21,13 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable, Iterable
 
 from ..errors import ConfigurationError
+from ..timegrid import TimeGrid
 from .references import Condition, parse_condition
 
-__all__ = ["TimedEvent", "ThresholdEvent", "as_event"]
+__all__ = ["TimedEvent", "ThresholdEvent", "as_event", "EventSchedule"]
 
 
 @dataclass(frozen=True)
@@ -98,3 +99,48 @@ def as_event(item: Any) -> TimedEvent | ThresholdEvent:
         f"event {item!r} must be (time, 'fmu.var', value), ('fmu.x >= 5.0', 'fmu.var', value), "
         "a TimedEvent or a ThresholdEvent"
     )
+
+
+class EventSchedule:
+    """A run's events in the order the master applies them (see the module docstring), for an
+    executor that steps its models itself: the in-process closed loop, the physical traction limit.
+
+    At each communication point ``t_k`` the executor
+
+    1. applies :meth:`timed` ``(k)`` before it reads the outputs of ``t_k``;
+    2. records the row ``t_k``, then applies :meth:`fired` on the values of that row, before the step
+       from ``t_k``: the threshold events whose condition holds for the first time, each once, in
+       their order.
+
+    Args:
+        events: the run's events (anything :func:`as_event` takes).
+        grid: the run's communication points; each timed event's time must be one of them.
+
+    Raises:
+        ConfigurationError: an entry is not an event.
+        ValueError: a timed event's time is not a communication point.
+    """
+
+    def __init__(self, events: Iterable[Any], grid: TimeGrid) -> None:
+        self._timed: dict[int, list[TimedEvent]] = {}
+        self._pending: list[ThresholdEvent] = []
+        for item in events:
+            event = as_event(item)
+            if isinstance(event, TimedEvent):
+                self._timed.setdefault(grid.index(event.time), []).append(event)
+            else:
+                self._pending.append(event)
+
+    def timed(self, k: int) -> list[TimedEvent]:
+        """The timed events of the communication point ``t_k``, in their order."""
+        return self._timed.get(k, [])
+
+    def fired(self, value_of: Callable[[str], float]) -> list[ThresholdEvent]:
+        """The threshold events not fired before whose condition holds now; ``value_of(variable)``
+        gives the recorded value of an ``"<instance>.<variable>"``. They are fired by this call."""
+        if not self._pending:
+            return []
+        fired = [event for event in self._pending if event.condition.holds(value_of(event.variable))]
+        if fired:
+            self._pending = [event for event in self._pending if all(event is not f for f in fired)]
+        return fired

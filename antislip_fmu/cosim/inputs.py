@@ -10,7 +10,7 @@ An external input is either
   or before ``t_k`` (a table time within the grid's tolerance of ``t_k`` counts as reached). Before
   the first and after the last table time the end values are held; or
 * a signal: an object with a method ``sample(times) -> values`` that gives a Real input's values at
-  an array of communication points [s] at once (a scenario's command, :mod:`antislip_fmu.commands`).
+  an array of communication points [s] at once (a scenario's command, :mod:`antislip_fmu.scenario.signals`).
 
 Tables and signals are sampled a window of communication points at a time, as the run reaches them
 (:class:`~antislip_fmu.cosim.plan.ExternalSamples`), so a long run holds no per-step array.

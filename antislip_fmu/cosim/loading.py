@@ -49,7 +49,7 @@ from fmpy.fmi2 import (
 )
 
 from ..errors import ConfigurationError, SimulationError
-from ..scratch import ScratchFolder
+from ..files.scratch import ScratchFolder
 from .archives import extract
 from .variables import BOOLEAN, INTEGER, REAL, STRING, kind_of
 
@@ -103,7 +103,7 @@ _DISPATCHER = fmi2CallbackLoggerTYPE(_dispatch_log)
 
 def extract_fmus(paths: Iterable[str]) -> tuple[ScratchFolder, dict[str, str]]:
     """Extract each distinct ``.fmu`` file once into a new private temporary folder
-    (:class:`~antislip_fmu.scratch.ScratchFolder`: removed by the next run if this process is killed).
+    (:class:`~antislip_fmu.files.scratch.ScratchFolder`: removed by the next run if this process is killed).
 
     Returns:
         ``(folder, unzipdirs)``: the folder (call its ``remove()`` when done) and the extraction

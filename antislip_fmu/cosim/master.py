@@ -52,7 +52,7 @@ How a run ends
     :class:`~antislip_fmu.errors.SimulationError` naming the FMU, the function and ``t_k``, quoting
     the FMU's log, carrying the partial result). In every case the FMUs are terminated where FMI
     allows it and freed, their libraries unloaded and the extracted files removed (those of a killed
-    run by the next run: :mod:`antislip_fmu.scratch`). Only after
+    run by the next run: :mod:`antislip_fmu.files.scratch`). Only after
     ``fmi2Fatal`` the instances of that FMU file are deliberately left allocated, because FMI 2.0
     forbids any further call to them. The latest result is also kept in :attr:`Master.last_result`.
 """
@@ -68,7 +68,7 @@ import fmpy
 
 from .. import __version__ as _MASTER_VERSION
 from ..errors import ConfigurationError, RunInterrupted, SimulationError
-from ..scratch import ScratchFolder
+from ..files.scratch import ScratchFolder
 from .config import ALGORITHMS, GAUSS_SEIDEL, JACOBI, RunConfig
 from .interrupts import InterruptFlag, deferred_interrupts
 from .kernel import DONE, FAILED, SteppingKernel
@@ -76,8 +76,8 @@ from .loading import FmuInstance, extract_fmus
 from .plan import ExchangePlan
 from .profiling import profile_report
 from .recording import Recorder, Result, ResultMetadata
-from .streaming import DEFAULT_CHUNK_ROWS, StreamingRecorder
 from .references import parse_reference
+from .streaming import DEFAULT_CHUNK_ROWS, StreamingRecorder
 from .system import System
 
 __all__ = ["Master", "simulate", "ALGORITHMS", "GAUSS_SEIDEL", "JACOBI"]

@@ -23,11 +23,11 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from ..timegrid import TimeGrid
 from .config import GAUSS_SEIDEL, RunConfig
 from .events import ThresholdEvent, TimedEvent
 from .inputs import sampling_of
 from .kernel import Call, CallSite, Copy, SteppingKernel
-from ..timegrid import TimeGrid
 from .loading import CTYPES, FmuInstance
 from .references import parse_reference
 from .system import Connection

@@ -20,18 +20,18 @@ is always complete.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import io
 import os
-import tempfile
 from dataclasses import asdict, dataclass, field
-from typing import IO, Any, Iterator, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from numpy.lib import recfunctions
 
-__all__ = ["Result", "ResultMetadata", "Recorder", "write_csv", "read_csv", "atomic_write"]
+from ..files.atomic import atomic_write
+
+__all__ = ["Result", "ResultMetadata", "Recorder", "write_csv", "read_csv"]
 
 
 @dataclass
@@ -178,44 +178,6 @@ class Recorder:
 def row_dtype(columns: Sequence[str]) -> np.dtype:
     """The structured dtype of a result's rows: ``time``, then ``columns``, all float64."""
     return np.dtype([("time", np.float64)] + [(c, np.float64) for c in columns])
-
-
-def process_umask() -> int:
-    """The process's file-mode creation mask (read without changing it)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def temporary_beside(path: str | os.PathLike) -> tuple[int, str]:
-    """A new temporary file in the folder of ``path``, to be renamed to it when complete:
-    ``(file descriptor, its path)``, with the permissions ``open()`` would give a new file (mkstemp
-    makes 0600)."""
-    path = os.fspath(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=".tmp",
-                               dir=os.path.dirname(os.path.abspath(path)))
-    os.chmod(tmp, 0o666 & ~process_umask())
-    return fd, tmp
-
-
-@contextlib.contextmanager
-def atomic_write(path: str | os.PathLike, mode: str = "w", **open_kwargs: Any) -> Iterator[IO[Any]]:
-    """Open a temporary file next to ``path``; on success rename it to ``path`` (``os.replace``).
-
-    If the block raises, the temporary file is removed and ``path`` is left untouched, so a file
-    with the target name is never half-written.
-    """
-    fd, tmp = temporary_beside(path)
-    try:
-        with os.fdopen(fd, mode, **open_kwargs) as f:
-            yield f
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.remove(tmp)
-        raise
 
 
 def write_csv(result: Result | np.ndarray, path: str | os.PathLike, columns: Sequence[str] | None = None) -> None:

@@ -12,6 +12,7 @@ Everything else (scenario files, the system, the master, events) takes the parse
 from __future__ import annotations
 
 import math
+import operator
 import re
 from dataclasses import dataclass
 from typing import Any
@@ -23,6 +24,9 @@ __all__ = ["OPERATORS", "Condition", "parse_reference", "parse_condition", "INST
 #: Comparison operators of conditions, longest first (so ``>=`` is not read as ``>``); the stepping
 #: loop compares in C by the index in this tuple.
 OPERATORS = (">=", "<=", ">", "<")
+
+#: The comparison of each operator, as the stepping loop makes it (on the value as a double).
+_COMPARISONS = {">=": operator.ge, "<=": operator.le, ">": operator.gt, "<": operator.lt}
 
 #: Pattern of an instance name.
 INSTANCE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -62,6 +66,10 @@ class Condition:
 
     def __str__(self) -> str:
         return f"{self.variable} {self.operator} {self.threshold:g}"
+
+    def holds(self, value: float) -> bool:
+        """Whether ``value`` of :attr:`variable` (in its unit) satisfies the condition."""
+        return _COMPARISONS[self.operator](float(value), self.threshold)
 
 
 def parse_condition(text: Any) -> Condition:

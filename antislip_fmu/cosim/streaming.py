@@ -18,8 +18,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ..files.atomic import temporary_beside
 from ..timegrid import TimeGrid
-from .recording import Recorder, Result, ResultMetadata, row_dtype, temporary_beside
+from .recording import Recorder, Result, ResultMetadata, row_dtype
 
 __all__ = ["StreamingRecorder", "DEFAULT_CHUNK_ROWS"]
 

@@ -20,6 +20,7 @@ first dot, the rest is the FMI variable name (which may itself contain dots).
 
 from __future__ import annotations
 
+import functools
 import os
 from dataclasses import dataclass, field
 from typing import Any, Mapping
@@ -31,7 +32,41 @@ from .archives import check_archive
 from .references import INSTANCE_NAME, parse_reference
 from .variables import STRING, can_set_before_initialization, coerce_value, kind_of
 
-__all__ = ["System", "FmuSpec", "Connection"]
+__all__ = ["System", "FmuSpec", "Connection", "read_model_description"]
+
+def read_model_description(path: str | os.PathLike) -> Any:
+    """The model description of an FMI 2.0 Co-Simulation FMU file (fmpy's ``ModelDescription``),
+    read once per file version (the path, size and modification time): a scenario's loader and its
+    master both read it.
+
+    Raises:
+        ConfigurationError: the file is missing, its archive is not allowed (see
+            :mod:`antislip_fmu.cosim.archives`), it cannot be read, or it is not an FMI 2.0
+            Co-Simulation FMU.
+    """
+    abspath = os.path.abspath(os.fspath(path))
+    try:
+        status = os.stat(abspath)
+    except OSError:
+        status = None
+    if status is None or not os.path.isfile(abspath):
+        raise ConfigurationError(f"file not found: {abspath}")
+    return _read_model_description(abspath, status.st_size, status.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=32)
+def _read_model_description(abspath: str, _size: int, _mtime_ns: int) -> Any:
+    check_archive(abspath)
+    try:
+        md = fmpy.read_model_description(abspath)
+    except Exception as exc:  # fmpy raises plain Exceptions for broken files
+        raise ConfigurationError(f"cannot read {abspath}: {exc}") from exc
+    if md.fmiVersion != "2.0":
+        raise ConfigurationError(f"{abspath} is FMI {md.fmiVersion}; this master runs FMI 2.0 only")
+    if md.coSimulation is None:
+        raise ConfigurationError(f"{abspath} has no Co-Simulation interface (Model Exchange only)")
+    return md
+
 
 @dataclass(frozen=True)
 class FmuSpec:
@@ -119,24 +154,10 @@ class System:
                 f"FMU instance '{name}' already exists; instances are: {', '.join(self._fmus)}"
             )
         abspath = os.path.abspath(os.fspath(path))
-        if not os.path.isfile(abspath):
-            raise ConfigurationError(f"FMU instance '{name}': file not found: {abspath}")
         try:
-            check_archive(abspath)
+            md = read_model_description(abspath)
         except ConfigurationError as exc:
             raise ConfigurationError(f"FMU instance '{name}': {exc}") from None
-        try:
-            md = fmpy.read_model_description(abspath)
-        except Exception as exc:  # fmpy raises plain Exceptions for broken files
-            raise ConfigurationError(f"FMU instance '{name}': cannot read {abspath}: {exc}") from exc
-        if md.fmiVersion != "2.0":
-            raise ConfigurationError(
-                f"FMU instance '{name}': {abspath} is FMI {md.fmiVersion}; this master runs FMI 2.0 only"
-            )
-        if md.coSimulation is None:
-            raise ConfigurationError(
-                f"FMU instance '{name}': {abspath} has no Co-Simulation interface (Model Exchange only)"
-            )
         self._model_descriptions[name] = md
         self._fmus[name] = FmuSpec(name=name, path=abspath, parameters={})
         try:

@@ -39,7 +39,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 
 from ..errors import AntislipError
-from ..locations import PACKAGE_DIR
+from ..files.locations import PACKAGE_DIR
 from . import isolation
 
 HOSTS_DIR = Path(__file__).resolve().parent

@@ -45,13 +45,36 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from functools import partial
+from typing import Any, Callable, Iterable, Protocol
 
 import numpy as np
 
-from ..timegrid import TIME_TOLERANCE
 from .dynamics import limited_command
 from .plant import Plant, PlantParameters
+
+class ParameterChanges(Protocol):
+    """Changes of the plant's parameters during a run (a road's surface changes), as every executor
+    of a run applies them: the rule of when lives in :class:`antislip_fmu.cosim.events.EventSchedule`,
+    and :class:`antislip_fmu.pair.truth.PlantChanges` presents it to the limit."""
+
+    def before_outputs(self, k: int) -> Iterable[tuple[str, Any]]:
+        """``(parameter, value)`` set at the communication point ``k`` before its outputs are read."""
+
+    def after_outputs(self, value_of: Callable[[str], float]) -> Iterable[tuple[str, Any]]:
+        """``(parameter, value)`` set after the outputs of a point are recorded, before the step from it;
+        ``value_of(name)`` gives a plant output of that point."""
+
+
+class _NoChanges:
+    """A run without parameter changes."""
+
+    def before_outputs(self, k: int) -> tuple:
+        return ()
+
+    def after_outputs(self, value_of: Callable[[str], float]) -> tuple:
+        return ()
+
 
 #: Fine steps per communication step used by :func:`traction_limit` by default, in the steps where
 #: the motion switches between motor-limited and tyre-limited (the others are taken whole).
@@ -195,16 +218,17 @@ class _PeakPath:
 
 
 def traction_limit(plant_params: PlantParameters, command: Callable[[float], float], stop_time: float,
-                   step: float = 1e-3, road: Sequence = (), substeps: int = DEFAULT_SUBSTEPS) -> TractionLimit:
+                   step: float = 1e-3, changes: ParameterChanges | None = None,
+                   substeps: int = DEFAULT_SUBSTEPS) -> TractionLimit:
     """The traction limit of a run (see the module docstring).
 
     Args:
         plant_params: the true plant parameters (noise settings are irrelevant).
         command: the driver's command u_r [V] as a function of time [s]; it is held over each step.
         stop_time: end of the run [s].
-        step: communication step [s] (the command is sampled and the road checked at these points).
-        road: surface changes applied in order, each once: objects with ``surface`` and either
-            ``at_time`` [s] or ``at_distance`` [m] (the other None), like the scenario's road.
+        step: communication step [s] (the command is sampled and the changes applied at these points).
+        changes: the run's changes of plant parameters (its road), applied as the run applies them;
+            None for none.
         substeps: fine steps per communication step where the motion switches between motor- and
             tyre-limited (located to ``step / substeps``); a step without a switch is taken whole.
             With 1, every step is taken whole and a switch is found at the step's end.
@@ -221,19 +245,17 @@ def traction_limit(plant_params: PlantParameters, command: Callable[[float], flo
     plant = Plant(dataclasses.replace(plant_params, noise_enabled=False, encoder_ppr=0))
     n = int(round(stop_time / step))
     h = step / substeps
-    pending = list(road)
+    changes = changes if changes is not None else _NoChanges()
     columns = {name: np.zeros(n + 1) for name in ("time", "x", "v", "w", "F", "mu_peak")}
     held = np.zeros(n + 1, dtype=bool)
     path: _PeakPath | None = None  # the tyre-limited path while on it
     for k in range(n + 1):
         t = k * step
-        while pending and _due(pending[0], t, plant.x, step):
-            plant.set_parameter("surface", pending.pop(0).surface)
-            if path is not None:
-                path = _enter_path(plant, path.s)
+        path = _changed(plant, path, changes.before_outputs(k))
         columns["time"][k], columns["x"][k], columns["v"][k] = t, plant.x, plant.v
         columns["w"][k], columns["F"][k], columns["mu_peak"][k] = plant.w, plant.F, plant.mu_peak
         held[k] = path is not None
+        path = _changed(plant, path, changes.after_outputs(partial(getattr, plant)))
         if k == n:
             break
         u_r = float(command(t))
@@ -315,12 +337,14 @@ def _path_step(plant: Plant, path: _PeakPath, u_r: float, h: float, t_next: floa
     return _MOVED, x
 
 
-def _due(change, t: float, x: float, step: float) -> bool:
-    """Whether a road change applies at time ``t`` [s] and distance ``x`` [m]: a timed one from its
-    communication point on (within the grid's tolerance of ``step`` [s], as the runs apply it)."""
-    if getattr(change, "at_time", None) is not None:
-        return t >= change.at_time - TIME_TOLERANCE * step
-    return x >= change.at_distance
+def _changed(plant: Plant, path: _PeakPath | None, changes: Iterable[tuple[str, Any]]) -> _PeakPath | None:
+    """Apply parameter changes to the plant; a tyre-limited motion continues on the new surface's
+    peak path. Returns the path from here on."""
+    for name, value in changes:
+        plant.set_parameter(name, value)
+        if path is not None:
+            path = _enter_path(plant, path.s)
+    return path
 
 
 def _enter_path(plant: Plant, direction: float) -> _PeakPath | None:

@@ -18,9 +18,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..declarations import Range, check_value, describe, parameter, tunable, validate
 from ..errors import NumericalError, ParameterError, check_finite, closest_name
 from ..paper import TABLE_I
-from ..parameters import Range, check_value, describe, parameter, tunable, validate
 from ..timegrid import MAX_COMMUNICATION_STEP, check_step
 from .dynamics import applied_wheel_torque, coulomb_friction, derivative_factory
 from .integrator import AdaptiveIntegrator

@@ -6,7 +6,7 @@ deterministically (:mod:`.expand`), executed by worker processes or a Dask clust
 (:mod:`.table`) and summarised in Markdown tables (:mod:`.pivot`) and figures (:mod:`.figures`), both
 reading the table's flat records (:mod:`.records`); :mod:`.sweep` ties them together::
 
-    from antislip_fmu.studies import run_study
+    from . import run_study
     report = run_study("scenarios/studies/modes_surfaces_masses.toml", "out/study", workers=2)
 """
 

@@ -105,7 +105,7 @@ def _context():
     without interpreter teardown), else spawn."""
     if "forkserver" in multiprocessing.get_all_start_methods():
         context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload(["antislip_fmu.runner", "antislip_fmu.studies.task"])
+        context.set_forkserver_preload(["antislip_fmu.running.runner", "antislip_fmu.studies.task"])
         return context
     return multiprocessing.get_context("spawn")
 
@@ -122,7 +122,7 @@ class LocalPool:
     """
 
     def __init__(self, workers: int):
-        from ..scratch import private_root
+        from ..files.scratch import private_root
 
         if workers < 1:
             raise StudyError(f"--workers: must be >= 1, got {workers}")

@@ -3,14 +3,14 @@ panel per value of a third (side by side).
 
 Runs that differ only in fields the figure does not show (random draws, a field left out) are
 drawn as their mean with a band from their smallest to their largest value. Failed runs are left
-out. Figures are returned, never shown; :func:`antislip_fmu.plots.save_figures` writes them.
+out. Figures are returned, never shown; :func:`antislip_fmu.running.plots.save_figures` writes them.
 """
 
 from __future__ import annotations
 
 from typing import Any, Iterable, Mapping
 
-from ..plots import plt  # the plotting module selects the non-interactive backend
+from ..running.plots import plt  # the plotting module selects the non-interactive backend
 from .records import describe_selection, distinct, matches, number
 from .study import FigureSpec
 from .task import OK

@@ -58,8 +58,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import type_name
+from ..files.tomlfiles import read_toml
 from ..scenario import Scenario, ScenarioError, load_scenario_file
-from ..tomlfiles import read_toml
 from .fields import FieldPathError, parse_field_path
 
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "integers": ("low", "high"),
@@ -79,7 +79,7 @@ DEFAULT_DIGITS, MAX_DIGITS = 3, 12
 class StudyError(ScenarioError):
     """A study file that cannot run: the message names the file, the field and what is allowed.
 
-    A kind of :class:`~antislip_fmu.scenario.ScenarioError` (bad input, exit code 2 on the command line).
+    A kind of :class:`~antislip_fmu.scenario.reader.ScenarioError` (bad input, exit code 2 on the command line).
     """
 
 

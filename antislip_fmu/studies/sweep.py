@@ -2,7 +2,7 @@
 
 :func:`run_study` is the Python API behind ``antislip sweep``. Everything that can be wrong with the
 study file is found before the first run. The output folder is claimed as ``antislip run`` claims
-its folder (:func:`~antislip_fmu.outputs.claimed_output_folder`), so a second study into the same
+its folder (:func:`~antislip_fmu.files.output_folder.claimed_output_folder`), so a second study into the same
 folder is refused at once. Each finished run is appended to the journal at once, so the same call
 after an interruption (Ctrl-C, a killed driver, a lost worker) runs only what is left, and the runs
 lost by the executor.
@@ -58,8 +58,8 @@ def study_fmus(study: Study, fmu_dir: str | os.PathLike | None = None) -> dict[s
     Raises:
         ScenarioError: a file does not exist, is a folder or cannot be read (naming the base scenario).
     """
-    from ..preparation import check_fmu_file
-    from ..runner import ensure_fmus
+    from ..running.preparation import check_fmu_file
+    from ..running.runner import ensure_fmus
 
     instances = study.base_scenario.instances
     paths = {i.name: i.fmu for i in instances if i.fmu is not None}
@@ -87,7 +87,7 @@ def make_row(run: PlannedRun, outcome: RunOutcome, with_sample: bool) -> dict:
 
 
 def _write_kept_files(out_dir: Path, outcome: RunOutcome) -> None:
-    from ..cosim.recording import atomic_write
+    from ..files.atomic import atomic_write
 
     if not outcome.files:
         return
@@ -127,7 +127,7 @@ def run_study(source: str | os.PathLike | Study, out_dir: str | os.PathLike, wor
         ScenarioError: the base scenario is invalid.
         KeyboardInterrupt: interrupted; the journal holds every run finished so far.
     """
-    from ..outputs import claimed_output_folder
+    from ..files.output_folder import claimed_output_folder
     from .executors import DaskCluster, LocalPool
 
     study = source if isinstance(source, Study) else load_study(source)
@@ -173,7 +173,7 @@ def run_study(source: str | os.PathLike | Study, out_dir: str | os.PathLike, wor
 
 
 def _summary_tables(study: Study, rows: list[dict], out_dir: Path) -> tuple[list[Path], list[str]]:
-    from ..cosim.recording import atomic_write
+    from ..files.atomic import atomic_write
     from .pivot import summary_tables
 
     texts, notes = summary_tables(study.tables, [flatten(row) for row in rows], study.name)
@@ -186,7 +186,7 @@ def _summary_tables(study: Study, rows: list[dict], out_dir: Path) -> tuple[list
 
 
 def _figures(study: Study, rows: list[dict], out_dir: Path) -> tuple[list[Path], list[str]]:
-    from ..plots import save_figures
+    from ..running.plots import save_figures
     from .figures import summary_figures
 
     figures, notes = summary_figures(study.figures, [flatten(row) for row in rows], study.name)

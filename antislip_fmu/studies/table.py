@@ -23,7 +23,7 @@ import os
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from ..cosim.recording import atomic_write
+from ..files.atomic import atomic_write
 from .study import StudyError
 from .task import LOST
 

@@ -3,11 +3,11 @@
 Nothing here reads the driver's files: the FMUs travel as bytes with the SHA-256 the driver read
 (:class:`FmuPayload`), and the scenario travels as a document. So a worker needs only this package
 installed, no shared file system. Each run checks the bytes against their SHA-256 and writes them
-into a private temporary folder of its own (:class:`~antislip_fmu.scratch.ScratchFolder`, mode
+into a private temporary folder of its own (:class:`~antislip_fmu.files.scratch.ScratchFolder`, mode
 0700 in a folder only this user may enter), removed after the run; there is no cache that another
 user, or another study, could put a file into. The run itself is exactly what ``antislip run``
-does: :func:`~antislip_fmu.scenario.load_scenario`, :func:`~antislip_fmu.runner.run_scenario`,
-:func:`~antislip_fmu.metrics.compute_metrics`.
+does: :func:`~antislip_fmu.scenario.reader.load_scenario`, :func:`~antislip_fmu.running.runner.run_scenario`,
+:func:`~antislip_fmu.running.metrics.compute_metrics`.
 """
 
 from __future__ import annotations
@@ -87,7 +87,7 @@ class RunOutcome:
         status: :data:`OK`, :data:`FAILED` or :data:`LOST`.
         error: one-line message of a failed run ("" when ok).
         wall_time: wall-clock time of the run on its worker, loading to metrics [s].
-        metrics: the metrics of :func:`~antislip_fmu.metrics.compute_metrics` (empty when failed).
+        metrics: the metrics of :func:`~antislip_fmu.running.metrics.compute_metrics` (empty when failed).
         files: file name -> bytes of the kept result files (empty unless requested).
     """
 
@@ -106,9 +106,10 @@ def execute_run(task: RunTask, payload: FmuPayload) -> RunOutcome:
     temporary folder, removed when the run ends (if the worker is killed, by the next run).
     """
     from ..cosim import ConfigurationError, SimulationError
-    from ..runner import run_metrics, run_scenario
+    from ..running.evaluation import run_metrics
+    from ..running.runner import run_scenario
     from ..scenario import ScenarioError, load_scenario
-    from ..scratch import ScratchFolder
+    from ..files.scratch import ScratchFolder
     from .expand import scenario_message
 
     start = time.perf_counter()
@@ -142,7 +143,7 @@ def execute_run(task: RunTask, payload: FmuPayload) -> RunOutcome:
 def _result_files(result, folder: Path, metrics=None) -> dict[str, bytes]:
     """The files ``antislip run`` writes for a result (no figures), as bytes, written by way of
     ``folder/result``; ``metrics``: the result's metrics if computed already."""
-    from ..runner import write_run
+    from ..running.runner import write_run
 
     return {path.name: path.read_bytes() for path in write_run(result, folder / "result", figures=False,
                                                                metrics=metrics)}

@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .cosim.inputs import sampling_of
-from .cosim.recording import atomic_write
+from ..cosim.inputs import sampling_of
+from ..files.atomic import atomic_write
 
 FOLDER = "boundaries"
 

@@ -33,7 +33,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import hosts
+from .. import hosts
 
 #: Steps of 1 ms each host runs.
 CHECK_STEPS = 100
@@ -52,7 +52,7 @@ class Check:
 
 def build_record(fmu: Path) -> dict | None:
     """The runtime record the build wrote into the FMU (``resources/antislip_build.json``), if any."""
-    from .build import BUILD_RECORD
+    from ..export.build import BUILD_RECORD
 
     with zipfile.ZipFile(fmu) as archive:
         if BUILD_RECORD not in archive.namelist():
@@ -90,7 +90,7 @@ def _step_alone(program: Path, model: str, fmu: Path, folder: Path, hide_python:
     """
     from fmpy import extract, read_model_description
 
-    from .native.compiler import PLATFORM
+    from ..native.compiler import PLATFORM
 
     description = read_model_description(str(fmu))
     unpacked = Path(extract(str(fmu), unzipdir=str(folder)))
@@ -150,10 +150,10 @@ def _c_host(fmus: dict[str, Path], workdir: Path) -> str:
 
 def diagnose(fmu_dir: str | os.PathLike | None = None) -> list[Check]:
     """All checks for the FMUs in ``fmu_dir`` (default as for runs; built there if missing or stale)."""
-    from .locations import SCENARIO_DIR
-    from .models import DEFAULT_INSTANCES as MODELS
-    from .runner import ensure_fmus
-    from .ssp import export_ssp
+    from ..files.locations import SCENARIO_DIR
+    from ..pair.checks import DEFAULT_INSTANCES as MODELS
+    from ..running.runner import ensure_fmus
+    from ..running.ssp import export_ssp
 
     paths = ensure_fmus(fmu_dir)
     fmus = {MODELS[instance]: Path(path) for instance, path in paths.items()}

@@ -56,7 +56,7 @@ def limit_metrics(time: np.ndarray, x: np.ndarray, v: np.ndarray, slip: np.ndarr
         [%] and ``peak_slip_braking`` [-], the largest |slip| from 0.1 s until the vehicle has slowed
         to 10 % of its initial speed (the slip ratio is ill-conditioned near standstill).
     """
-    from .physics.limit import STOP_SPEED, stopping_distance
+    from ..physics.limit import STOP_SPEED, stopping_distance
 
     out = {"limit_distance": limit.distance, "limit_final_speed": limit.final_speed,
            "limit_traction_efficiency": limit.traction_efficiency,

@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .timegrid import TIME_TOLERANCE
+from ..timegrid import TIME_TOLERANCE
 
 __all__ = ["Command", "ConstantCommand", "StepCommand", "PulseCommand", "RampCommand", "TableCommand",
            "COMMAND_TYPES", "command_fields"]

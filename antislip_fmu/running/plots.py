@@ -27,7 +27,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
 import numpy as np  # noqa: E402
 
-from .cosim.recording import atomic_write  # noqa: E402
+from ..files.atomic import atomic_write  # noqa: E402
 from .metrics import ESTIMATES, was_estimated  # noqa: E402
 
 #: Length of the zoom on the start of a run [s].

@@ -1,7 +1,7 @@
 """Run a scenario through the co-simulation master and write its results.
 
 :func:`run_scenario` is the Python API behind ``antislip run``: scenario -> the FMUs (the project's
-built ones unless the scenario gives files) -> a checked master (:mod:`antislip_fmu.preparation`)
+built ones unless the scenario gives files) -> a checked master (:mod:`antislip_fmu.running.preparation`)
 -> the :class:`~antislip_fmu.cosim.Result`, which carries its scenario and metadata.
 :func:`write_run` writes ``result.csv``, ``metrics.json`` and the figures into a fresh folder that
 then replaces the output folder as a whole.
@@ -13,22 +13,21 @@ import json
 import os
 import platform
 import sys
-from dataclasses import asdict, fields
+from dataclasses import fields
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-from .build import MODEL_NAMES, build_all
-from .cosim import Master, Result, write_csv
-from .cosim.recording import atomic_write
-from .locations import FMU_SOURCE_DIR, PACKAGE_DIR, default_fmu_dir
-from .metrics import compute_metrics
-from .models import DEFAULT_COMMAND_TARGET, DEFAULT_INSTANCES
-from .outputs import replaced_folder
+from ..cosim import Master, Result, write_csv
+from ..export.build import build_all
+from ..files.atomic import atomic_write
+from ..files.locations import FMU_SOURCE_DIR, PACKAGE_DIR, default_fmu_dir
+from ..files.output_folder import replaced_folder
+from ..pair import DEFAULT_INSTANCES, MODEL_NAMES
+from ..scenario import Scenario, load_scenario
+from .evaluation import run_metrics, scenario_truth
 from .preparation import make_master
-from .scenario import Scenario, load_scenario
 
-__all__ = ["ensure_fmus", "true_plant_parameters", "run_metrics", "scenario_limit", "make_master", "scenario_master",
-           "run_scenario", "run_metadata", "write_run"]
+__all__ = ["ensure_fmus", "make_master", "scenario_master", "run_scenario", "run_metadata", "write_run"]
 
 
 def ensure_fmus(fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
@@ -46,54 +45,6 @@ def ensure_fmus(fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
     if any(not p.exists() or p.stat().st_mtime < newest for p in paths.values()):
         build_all(dest_dir=fmu_dir)
     return paths
-
-
-def true_plant_parameters(scenario: Scenario) -> dict[str, Any]:
-    """The AntiSlip plant parameters of a run: the defaults with the scenario's values, plus the
-    friction peak (``slip_peak``, ``mu_peak``) of its initial surface; empty without such a plant."""
-    from .physics.plant import PlantParameters
-    from .physics.tyre import peak
-
-    instance = scenario.instance("plant")
-    if instance is None or not set(instance.parameters) <= set(PlantParameters.__dataclass_fields__):
-        return {}
-    params = PlantParameters(**instance.parameters)
-    values = asdict(params)
-    values["slip_peak"], values["mu_peak"] = peak(params.magic_formula(), params.mf_form)
-    return values
-
-
-def run_metrics(result: Result) -> dict[str, Any]:
-    """The metrics of a complete run (:func:`~antislip_fmu.metrics.compute_metrics`), measured against
-    its scenario's true plant parameters and its physical traction limit (what ``metrics.json`` holds
-    and what a study row holds)."""
-    scenario = result.scenario
-    if scenario is None:
-        return compute_metrics(result, {})
-    true = true_plant_parameters(scenario)
-    return compute_metrics(result, true, limit=scenario_limit(scenario, true))
-
-
-def scenario_limit(scenario: Scenario, true: Mapping[str, Any] | None = None):
-    """The physical traction limit (:class:`~antislip_fmu.physics.limit.TractionLimit`) of a scenario:
-    its AntiSlip plant, its command held over each step, and its road; None when the scenario has no
-    such plant or no command for the controller's ``u_r``. Events other than road changes are not
-    part of the limit. ``true``: the scenario's :func:`true_plant_parameters`, if the caller has them."""
-    from .physics.limit import traction_limit
-    from .physics.plant import PlantParameters
-
-    true = true_plant_parameters(scenario) if true is None else true
-    if not true or scenario.command is None or scenario.command_target != DEFAULT_COMMAND_TARGET:
-        return None
-
-    samples = scenario.command.sample(scenario.grid.times())  # once, at the run's points, as the master does
-    step = scenario.step_size
-
-    def command(t: float) -> float:
-        return float(samples[round(t / step)])
-
-    return traction_limit(PlantParameters(**scenario.plant), command, scenario.stop_time, scenario.step_size,
-                          scenario.road)
 
 
 def run_scenario(source: str | os.PathLike | Mapping[str, Any] | Scenario, fmu_dir: str | os.PathLike | None = None,
@@ -124,7 +75,7 @@ def run_scenario(source: str | os.PathLike | Mapping[str, Any] | Scenario, fmu_d
 def scenario_master(scenario: Scenario, fmu_dir: str | os.PathLike | None = None,
                     progress: Callable[[int, int], None] | None = None, profile: bool = False,
                     stream_to: str | os.PathLike | None = None) -> Master:
-    """The configured master of ``scenario`` (:func:`~antislip_fmu.preparation.make_master`), with the
+    """The configured master of ``scenario`` (:func:`~antislip_fmu.running.preparation.make_master`), with the
     project's FMUs from ``fmu_dir`` (built there if missing or stale) for the instances that name no
     FMU file; ``progress``, ``profile`` and ``stream_to`` as for :func:`run_scenario`."""
     needs_build = any(instance.fmu is None for instance in scenario.instances)
@@ -183,7 +134,7 @@ def write_run(result: Result, out_dir: str | os.PathLike, figures: bool = True,
         else:
             names = ["result.csv", "metrics.json"]
             write_csv(result, folder / names[0])
-            true = true_plant_parameters(result.scenario) if result.scenario is not None else {}
+            true = scenario_truth(result.scenario)[0] if result.scenario is not None else {}
             _write_json(folder / names[1], {"metrics": run_metrics(result) if metrics is None else metrics,
                                             "metadata": metadata})
             if figures:

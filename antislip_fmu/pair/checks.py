@@ -1,41 +1,31 @@
-"""What the project knows about its own two FMUs, for scenarios that use them.
+"""Parameter values of the project's models checked against the models' own declarations.
 
-A scenario without an ``[fmus]`` table runs the AntiSlip pair: instance ``plant`` of the
-``AntiSlipPlant`` FMU and instance ``controller`` of the ``AntiSlipController`` FMU, closed by
-:data:`DEFAULT_CONNECTIONS`, the command feeding :data:`DEFAULT_COMMAND_TARGET`. For an instance of
-either model (by default, or found by its model name in an ``[fmus]`` file) the parameter values are
-checked against the model's own parameter declarations -- names, types, constraints, the relations
-between them and the communication step the controller can run at -- before any FMU is loaded.
+For an instance that runs the AntiSlip plant or controller, the scenario's values are checked before
+any FMU is loaded: names, types, constraints, the relations between them and the communication step
+the controller can run at. The declarations are the parameter dataclasses of the models
+(:class:`~antislip_fmu.physics.plant.PlantParameters`,
+:class:`~antislip_fmu.control.parameters.ControllerParameters`), the same ones the FMUs register.
 """
 
 from __future__ import annotations
 
 from typing import Any, Mapping
 
-from .errors import ParameterError, closest_name, type_name
-from .parameters import check_value, describe
+from ..declarations import check_value, describe
+from ..errors import ParameterError, closest_name, type_name
+from . import CONTROLLER_MODEL, PLANT_MODEL
 
-__all__ = ["DEFAULT_INSTANCES", "DEFAULT_CONNECTIONS", "DEFAULT_COMMAND_TARGET", "parameter_type",
-           "check_parameter", "check_parameter_set", "check_step"]
-
-#: Default instance name -> model name of the FMU it runs.
-DEFAULT_INSTANCES = {"plant": "AntiSlipPlant", "controller": "AntiSlipController"}
-
-#: The closed loop: measured current and (noisy) speed to the controller, its voltage command u back.
-DEFAULT_CONNECTIONS = (("plant.i", "controller.i"), ("plant.w_meas", "controller.w"), ("controller.u", "plant.u"))
-
-#: The input the ``[command]`` feeds unless it names a ``target``.
-DEFAULT_COMMAND_TARGET = "controller.u_r"
+__all__ = ["parameter_type", "check_parameter", "check_parameter_set", "check_step"]
 
 
 def parameter_type(model: str | None) -> type | None:
     """The parameter dataclass of one of the project's models, or None for any other model."""
-    if model == "AntiSlipPlant":
-        from .physics.plant import PlantParameters
+    if model == PLANT_MODEL:
+        from ..physics.plant import PlantParameters
 
         return PlantParameters
-    if model == "AntiSlipController":
-        from .control.parameters import ControllerParameters
+    if model == CONTROLLER_MODEL:
+        from ..control.parameters import ControllerParameters
 
         return ControllerParameters
     return None

@@ -36,10 +36,10 @@ from typing import Any, Mapping
 from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
-from . import __version__
-from .cosim.inputs import sampling_of
-from .cosim.recording import atomic_write
-from .cosim.variables import REAL
+from .. import __version__
+from ..cosim.inputs import sampling_of
+from ..cosim.variables import REAL
+from ..files.atomic import atomic_write
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -178,7 +178,7 @@ def export_ssp(scenario, target: str | os.PathLike, fmu_dir: str | os.PathLike |
     run: every name is checked against the FMUs first), so any FMUs a scenario names export alike.
 
     Args:
-        scenario: a loaded scenario, or a path or mapping :func:`~antislip_fmu.scenario.load_scenario` takes.
+        scenario: a loaded scenario, or a path or mapping :func:`~antislip_fmu.scenario.reader.load_scenario` takes.
         target: the ``.ssp`` file to write (atomically: a failed export leaves nothing behind).
         fmu_dir: where the project's built FMUs are (built there if missing or stale; default as for runs).
 
@@ -186,7 +186,7 @@ def export_ssp(scenario, target: str | os.PathLike, fmu_dir: str | os.PathLike |
         the archive's path and the parts of the experiment SSP 1.0 cannot express.
     """
     from .runner import scenario_master
-    from .scenario import Scenario, load_scenario
+    from ..scenario import Scenario, load_scenario
 
     scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     config = scenario_master(scenario, fmu_dir).config

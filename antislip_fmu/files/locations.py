@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 #: The installed (or checked-out) package.
-PACKAGE_DIR = Path(__file__).resolve().parent
+PACKAGE_DIR = Path(__file__).resolve().parents[1]
 _CHECKOUT = PACKAGE_DIR.parent
 
 

@@ -1,4 +1,4 @@
-"""The typed objects a scenario file becomes (see :mod:`antislip_fmu.scenario` for the file format).
+"""The typed objects a scenario file becomes (see :mod:`antislip_fmu.scenario.reader` for the file format).
 
 They are built once, by :func:`antislip_fmu.scenario.load_scenario`, from a file whose every field has
 been checked; everything after that -- preparing the run, running it, writing and plotting its
@@ -10,11 +10,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-from .commands import Command
-from .cosim.events import ThresholdEvent, TimedEvent
-from .cosim.references import Condition
-from .errors import ScenarioError
-from .timegrid import TimeGrid
+from ..cosim.events import ThresholdEvent, TimedEvent
+from ..errors import ScenarioError
+from ..pair import Pair, plant_instance
+from ..pair.road import RoadChange, road_events
+from ..timegrid import TimeGrid
+from .signals import Command
 
 __all__ = ["Instance", "RoadChange", "ScenarioEvent", "Scenario"]
 
@@ -26,29 +27,15 @@ class Instance:
     Attributes:
         name: instance name (prefix of its result columns).
         fmu: path of its ``.fmu`` file, or ``None`` for the project's built FMU of ``model``.
-        model: model name when known before reading the file (the AntiSlip pair), else ``None``.
+        model: the ``modelName`` of its FMU (read from the file's model description when the scenario
+            gives one, else the project's model it runs).
         parameters: parameter values by variable name (from the table named like the instance).
     """
 
     name: str
     fmu: str | None
-    model: str | None
+    model: str
     parameters: Mapping[str, Any] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class RoadChange:
-    """A change of the AntiSlip plant's surface at a time [s] or a travelled distance [m]."""
-
-    surface: str
-    at_time: float | None = None
-    at_distance: float | None = None
-
-    def event(self) -> TimedEvent | ThresholdEvent:
-        """The master's event for this change (``plant.surface``; ``plant.x >= at_distance``)."""
-        if self.at_time is not None:
-            return TimedEvent(self.at_time, "plant.surface", self.surface)
-        return ThresholdEvent(Condition("plant.x", ">=", self.at_distance), "plant.surface", self.surface)
 
 
 @dataclass(frozen=True)
@@ -76,6 +63,7 @@ class Scenario:
     events: tuple[ScenarioEvent, ...] = ()
     connections: tuple[tuple[str, str], ...] = ()
     output: tuple[str, ...] | None = None
+    evaluate_from: float = 0.0
     source: str = "<mapping>"
 
     @property
@@ -93,16 +81,32 @@ class Scenario:
         return next((i for i in self.instances if i.name == name), None)
 
     @property
-    def plant(self) -> Mapping[str, Any]:
-        """Parameter values of the ``plant`` instance (empty if there is none)."""
-        instance = self.instance("plant")
-        return instance.parameters if instance is not None else {}
+    def models(self) -> dict[str, str]:
+        """Instance name -> the ``modelName`` of its FMU."""
+        return {i.name: i.model for i in self.instances}
 
     @property
-    def controller(self) -> Mapping[str, Any]:
-        """Parameter values of the ``controller`` instance (empty if there is none)."""
-        instance = self.instance("controller")
-        return instance.parameters if instance is not None else {}
+    def pair(self) -> Pair | None:
+        """The AntiSlip plant and controller instances, when they are the run's only instances."""
+        return Pair.of(self.models)
+
+    @property
+    def plant(self) -> Instance | None:
+        """The one instance that runs the AntiSlip plant (whatever its name), or None."""
+        name = plant_instance(self.models)
+        return self.instance(name) if name is not None else None
+
+    def run_events(self) -> tuple[tuple[str, TimedEvent | ThresholdEvent], ...]:
+        """Every event of the run with the field it comes from: the road's surface changes
+        (``road[k]``), then the ``[[events]]`` (``events[k]``), in that order."""
+        road = road_events(self.road, self.plant.name) if self.road else ()
+        return (tuple((f"road[{k}]", event) for k, event in enumerate(road))
+                + tuple((item.field, item.event) for item in self.events))
+
+    def evaluation_grid(self) -> TimeGrid:
+        """The communication points of the evaluated part of the run (from :attr:`evaluate_from`),
+        counted from 0 as if that part were a run of its own."""
+        return TimeGrid.checked(0.0, self.stop_time - self.evaluate_from, self.step_size)
 
     def fail(self, where: str, message: str) -> ScenarioError:
         """A :class:`ScenarioError` for field ``where`` of this scenario's file."""

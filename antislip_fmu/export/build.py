@@ -12,7 +12,7 @@ subclass) into an FMI 2.0 Co-Simulation FMU:
   without Python (:mod:`antislip_fmu.native.runtime`); in a Python host it uses the host's
   interpreter instead;
 * ``resources/<private package>/``: the modules the adapter imports, under a package name private to
-  this model and build (:mod:`antislip_fmu.bundle`);
+  this model and build (:mod:`antislip_fmu.export.bundle`);
 * ``documentation/index.html``: the interface, units and how to run the FMU, and in
   ``documentation/licenses/`` the licence texts of what the FMU bundles.
 
@@ -36,17 +36,16 @@ from xml.etree import ElementTree as ET
 from pythonfmu import Fmi2Slave
 from pythonfmu import __version__ as PYTHONFMU_VERSION
 
-from . import __version__
+from .. import __version__
+from ..errors import BuildError
+from ..files.atomic import atomic_write
+from ..files.locations import FMU_SOURCE_DIR, PACKAGE_DIR, default_fmu_dir
+from ..native import compiler
+from ..native.runtime import RuntimeFiles, bundled_runtime, traced_modules
+from ..pair import MODEL_NAMES
 from .bundle import Bundle, bytecode_files, make_bundle, write_sources
 from .documentation import documentation_files
-from .cosim.recording import atomic_write
-from .errors import BuildError
-from .locations import FMU_SOURCE_DIR, PACKAGE_DIR, default_fmu_dir
-from .native import compiler
-from .native.runtime import RuntimeFiles, bundled_runtime, traced_modules
 
-#: Model names of the project's FMUs, in build order.
-MODEL_NAMES = ("AntiSlipPlant", "AntiSlipController")
 #: The Python entry of every FMU's private package (its ``__init__.py``).
 ENTRY_SOURCE = PACKAGE_DIR / "native" / "fmu_entry.py"
 #: Archive path of the record of the Python runtime an FMU was built for (:func:`build_record`).
@@ -78,7 +77,7 @@ def complete_model_description(xml_text: bytes, units: dict[str, str],
     Args:
         xml_text: ``modelDescription.xml`` as written by PythonFMU.
         units: variable name -> unit symbol.
-        bounds: variable name -> its :class:`~antislip_fmu.parameters.Range` (``min`` and ``max``).
+        bounds: variable name -> its :class:`~antislip_fmu.declarations.Range` (``min`` and ``max``).
         output_dependencies: output name -> names of the inputs it depends on directly; ``None``
             when not declared (a plain pythonfmu slave): the ``dependencies`` attribute is left
             out, which in FMI means "may depend on every input".
@@ -127,7 +126,7 @@ def complete_model_description(xml_text: bytes, units: dict[str, str],
 def model_description(slave) -> bytes:
     """The complete ``modelDescription.xml`` of a slave instance (see :func:`complete_model_description`).
 
-    Units and output dependencies come from the adapter's :class:`~antislip_fmu.fmi_support.AdapterVariables`
+    Units and output dependencies come from the adapter's :class:`~antislip_fmu.export.adapters.AdapterVariables`
     (``slave.variables``); a plain pythonfmu slave without it gets neither.
     """
     root = slave.to_xml(MODEL_OPTIONS)

@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 from typing import TextIO
 
-from .locations import SCENARIO_DIR
+from ..files.locations import SCENARIO_DIR
 
 #: The default scenarios of the demo, in display order (file stems in ``scenarios/``).
 DEMO_SCENARIOS = ("paper_open_loop", "paper_adaptive", "traction_snow")
@@ -61,8 +61,9 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", fmu_dir: str | os.PathLike
     """
     from .plots import comparison_figure, save_figures
     from .progress import ProgressBar
-    from .runner import ensure_fmus, run_metrics, run_scenario, true_plant_parameters, write_run
-    from .scenario import load_scenario
+    from .evaluation import run_metrics, scenario_truth
+    from .runner import ensure_fmus, run_scenario, write_run
+    from ..scenario import load_scenario
 
     out_dir = Path(out_dir)
     scenario_dir = Path(scenario_dir) if scenario_dir is not None else SCENARIO_DIR
@@ -75,7 +76,7 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", fmu_dir: str | os.PathLike
         write_run(result, out_dir / scenario.name, metrics=rows[scenario.name])
         results[scenario.name] = result
     first = next(iter(results.values()))
-    figure = comparison_figure(results, true_plant_parameters(first.scenario))
+    figure = comparison_figure(results, scenario_truth(first.scenario)[0])
     (written,) = save_figures({"comparison": figure}, out_dir)
     if stream is not None:
         stream.write(metrics_table(rows) + "\n")

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from modulefinder import ModuleFinder
 from pathlib import Path
 
-from .errors import BuildError
+from ..errors import BuildError
 
 #: Top-level packages an adapter may use from outside the standard library; each is bundled.
 BUNDLED_ROOTS = ("antislip_fmu", "pythonfmu")

@@ -9,8 +9,9 @@ A scenario describes one co-simulation run::
     step_size = 1e-3                 # s, > 0 (communication step)
     algorithm = "gauss-seidel"       # or "jacobi"
     order = ["plant", "controller"]  # Gauss-Seidel order: all instances, once each
+    evaluate_from = 7.5              # s, a communication point: where the metrics start (default 0)
 
-    [command]                        # the command signal fed to an input (see antislip_fmu.commands)
+    [command]                        # the command signal fed to an input (see antislip_fmu.scenario.signals)
     type = "pulse"                   # constant | step | pulse | ramp | table
     target = "controller.u_r"        # default for the AntiSlip pair
     amplitude = 0.3
@@ -42,15 +43,25 @@ A scenario describes one co-simulation run::
     [output]
     variables = ["plant.*", "controller.u"]   # default: every output
 
-Instances: without ``[fmus]``, or with an ``[fmus]`` table naming only ``plant`` and/or
-``controller``, the run is the AntiSlip pair (the built FMUs of the project unless ``[fmus]`` gives a
-file). An ``[fmus]`` table naming any other instance lists every instance of the run, each an FMI 2.0
-Co-Simulation FMU of any origin; their connections and the command's target then come from the file.
+Instances: without ``[fmus]`` the run has the instances ``plant`` and ``controller`` of the project's
+built FMUs. An ``[fmus]`` table that names only those instances, with files of the models they run,
+replaces some of their files; otherwise it lists every instance of the run, each an FMI 2.0
+Co-Simulation FMU of any origin.
+What an instance runs is its FMU's ``modelName`` (read from the file's model description here), never
+its name: when the instances are one AntiSlipPlant and one AntiSlipController (whatever they are
+called) they are the AntiSlip pair, whose closed loop, command target and sensor rule are the
+defaults (:mod:`antislip_fmu.pair`); otherwise the connections and the command's target come from
+the file. The parameter values of an instance of the project's models are checked against that
+model's declarations; those of any other FMU against its own model description.
+
+``evaluate_from`` [s] (default 0) starts the evaluated part of the run: its metrics count time and
+distance from there, against the physical limit of the plant starting from rest there (for a run
+that identifies the vehicle first).
 
 :func:`load_scenario` accepts a path or a mapping; every problem raises :class:`ScenarioError` as
 one line ``<file>: <field>: <what is wrong; what is allowed>`` with the closest allowed name. Field
 names and values are checked here; names of FMU variables are checked against the FMUs, once, when
-the run is prepared (:mod:`antislip_fmu.preparation`), with the same kind of message.
+the run is prepared (:mod:`antislip_fmu.running.preparation`), with the same kind of message.
 """
 
 from __future__ import annotations
@@ -61,23 +72,24 @@ import os
 from pathlib import Path
 from typing import Any, Mapping
 
-from .commands import COMMAND_TYPES, Command, command_fields
-from .control.parameters import speed_sensor_of
-from .cosim.config import ALGORITHMS
-from .cosim.events import ThresholdEvent, TimedEvent
-from .cosim.references import INSTANCE_NAME, parse_condition, parse_reference
-from .errors import ConfigurationError, ParameterError, ScenarioError, closest_name, type_name
-from .models import DEFAULT_COMMAND_TARGET, DEFAULT_CONNECTIONS, DEFAULT_INSTANCES, check_parameter, \
-    check_parameter_set, check_step, parameter_type
-from .scenario_objects import Instance, RoadChange, Scenario, ScenarioEvent
-from .timegrid import TimeGrid
-from .tomlfiles import read_toml
+from ..cosim.config import ALGORITHMS
+from ..cosim.events import ThresholdEvent, TimedEvent
+from ..cosim.references import INSTANCE_NAME, parse_condition, parse_reference
+from ..cosim.system import read_model_description
+from ..errors import ConfigurationError, ParameterError, ScenarioError, closest_name, type_name
+from ..files.tomlfiles import read_toml
+from ..pair import CONTROLLER_MODEL, DEFAULT_INSTANCES, PLANT_MODEL, Pair, plant_instance
+from ..pair.checks import check_parameter, check_parameter_set, check_step, parameter_type
+from ..pair.road import RoadChange
+from ..timegrid import TimeGrid
+from .objects import Instance, Scenario, ScenarioEvent
+from .signals import COMMAND_TYPES, Command, command_fields
 
 __all__ = ["Scenario", "Instance", "ScenarioEvent", "RoadChange", "ScenarioError", "load_scenario",
-           "load_scenario_file", "check_model_parameters", "DEFAULT_CONNECTIONS"]
+           "load_scenario_file", "check_model_parameters", "check_fmu_file"]
 
 _SECTIONS = ("scenario", "command", "road", "events", "connections", "fmus", "output")
-_HEAD_FIELDS = ("name", "description", "stop_time", "step_size", "algorithm", "order")
+_HEAD_FIELDS = ("name", "description", "stop_time", "step_size", "algorithm", "order", "evaluate_from")
 _MAX_DEPTH = 20  # deeper nesting than any scenario needs: refused as such, not by a RecursionError
 
 
@@ -140,19 +152,25 @@ def check_model_parameters(scenario: Scenario, instance: Instance, model: str) -
         raise scenario.fail("scenario.step_size", str(exc)) from None
 
 
-def _sensor_follows_plant(instances: tuple[Instance, ...]) -> tuple[Instance, ...]:
-    """The AntiSlip pair: unless the scenario sets the project controller's ``speed_sensor``, it follows the
-    plant's ``encoder_ppr`` (an encoder selects the controller's encoder tuning), so the sensor is
-    stated once. The pair's files may be given (``[fmus]``, as a study sends them to its workers): they
-    are the project's models all the same. A wrong ``encoder_ppr`` is left for the parameter check to
-    report."""
-    plant, controller = (next(i for i in instances if i.name == name) for name in ("plant", "controller"))
-    ppr = plant.parameters.get("encoder_ppr", 0)
-    if ("speed_sensor" in controller.parameters or isinstance(ppr, bool)
-            or not isinstance(ppr, int) or speed_sensor_of(ppr) == "speed_signal"):
-        return instances
-    parameters = dict(controller.parameters, speed_sensor=speed_sensor_of(ppr))
-    return tuple(dataclasses.replace(i, parameters=parameters) if i is controller else i for i in instances)
+def check_fmu_file(fail, where: str, path: str | os.PathLike | None) -> Path:
+    """An FMU file of a scenario, checked: it exists, is a file (an ``.fmu`` archive, not a folder)
+    and can be read. ``fail(where, message)`` makes the error (naming the scenario file).
+
+    Raises:
+        ScenarioError: from ``fail``, for the field ``where`` (``fmus.<instance>``).
+    """
+    if path is None or not os.path.lexists(path):
+        raise fail(where, f"FMU file {str(path)!r} does not exist")
+    path = Path(path)
+    if path.is_dir():
+        raise fail(where, f"{str(path)!r} is a folder; give the FMU file (a .fmu zip archive), "
+                          "not a folder or an extracted FMU")
+    if not path.is_file():
+        raise fail(where, f"{str(path)!r} is not a file (a broken link or a special file); give the "
+                          "FMU file (a .fmu zip archive)")
+    if not os.access(path, os.R_OK):
+        raise fail(where, f"FMU file {str(path)!r} cannot be read (permission denied)")
+    return path
 
 
 def _depth(value: Any, limit: int) -> int:
@@ -239,9 +257,11 @@ class _Reader:
             raise self.fail("scenario.order", f"must list each of {', '.join(names)} exactly once, got {order!r}")
         instances = tuple(Instance(i.name, i.fmu, i.model, self.parameters(doc.get(i.name, {}), i.name))
                           for i in instances)
-        pair = names == tuple(DEFAULT_INSTANCES)
-        if pair:
-            instances = _sensor_follows_plant(instances)
+        pair = Pair.of({i.name: i.model for i in instances})
+        if pair is not None:
+            values = Pair.controller_values(doc.get(pair.plant, {}), doc.get(pair.controller, {}))
+            instances = tuple(dataclasses.replace(i, parameters=values) if i.name == pair.controller else i
+                              for i in instances)
         command, target = self.command(doc.get("command"), names, pair)
         scenario = Scenario(
             name=self.string(head.get("name", default_name), "scenario.name"),
@@ -249,11 +269,12 @@ class _Reader:
             stop_time=stop_time, step_size=step_size, instances=instances, command=command, command_target=target,
             algorithm=self.string(head.get("algorithm", "gauss-seidel"), "scenario.algorithm", ALGORITHMS),
             order=tuple(order),
-            road=self.road(doc.get("road", []), grid, names),
+            road=self.road(doc.get("road", []), grid, instances, "evaluate_from" in head),
             events=self.events(doc.get("events", []), grid, names),
             connections=self.connections(doc["connections"], names) if "connections" in doc else
-            (DEFAULT_CONNECTIONS if pair else ()),
+            (pair.connections() if pair is not None else ()),
             output=self.output(doc.get("output", {}), names),
+            evaluate_from=self.evaluation_start(head.get("evaluate_from", 0.0), grid),
             source=self.label,
         )
         for item in scenario.events:
@@ -261,9 +282,13 @@ class _Reader:
                 raise self.fail(f"{item.field}.set", f"{target!r} is fed by the command ([command]) at every step, "
                                                      "which would overwrite the value; change the command instead, "
                                                      "or set another input or a tunable parameter")
+        if not scenario.connections and len(instances) > 1:
+            models = ", ".join(f"{i.name} runs {i.model}" for i in instances)
+            raise self.fail("connections", f"are required: the instances ({models}) are not the AntiSlip pair "
+                                           f"(one {PLANT_MODEL} and one {CONTROLLER_MODEL} FMU), whose closed "
+                                           "loop is the default")
         for instance in scenario.instances:
-            if instance.model is not None:
-                check_model_parameters(scenario, instance, instance.model)
+            check_model_parameters(scenario, instance, instance.model)
         return scenario
 
     def instances(self, value: Any) -> tuple[Instance, ...]:
@@ -280,10 +305,20 @@ class _Reader:
                 path = self.folder / path
             if path.suffix != ".fmu":
                 raise self.fail(where, f"{str(path)!r} must be an .fmu file")
-            paths[name] = str(path)
-        if set(paths) <= set(DEFAULT_INSTANCES):  # the AntiSlip pair, some files replaced
-            return tuple(Instance(name, paths.get(name), model) for name, model in DEFAULT_INSTANCES.items())
-        return tuple(Instance(name, path, None) for name, path in paths.items())
+            paths[name] = str(check_fmu_file(self.fail, where, path))
+        models = {name: self.model_name(path, f"fmus.{name}") for name, path in paths.items()}
+        if set(paths) <= set(DEFAULT_INSTANCES) and all(models[n] == DEFAULT_INSTANCES[n] for n in paths):
+            # some files of the default instances given, each running its model: the others stay built
+            return tuple(Instance(name, paths.get(name), models.get(name, model))
+                         for name, model in DEFAULT_INSTANCES.items())
+        return tuple(Instance(name, path, models[name]) for name, path in paths.items())
+
+    def model_name(self, path: str, where: str) -> str:
+        """The ``modelName`` of an FMU file, from its model description."""
+        try:
+            return read_model_description(path).modelName
+        except ConfigurationError as exc:
+            raise self.fail(where, str(exc)) from None
 
     def parameters(self, value: Any, instance: str) -> dict[str, Any]:
         if not isinstance(value, Mapping):
@@ -293,7 +328,7 @@ class _Reader:
                 raise self.fail(f"{instance}.{name}", f"must be a number, boolean or string, got {type_name(item)}")
         return dict(value)
 
-    def command(self, value: Any, names: tuple[str, ...], pair: bool) -> tuple[Command | None, str | None]:
+    def command(self, value: Any, names: tuple[str, ...], pair: Pair | None) -> tuple[Command | None, str | None]:
         if value is None:
             return None, None
         kinds = tuple(COMMAND_TYPES)
@@ -305,12 +340,12 @@ class _Reader:
         declared = command_fields(COMMAND_TYPES[kind])
         entry = self.table(value, "command", ("type", "target", *declared),
                            tuple(n for n, (required, _c) in declared.items() if required))
-        if "target" in entry or not pair:
+        if "target" in entry or pair is None:
             target = self.reference(entry.get("target"), "command.target", names) if "target" in entry else None
             if target is None:
                 raise self.fail("command.target", "is required when the instances are not the AntiSlip pair")
         else:
-            target = DEFAULT_COMMAND_TARGET
+            target = pair.command_target()
         settings: dict[str, Any] = {}
         for key, (_required, check) in declared.items():
             if key not in entry:
@@ -339,13 +374,22 @@ class _Reader:
             raise self.fail(where, str(exc)) from None
         return t
 
-    def road(self, value: Any, grid: TimeGrid, names: tuple[str, ...]) -> tuple[RoadChange, ...]:
-        from .physics.plant import SURFACE_CHOICES
+    def evaluation_start(self, value: Any, grid: TimeGrid) -> float:
+        """``scenario.evaluate_from`` [s]: a communication point before the stop time."""
+        start = self.time_in_run(value, "scenario.evaluate_from", grid)
+        if grid.index(start) >= grid.n_steps:
+            raise self.fail("scenario.evaluate_from", f"must be before scenario.stop_time, got {start!r}")
+        return start
+
+    def road(self, value: Any, grid: TimeGrid, instances: tuple[Instance, ...],
+             evaluated_part: bool) -> tuple[RoadChange, ...]:
+        from ..physics.plant import SURFACE_CHOICES
 
         if not isinstance(value, list):
             raise self.fail("road", f"must be an array of tables ([[road]]), got {type_name(value)}")
-        if value and "plant" not in names:
-            raise self.fail("road", "changes the surface of the AntiSlip plant, but there is no instance 'plant'")
+        if value and plant_instance({i.name: i.model for i in instances}) is None:
+            raise self.fail("road", f"changes the surface of the AntiSlip plant, but not exactly one instance "
+                                    f"runs {PLANT_MODEL}")
         changes = []
         for k, item in enumerate(value):
             where = f"road[{k}]"
@@ -356,6 +400,10 @@ class _Reader:
             if "at_time" in entry:
                 changes.append(RoadChange(surface, at_time=self.time_in_run(entry["at_time"], f"{where}.at_time", grid)))
             else:
+                if evaluated_part:
+                    raise self.fail(f"{where}.at_distance", "cannot be combined with scenario.evaluate_from: the "
+                                                            "traction limit of the evaluated part starts from rest "
+                                                            "at distance 0; give the change at a time (at_time)")
                 distance = self.number(entry["at_distance"], f"{where}.at_distance", "nonnegative")
                 changes.append(RoadChange(surface, at_distance=distance))
         return tuple(changes)

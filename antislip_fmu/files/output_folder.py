@@ -23,8 +23,8 @@ import tempfile
 from pathlib import Path
 from typing import Iterator
 
-from .cosim.recording import process_umask
-from .errors import OutputFolderError
+from ..errors import OutputFolderError
+from .atomic import process_umask
 
 __all__ = ["claimed_output_folder", "replaced_folder", "work_folder"]
 

@@ -23,7 +23,7 @@ import stat
 import tempfile
 from pathlib import Path
 
-from .errors import TemporaryFolderError
+from ..errors import TemporaryFolderError
 
 __all__ = ["ScratchFolder", "private_root", "remove_abandoned"]
 

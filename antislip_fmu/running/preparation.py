@@ -1,8 +1,8 @@
 """From a scenario to a configured master: the FMUs are read and every name is checked, once.
 
-:func:`make_master` reads each instance's model description (no binary is loaded), checks the
-parameter values of the project's own models against their declarations, builds the
-:class:`~antislip_fmu.cosim.System` and the :class:`~antislip_fmu.cosim.Master`. The system and the
+:func:`make_master` reads each instance's model description (no binary is loaded), builds the
+:class:`~antislip_fmu.cosim.System` and the :class:`~antislip_fmu.cosim.Master` (the parameter values
+of the project's own models were checked against their declarations when the scenario was loaded). The system and the
 master check connections, parameters, events, the command's target and the recorded variables
 against the FMUs; each of their errors says which argument was wrong, and is reported here as a
 :class:`~antislip_fmu.errors.ScenarioError` naming the scenario file and its field -- so every
@@ -12,15 +12,14 @@ problem of a scenario reaches the user the same way, before any FMU is stepped.
 from __future__ import annotations
 
 import os
-from pathlib import Path
 from typing import Any, Callable, Mapping
 
-from .cosim import Master, System
-from .cosim.config import default_record
-from .errors import ConfigurationError
-from .scenario import Scenario, check_model_parameters
+from ..cosim import Master, System
+from ..cosim.config import default_record
+from ..errors import ConfigurationError
+from ..scenario import Scenario, check_fmu_file
 
-__all__ = ["check_fmu_file", "make_master"]
+__all__ = ["make_master"]
 
 
 def make_master(scenario: Scenario, fmu_paths: Mapping[str, str | os.PathLike],
@@ -42,15 +41,16 @@ def make_master(scenario: Scenario, fmu_paths: Mapping[str, str | os.PathLike],
     """
     system = System()
     for instance in scenario.instances:
-        path = check_fmu_file(scenario, instance.name,
-                              instance.fmu if instance.fmu is not None else fmu_paths.get(instance.name))
         where = f"fmus.{instance.name}"
+        path = check_fmu_file(scenario.fail, where,
+                              instance.fmu if instance.fmu is not None else fmu_paths.get(instance.name))
         try:
             system.add_fmu(instance.name, path)
         except ConfigurationError as exc:
             raise scenario.fail(where, str(exc)) from None
-        if instance.model is None:
-            check_model_parameters(scenario, instance, system.model_description(instance.name).modelName)
+        if instance.fmu is None and system.model_description(instance.name).modelName != instance.model:
+            raise scenario.fail(where, f"{str(path)!r} runs the model "
+                                       f"{system.model_description(instance.name).modelName!r}, not {instance.model!r}")
         try:
             system.set_parameters(instance.name, instance.parameters)
         except ConfigurationError as exc:
@@ -61,8 +61,8 @@ def make_master(scenario: Scenario, fmu_paths: Mapping[str, str | os.PathLike],
         except ConfigurationError as exc:
             end = exc.argument[1] if exc.argument and exc.argument[0] == "connect" else None
             raise scenario.fail(f"connections[{k}]" + (f".{end}" if end else ""), str(exc)) from None
-    fields = [f"road[{k}]" for k in range(len(scenario.road))] + [e.field for e in scenario.events]
-    events = [change.event() for change in scenario.road] + [e.event for e in scenario.events]
+    fields = [where for where, _event in scenario.run_events()]
+    events = [event for _where, event in scenario.run_events()]
     external: dict[str, Any] = {}
     record = scenario.output
     if scenario.command is not None:
@@ -76,28 +76,6 @@ def make_master(scenario: Scenario, fmu_paths: Mapping[str, str | os.PathLike],
                       profile=profile, stream_to=stream_to)
     except ConfigurationError as exc:
         raise scenario.fail(_field(scenario, exc, fields), str(exc)) from None
-
-
-def check_fmu_file(scenario: Scenario, instance: str, path: str | os.PathLike | None) -> Path:
-    """The FMU file of ``instance``, checked: it exists, is a file (an ``.fmu`` archive, not a folder)
-    and can be read.
-
-    Raises:
-        ScenarioError: naming the scenario file and ``fmus.<instance>``.
-    """
-    where = f"fmus.{instance}"
-    if path is None or not os.path.lexists(path):
-        raise scenario.fail(where, f"FMU file {str(path)!r} does not exist")
-    path = Path(path)
-    if path.is_dir():
-        raise scenario.fail(where, f"{str(path)!r} is a folder; give the FMU file (a .fmu zip archive), "
-                                   "not a folder or an extracted FMU")
-    if not path.is_file():
-        raise scenario.fail(where, f"{str(path)!r} is not a file (a broken link or a special file); give the "
-                                   "FMU file (a .fmu zip archive)")
-    if not os.access(path, os.R_OK):
-        raise scenario.fail(where, f"FMU file {str(path)!r} cannot be read (permission denied)")
-    return path
 
 
 def _field(scenario: Scenario, error: ConfigurationError, event_fields: list[str]) -> str:

@@ -2,7 +2,7 @@
 
 PythonFMU 0.7 has no notion of units, bounds or output dependencies. The adapters register their
 variables through :class:`AdapterVariables`, which records them; ``antislip build``
-(:mod:`antislip_fmu.build`) writes them into ``modelDescription.xml`` afterwards (bounds as ``min``
+(:mod:`antislip_fmu.export.build`) writes them into ``modelDescription.xml`` afterwards (bounds as ``min``
 and ``max``).
 
 It also gives the adapters getters and setters that build nothing per call (:func:`fmu_adapter`).
@@ -19,7 +19,7 @@ from typing import Any, Callable, Iterable, Sequence
 from pythonfmu import Fmi2Causality, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real, String
 
-from .parameters import Range, describe
+from ..declarations import Range, describe
 
 
 def fmu_adapter(cls):
@@ -184,7 +184,7 @@ class AdapterVariables:
         (``fixed`` or ``tunable``) of its declaration.
 
         Args:
-            params_type: a dataclass declared with :func:`antislip_fmu.parameters.parameter`.
+            params_type: a dataclass declared with :func:`antislip_fmu.declarations.parameter`.
             get: ``get(name)`` returns the current value.
             set_: ``set_(name, value)`` checks and applies a value (raising ``ValueError`` if invalid).
         """

@@ -1,0 +1,1 @@
+"""Building and documenting the project's FMUs: model description, bundled Python, adapters."""

@@ -1,0 +1,1 @@
+"""Files and folders: atomic writes, a run's output folder, scratch space, TOML reading, shipped files."""

@@ -1,0 +1,104 @@
+"""A run measured against the truth of its scenario: the metrics of ``metrics.json`` and of a study's rows.
+
+The truth is the scenario's AntiSlip plant (:mod:`antislip_fmu.pair.truth`): its true parameters with
+the friction peak of its surface, and its physical traction limit under the run's command and road.
+A scenario with ``evaluate_from`` > 0 (a run that identifies the vehicle first) is measured from
+there: the evaluated part's time and distance count from 0 at that point, and its limit is that of the
+plant starting from rest there, on the surface of that moment, under the command from then on.
+
+:func:`run_case` runs one evaluation case of the project's result tables
+(:class:`~antislip_fmu.pair.cases.Case`) in-process and returns its metrics.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..cosim import Result
+from ..pair.cases import Case
+from ..pair.road import RoadChange, road_events
+from ..pair.truth import physical_limit, true_plant_parameters
+from ..scenario import Scenario, load_scenario
+from .metrics import compute_metrics
+
+__all__ = ["evaluated_part", "scenario_truth", "run_metrics", "run_case"]
+
+
+def evaluated_part(result: Result) -> np.ndarray:
+    """The rows of a result that its scenario evaluates (from ``evaluate_from``), with the columns of
+    the AntiSlip pair under the names the metrics read (``plant.*``, ``controller.*``, whatever the
+    instances are called), time [s] and the plant's distance ``x`` [m] counted from the first row."""
+    scenario = result.scenario
+    data = result.data
+    if scenario is None:
+        return data
+    pair = scenario.pair
+    renamed = {pair.plant: "plant", pair.controller: "controller"} if pair is not None else {}
+    if scenario.evaluate_from == 0.0 and all(old == new for old, new in renamed.items()):
+        return data
+    part = data[scenario.grid.index(scenario.evaluate_from):].copy()
+    part.dtype.names = tuple(_role_name(name, renamed) for name in part.dtype.names)
+    if scenario.evaluate_from != 0.0:
+        part["time"] = scenario.evaluation_grid().times()
+        if "plant.x" in part.dtype.names:
+            part["plant.x"] -= part["plant.x"][0]
+    return part
+
+
+def _role_name(column: str, renamed: dict[str, str]) -> str:
+    instance, dot, variable = column.partition(".")
+    return f"{renamed[instance]}.{variable}" if dot and instance in renamed else column
+
+
+def scenario_truth(scenario: Scenario) -> tuple[dict[str, Any], Any]:
+    """``(true plant parameters, physical limit)`` of the evaluated part of a scenario: the plant's
+    parameters with the friction peak (:func:`~antislip_fmu.pair.truth.true_plant_parameters`) and its
+    :class:`~antislip_fmu.physics.limit.TractionLimit`. ``({}, None)`` without an AntiSlip plant; the
+    limit is None unless the command drives the pair's controller. Events other than road changes
+    are not part of the truth."""
+    plant = scenario.plant
+    if plant is None:
+        return {}, None
+    grid, start = scenario.grid, scenario.evaluate_from
+    values, road = dict(plant.parameters), scenario.road
+    if start != 0.0:
+        first = grid.index(start)
+        earlier = [c for c in road if grid.index(c.at_time) <= first]
+        if earlier:
+            values["surface"] = earlier[-1].surface  # the surface the evaluated part starts on
+        road = tuple(RoadChange(c.surface, at_time=c.at_time - start) for c in road if grid.index(c.at_time) > first)
+    true = true_plant_parameters(values)
+    pair = scenario.pair
+    if pair is None or scenario.command is None or scenario.command_target != pair.command_target():
+        return true, None
+    command = scenario.command.sample(grid.times())[grid.index(start):]  # at the run's points, as the master does
+    limit = physical_limit(values, command, scenario.evaluation_grid(), road_events(road, plant.name), plant.name)
+    return true, limit
+
+
+def run_metrics(result: Result) -> dict[str, Any]:
+    """The metrics of a complete run (:func:`~antislip_fmu.running.metrics.compute_metrics` on its
+    :func:`evaluated_part`), measured against its scenario's truth (:func:`scenario_truth`): what
+    ``metrics.json`` and a study's row hold."""
+    if result.scenario is None:
+        return compute_metrics(result, {})
+    true, limit = scenario_truth(result.scenario)
+    return compute_metrics(evaluated_part(result), true, limit=limit)
+
+
+def run_case(case: Case) -> dict[str, Any]:
+    """Run one evaluation case in-process (:func:`~antislip_fmu.running.inprocess.run_in_process` of
+    its scenario) and return its :func:`run_metrics`, plus ``start_M_hat`` and ``final_M_hat`` [kg]
+    (the mass estimate at the start and end of the evaluated part) and ``start_speed`` [m/s] (the
+    body's speed at its start: 0 unless an identification phase left the vehicle rolling)."""
+    from .inprocess import run_in_process
+
+    result = run_in_process(load_scenario(case.document(), name=case.name))
+    metrics = run_metrics(result)
+    part = evaluated_part(result)
+    metrics["start_M_hat"] = float(part["controller.M_hat"][0])
+    metrics["final_M_hat"] = float(part["controller.M_hat"][-1])
+    metrics["start_speed"] = float(np.abs(part["plant.v"][0]))
+    return metrics
