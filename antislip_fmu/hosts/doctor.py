@@ -151,7 +151,7 @@ def _c_host(fmus: dict[str, Path], workdir: Path) -> str:
 def diagnose(fmu_dir: str | os.PathLike | None = None) -> list[Check]:
     """All checks for the FMUs in ``fmu_dir`` (default as for runs; built there if missing or stale)."""
     from ..files.locations import SCENARIO_DIR
-    from ..pair.checks import DEFAULT_INSTANCES as MODELS
+    from ..pair import DEFAULT_INSTANCES as MODELS
     from ..running.runner import ensure_fmus
     from ..running.ssp import export_ssp
 

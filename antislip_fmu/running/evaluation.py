@@ -18,7 +18,7 @@ import numpy as np
 
 from ..cosim import Result
 from ..pair.cases import Case
-from ..pair.road import RoadChange, road_events
+from ..pair.road import evaluated_road, road_events
 from ..pair.truth import physical_limit, true_plant_parameters
 from ..scenario import Scenario, load_scenario
 from .metrics import compute_metrics
@@ -62,13 +62,10 @@ def scenario_truth(scenario: Scenario) -> tuple[dict[str, Any], Any]:
     if plant is None:
         return {}, None
     grid, start = scenario.grid, scenario.evaluate_from
-    values, road = dict(plant.parameters), scenario.road
-    if start != 0.0:
-        first = grid.index(start)
-        earlier = [c for c in road if grid.index(c.at_time) <= first]
-        if earlier:
-            values["surface"] = earlier[-1].surface  # the surface the evaluated part starts on
-        road = tuple(RoadChange(c.surface, at_time=c.at_time - start) for c in road if grid.index(c.at_time) > first)
+    values = dict(plant.parameters)
+    surface, road = evaluated_road(scenario.road, grid, start)
+    if surface is not None:
+        values["surface"] = surface  # the surface the evaluated part starts on
     true = true_plant_parameters(values)
     pair = scenario.pair
     if pair is None or scenario.command is None or scenario.command_target != pair.command_target():

@@ -80,7 +80,7 @@ from ..errors import ConfigurationError, ParameterError, ScenarioError, closest_
 from ..files.tomlfiles import read_toml
 from ..pair import CONTROLLER_MODEL, DEFAULT_INSTANCES, PLANT_MODEL, Pair, plant_instance
 from ..pair.checks import check_parameter, check_parameter_set, check_step, parameter_type
-from ..pair.road import RoadChange
+from ..pair.road import RoadChange, road_fields
 from ..timegrid import TimeGrid
 from .objects import Instance, Scenario, ScenarioEvent
 from .signals import COMMAND_TYPES, Command, command_fields
@@ -383,29 +383,35 @@ class _Reader:
 
     def road(self, value: Any, grid: TimeGrid, instances: tuple[Instance, ...],
              evaluated_part: bool) -> tuple[RoadChange, ...]:
-        from ..physics.plant import SURFACE_CHOICES
-
         if not isinstance(value, list):
             raise self.fail("road", f"must be an array of tables ([[road]]), got {type_name(value)}")
         if value and plant_instance({i.name: i.model for i in instances}) is None:
             raise self.fail("road", f"changes the surface of the AntiSlip plant, but not exactly one instance "
                                     f"runs {PLANT_MODEL}")
+        declared = road_fields()
         changes = []
         for k, item in enumerate(value):
             where = f"road[{k}]"
-            entry = self.table(item, where, ("surface", "at_time", "at_distance"), ("surface",))
-            surface = self.string(entry["surface"], f"{where}.surface", SURFACE_CHOICES)
-            if ("at_time" in entry) == ("at_distance" in entry):
-                raise self.fail(where, "needs exactly one of at_time [s] or at_distance [m]")
-            if "at_time" in entry:
-                changes.append(RoadChange(surface, at_time=self.time_in_run(entry["at_time"], f"{where}.at_time", grid)))
-            else:
-                if evaluated_part:
-                    raise self.fail(f"{where}.at_distance", "cannot be combined with scenario.evaluate_from: the "
-                                                            "traction limit of the evaluated part starts from rest "
-                                                            "at distance 0; give the change at a time (at_time)")
-                distance = self.number(entry["at_distance"], f"{where}.at_distance", "nonnegative")
-                changes.append(RoadChange(surface, at_distance=distance))
+            entry = self.table(item, where, tuple(declared), tuple(n for n, (required, _c) in declared.items() if required))
+            settings: dict[str, Any] = {}
+            for key, (_required, check) in declared.items():
+                if key not in entry:
+                    continue
+                if isinstance(check, tuple):
+                    settings[key] = self.string(entry[key], f"{where}.{key}", check)
+                elif check == "time":
+                    settings[key] = self.time_in_run(entry[key], f"{where}.{key}", grid)
+                else:
+                    settings[key] = self.number(entry[key], f"{where}.{key}", check)
+            change = RoadChange(**settings)
+            problem = change.relation_error()
+            if problem is not None:
+                raise self.fail(f"{where}.{problem[0]}" if problem[0] else where, problem[1])
+            if evaluated_part and change.at_distance is not None:
+                raise self.fail(f"{where}.at_distance", "cannot be combined with scenario.evaluate_from: the "
+                                                        "traction limit of the evaluated part starts from rest "
+                                                        "at distance 0; give the change at a time (at_time)")
+            changes.append(change)
         return tuple(changes)
 
     def events(self, value: Any, grid: TimeGrid, names: tuple[str, ...]) -> tuple[ScenarioEvent, ...]:
