@@ -111,7 +111,10 @@ def test_the_encoder_phase_is_the_initial_wheel_angle():
     count comes after (1 - f) of a pulse of rotation."""
     from antislip_fmu.physics.sensor import SpeedSensor
 
-    params = Case("snow", 0.3, "open_loop", encoder_ppr=2000, encoder_phase=0.75).plant_parameters()
+    from antislip_fmu.scenario import load_scenario
+
+    case = Case("snow", 0.3, "open_loop", encoder_ppr=2000, encoder_phase=0.75)
+    params = PlantParameters(**load_scenario(case.document()).plant.parameters)
     pulse = 2 * np.pi / 2000
     assert Plant(params).theta == pytest.approx(0.75 * pulse)
     for turned, counts in ((0.2, 0), (0.3, 1)):
@@ -131,20 +134,22 @@ def test_speed_sensor_encoder_selects_the_tuning_and_explicit_values_win():
     assert ControllerParameters().for_sensor() == ControllerParameters()
 
 
-def test_a_scenario_with_the_plants_encoder_gets_the_controllers_encoder_setting():
+def test_a_scenario_with_the_plants_encoder_gets_the_controllers_encoder_setting(plant_fmu, controller_fmu):
     """The shipped encoder scenario states the encoder once (plant.encoder_ppr); the controller's
     speed_sensor follows it, unless the scenario sets it, also where the pair's files are given; a plant
     without an encoder adds nothing."""
-    from antislip_fmu.running.demo import SCENARIO_DIR
+    from antislip_fmu.files.locations import SCENARIO_DIR
     from antislip_fmu.scenario import load_scenario
 
-    assert load_scenario(SCENARIO_DIR / "traction_encoder.toml").controller["speed_sensor"] == "encoder"
+    def controller_values(source):
+        return load_scenario(source).instance("controller").parameters
+
+    assert controller_values(SCENARIO_DIR / "traction_encoder.toml")["speed_sensor"] == "encoder"
     base = {"scenario": {"stop_time": 1.0, "step_size": 1e-3}, "plant": {"encoder_ppr": 2000}}
-    given = {"plant": "AntiSlipPlant.fmu", "controller": "AntiSlipController.fmu"}  # the pair's files, as a study
-    assert load_scenario({**base, "fmus": given}).controller == {"speed_sensor": "encoder"}  # sends them
-    explicit = load_scenario({**base, "controller": {"speed_sensor": "speed_signal"}})
-    assert explicit.controller == {"speed_sensor": "speed_signal"}
-    assert "speed_sensor" not in load_scenario({"scenario": base["scenario"]}).controller
+    given = {"plant": str(plant_fmu), "controller": str(controller_fmu)}  # the pair's files, as a study sends them
+    assert controller_values({**base, "fmus": given}) == {"speed_sensor": "encoder"}
+    assert controller_values({**base, "controller": {"speed_sensor": "speed_signal"}}) == {"speed_sensor": "speed_signal"}
+    assert "speed_sensor" not in controller_values({"scenario": base["scenario"]})
 
 
 def test_the_speed_observer_resolves_far_below_one_encoder_count():

@@ -53,11 +53,6 @@ class PythonRuntime:
     soname: str
 
     @property
-    def link_name(self) -> str:
-        """``python3.11`` for ``-lpython3.11``."""
-        return "python" + self.version + (sys.abiflags or "")
-
-    @property
     def library(self) -> Path:
         """The shared libpython."""
         return Path(self.library_dir) / self.soname
