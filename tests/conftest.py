@@ -6,8 +6,13 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 sys.path.insert(0, str(Path(__file__).parent))  # tests/reference.py and friends
+
+# Tests write only into temporary folders: no example database (.hypothesis/) in the checkout.
+settings.register_profile("antislip", database=None)
+settings.load_profile("antislip")
 
 
 @pytest.fixture(scope="session")
