@@ -2,17 +2,28 @@
 
 from __future__ import annotations
 
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
 from hypothesis import settings
+from hypothesis.configuration import set_hypothesis_home_dir
 
 sys.path.insert(0, str(Path(__file__).parent))  # tests/reference.py and friends
 
-# Tests write only into temporary folders: no example database (.hypothesis/) in the checkout.
+# Tests write only into temporary folders: Hypothesis keeps no example database, and its caches
+# (.hypothesis/ in the working directory by default) go to a folder of this session.
+_HYPOTHESIS_HOME = tempfile.mkdtemp(prefix="antislip-hypothesis-")
+set_hypothesis_home_dir(_HYPOTHESIS_HOME)
 settings.register_profile("antislip", database=None)
 settings.load_profile("antislip")
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Remove this session's Hypothesis folder."""
+    shutil.rmtree(_HYPOTHESIS_HOME, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")
