@@ -1,8 +1,10 @@
 """The stepping loop in C: ctypes mirror of ``stepping.c`` and the object the master drives.
 
-:class:`SteppingKernel` packs a compiled :class:`~antislip_fmu.cosim.plan.ExchangePlan` (exchange
-operations, doStep calls, recorded columns, threshold events, external-input tables) into the C
-structures of ``stepping.c`` once per run; :meth:`SteppingKernel.run` then runs a range of
+:class:`SteppingKernel` packs what a compiled :class:`~antislip_fmu.cosim.plan.ExchangePlan` hands
+it, a :class:`LoopPlan` (exchange operations :class:`Copy` and :class:`Call`, :class:`Stepper` doStep
+calls, :class:`RecordedColumn` columns and :class:`ThresholdCheck` conditions, both reading a
+:class:`ValueSlot`, and the external-input tables), into the C structures of ``stepping.c`` once per
+run; :meth:`SteppingKernel.run` then runs a range of
 communication points without returning to Python between two FMI calls. What it does at each
 point k, in order: the external inputs that change at k (k >= 1), the exchange, the row ``k`` of the
 record buffer, the threshold events (a firing one stops the range before its doStep), then
@@ -38,14 +40,15 @@ from ctypes import (
     sizeof,
 )
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 
 from ..errors import ConfigurationError
 from .references import OPERATORS
 
-__all__ = ["SteppingKernel", "CallSite", "Copy", "Call", "COMPARISONS", "DONE", "THRESHOLD", "FAILED"]
+__all__ = ["SteppingKernel", "LoopPlan", "CallSite", "Copy", "Call", "Stepper", "ValueSlot", "RecordedColumn",
+           "ThresholdCheck", "WarningCount", "COMPARISONS", "DONE", "THRESHOLD", "FAILED"]
 
 #: How :meth:`SteppingKernel.run` ended: the range is done, a threshold fired, an FMI call failed.
 DONE, THRESHOLD, FAILED = 0, 1, 2
@@ -130,30 +133,87 @@ class CallSite:
     label for messages (the function and its variables)."""
 
     instance: Any  #: the :class:`~antislip_fmu.cosim.loading.FmuInstance`
-    category: str
-    label: str
+    category: str  #: ``"get"``, ``"set"`` or ``"doStep"``
+    label: str  #: e.g. ``"fmi2GetReal(w, i)"``, for messages and the profile
 
 
 @dataclass(frozen=True)
 class Copy:
     """Copy ``source[source_index]`` to ``target[target_index]`` (ctypes arrays of one kind)."""
 
-    target: Any
-    target_index: int
-    source: Any
-    source_index: int
-    is_real: bool
+    target: Any  #: ctypes array of the input values of a set call
+    target_index: int  #: element of ``target`` written
+    source: Any  #: ctypes read buffer of one kind
+    source_index: int  #: element of ``source`` read
+    is_real: bool  #: both are fmi2Real (c_double); else fmi2Integer or fmi2Boolean (c_int)
 
 
 @dataclass(frozen=True)
 class Call:
     """``function(component, value_references, count, values)`` at call site ``site``."""
 
-    site: int
+    site: int  #: index of its :class:`CallSite` in the kernel's sites
     function: Any  #: the FMU's ctypes function (its address is what the kernel calls)
     component: int  #: the fmi2Component (its address)
     value_references: Any  #: ctypes array of c_uint
     values: Any  #: ctypes array or pointer of the kind's C type
+
+
+class Stepper(NamedTuple):
+    """``fmi2DoStep`` of one instance."""
+
+    do_step: Any  #: the FMU's ctypes ``fmi2DoStep`` function
+    component: int  #: the fmi2Component (its address)
+    site: int  #: index of its :class:`CallSite` (category ``"doStep"``)
+
+
+class ValueSlot(NamedTuple):
+    """Where one exchanged value is read: element ``index`` of a read buffer."""
+
+    buffer: Any  #: ctypes array of c_double (Real) or c_int (Integer, Boolean)
+    index: int  #: element of ``buffer``
+    is_real: bool  #: ``buffer`` holds fmi2Real values; else fmi2Integer or fmi2Boolean
+
+
+class RecordedColumn(NamedTuple):
+    """One recorded column: ``row[column]`` is the value in ``source`` after the exchange (an
+    Integer or Boolean as a float64)."""
+
+    source: ValueSlot  #: the value read in the exchange
+    column: int  #: column of the record buffer (0 is the time)
+
+
+class ThresholdCheck(NamedTuple):
+    """A threshold event's condition, checked in C after the row of every point:
+    ``value <comparison> threshold``."""
+
+    source: ValueSlot  #: the observed value, read in the exchange
+    comparison: str  #: one of :data:`COMPARISONS` (``">="``, ``"<="``, ``">"``, ``"<"``)
+    threshold: float  #: in the observed variable's unit
+
+
+class WarningCount(NamedTuple):
+    """How often one call site returned fmi2Warning (:meth:`SteppingKernel.take_warnings`)."""
+
+    site: CallSite  #: the call
+    count: int  #: fmi2Warning statuses since the last count
+
+
+@dataclass(frozen=True)
+class LoopPlan:
+    """Everything the C loop of one run reads, as the exchange plan
+    (:class:`~antislip_fmu.cosim.plan.ExchangePlan`) compiled it for instantiated FMUs."""
+
+    sites: Sequence[CallSite]  #: every call site; :class:`Call` and :class:`Stepper` index it
+    exchange: Sequence[Copy | Call]  #: the exchange at every communication point, in order
+    steppers: Sequence[Stepper]  #: one per instance, in the stepping order
+    columns: Sequence[RecordedColumn]  #: the recorded columns of a row
+    thresholds: Sequence[ThresholdCheck]  #: the threshold events' conditions
+    #: the external tables and signals on their window of points
+    #: (:class:`~antislip_fmu.cosim.plan.ExternalSamples`; :meth:`SteppingKernel.load_samples` moves it on)
+    samples: Any
+    external_sets: Sequence[Call]  #: the ``fmi2SetXxx`` calls of the external inputs
+    grid: Any  #: the run's :class:`~antislip_fmu.timegrid.TimeGrid` (t_0 and h in seconds)
 
 
 def _address(function: Any) -> int:
@@ -164,6 +224,11 @@ def _element(array: Any, index: int) -> int:
     """Address of ``array[index]`` (a ctypes array or a pointer to its first element)."""
     base = addressof(array) if not hasattr(array, "contents") else cast(array, c_void_p).value
     return base + index * sizeof(array._type_)
+
+
+def _slot_address(slot: ValueSlot) -> int:
+    """Address of the value ``slot`` names."""
+    return _element(slot.buffer, slot.index)
 
 
 def _ops(operations: Sequence[Copy | Call]) -> Any:
@@ -187,45 +252,39 @@ class SteppingKernel:
     """The C loop of one run, with every structure it reads.
 
     Args:
-        sites: the call sites (indices used by :class:`Call` and ``steppers``).
-        exchange: the exchange at every communication point, in order.
-        steppers: ``(do_step function, component, site)`` per instance, in the order.
-        columns: ``(read buffer, index, is_real, column)`` per recorded column of the row.
-        thresholds: ``(read buffer, index, is_real, comparison, threshold)`` per threshold event.
-        samples: the external tables and signals on their window of points
-            (:class:`~antislip_fmu.cosim.plan.ExternalSamples`; :meth:`load_samples` moves it on).
-        external_sets: the ``fmi2SetXxx`` calls of the external inputs.
-        grid: the run's :class:`~antislip_fmu.timegrid.TimeGrid`.
+        plan: the run's calls, exchange, recorded columns, threshold events and external inputs.
         rows: the record buffer (C-contiguous float64, one row per point from ``base``).
 
     Profiling starts off; :attr:`profile` switches it (the master does after initialization).
     """
 
-    def __init__(self, sites: Sequence[CallSite], exchange: Sequence[Copy | Call], steppers: Sequence[tuple],
-                 columns: Sequence[tuple], thresholds: Sequence[tuple], samples: Any,
-                 external_sets: Sequence[Call], grid: Any, rows: np.ndarray) -> None:
+    def __init__(self, plan: LoopPlan, rows: np.ndarray) -> None:
         self._functions = _functions()
-        self.sites = tuple(sites)
+        self.sites = tuple(plan.sites)
         count = max(len(self.sites), 1)
         self.site_seconds = (c_double * count)()
         self.site_calls = (c_longlong * count)()
         self.site_warnings = (c_longlong * count)()
+        exchange, external_sets, steppers = plan.exchange, plan.external_sets, plan.steppers
+        columns, thresholds, samples, grid = plan.columns, plan.thresholds, plan.samples, plan.grid
         self._exchange = _ops(exchange)
         self._external_sets = _ops(external_sets)
         self._steppers = (_Stepper * max(len(steppers), 1))()
-        for entry, (do_step, component, site) in zip(self._steppers, steppers):
-            entry.do_step, entry.component, entry.site = _address(do_step), component, site
+        for entry, stepper in zip(self._steppers, steppers):
+            entry.do_step, entry.component, entry.site = _address(stepper.do_step), stepper.component, stepper.site
         self._columns = (_Column * max(len(columns), 1))()
-        for entry, (buffer, index, is_real, column) in zip(self._columns, columns):
-            entry.source, entry.is_real, entry.column = _element(buffer, index), int(is_real), column
+        for entry, recorded in zip(self._columns, columns):
+            entry.source, entry.is_real = _slot_address(recorded.source), int(recorded.source.is_real)
+            entry.column = recorded.column
         self.thresholds = (_Threshold * max(len(thresholds), 1))()
-        for entry, (buffer, index, is_real, comparison, threshold) in zip(self.thresholds, thresholds):
-            entry.source, entry.is_real = _element(buffer, index), int(is_real)
-            entry.comparison, entry.threshold, entry.pending = COMPARISONS.index(comparison), threshold, 1
+        for entry, check in zip(self.thresholds, thresholds):
+            entry.source, entry.is_real = _slot_address(check.source), int(check.source.is_real)
+            entry.comparison, entry.threshold = COMPARISONS.index(check.comparison), check.threshold
+            entry.pending = 1
         self.samples = samples  # the kernel reads its window arrays in place
         self._externals = (_External * max(len(samples.arrays), 1))()
-        for entry, array, (values, index, *_rest) in zip(self._externals, samples.arrays, samples.entries):
-            entry.target, entry.table = _element(values, index), array.ctypes.data
+        for entry, array, sampled in zip(self._externals, samples.arrays, samples.entries):
+            entry.target, entry.table = _element(sampled.values, sampled.index), array.ctypes.data
             entry.is_real = int(array.dtype == np.float64)
         if not rows.flags.c_contiguous or rows.dtype != np.float64:
             raise ValueError("the record buffer must be a C-contiguous float64 array")
@@ -288,11 +347,11 @@ class SteppingKernel:
         self._functions["run"](self._kernel, k_begin, k_end, int(from_step), self.outcome)
         return self.outcome
 
-    def take_warnings(self) -> list[tuple[CallSite, int]]:
+    def take_warnings(self) -> list[WarningCount]:
         """The call sites that returned fmi2Warning since the last call, with their counts (reset)."""
         found = []
         for i, n in enumerate(self.site_warnings):
             if n:
-                found.append((self.sites[i], int(n)))
+                found.append(WarningCount(self.sites[i], int(n)))
                 self.site_warnings[i] = 0
         return found

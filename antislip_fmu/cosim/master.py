@@ -69,7 +69,7 @@ import fmpy
 from .. import __version__ as _MASTER_VERSION
 from ..errors import ConfigurationError, RunInterrupted, SimulationError
 from ..scratch import ScratchFolder
-from .config import ALGORITHMS, GAUSS_SEIDEL, JACOBI, RunConfig
+from .config import ALGORITHMS, GAUSS_SEIDEL, JACOBI, RunConfig, ScheduledEvent
 from .interrupts import InterruptFlag, deferred_interrupts
 from .kernel import DONE, FAILED, SteppingKernel
 from .loading import FmuInstance, extract_fmus
@@ -280,8 +280,8 @@ class Master:
             instance.setup_experiment(t0, grid.stop)
             instance.set_values([(system.variable(f"{spec.name}.{var}"), value)
                                  for var, value in spec.parameters.items()], t0)
-        for event, value in plan.timed.pop(0, []):
-            self._apply_event(plan, event, value, t0, "timed")
+        for scheduled in plan.timed.pop(0, []):
+            self._apply_event(plan, scheduled, t0, "timed")
         for name in self.config.order:
             instances[name].enter_initialization_mode(t0)
         self._evaluate_external_functions(plan, t0)
@@ -291,7 +291,10 @@ class Master:
         for name in self.config.order:
             instances[name].exit_initialization_mode(t0)
 
-    def _apply_event(self, plan: ExchangePlan, event: Any, value: Any, t: float, kind: str) -> None:
+    def _apply_event(self, plan: ExchangePlan, scheduled: ScheduledEvent, t: float, kind: str) -> None:
+        """Set the target of the event ``scheduled`` at ``t`` [s] and list it as fired (``kind``:
+        ``"timed"`` or ``"threshold"``)."""
+        event, value = scheduled.event, scheduled.value
         instance_name, _ = parse_reference(event.target)
         plan.instances[instance_name].set_values([(self.system.variable(event.target), value)], t)
         plan.fired.append({"time": t, "kind": kind, "event": event.describe(), "target": event.target,
@@ -301,13 +304,14 @@ class Master:
     def _evaluate_external_functions(plan: ExchangePlan, t: float) -> None:
         """Write the callable external inputs' values at ``t`` [s] into their arrays (the C loop or
         :meth:`SteppingKernel.set_externals` sets them)."""
-        for values, j, function, target, kind in plan.external_functions:
+        for entry in plan.external_functions:
             try:
-                value = function(t)
-                values[j] = float(value) if kind == "Real" else (1 if value else 0) if kind == "Boolean" else int(value)
+                value, kind = entry.function(t), entry.kind
+                entry.values[entry.index] = (float(value) if kind == "Real" else (1 if value else 0) if kind == "Boolean"
+                                             else int(value))
             except Exception as exc:
-                raise SimulationError(f"external input '{target}' failed at t = {t!r} s: {type(exc).__name__}: {exc}",
-                                      time=t) from exc
+                raise SimulationError(f"external input '{entry.target}' failed at t = {t!r} s: "
+                                      f"{type(exc).__name__}: {exc}", time=t) from exc
 
     @staticmethod
     def _note_warnings(kernel: SteppingKernel, t: float) -> None:
@@ -347,8 +351,8 @@ class Master:
         while True:
             t = t0 + k * h  # the grid's t_k exactly (TimeGrid.times computes it the same way)
             if k and not from_step:
-                for event, value in timed.get(k, ()):
-                    self._apply_event(plan, event, value, t, "timed")
+                for scheduled in timed.get(k, ()):
+                    self._apply_event(plan, scheduled, t, "timed")
                 if every_step:
                     self._evaluate_external_functions(plan, t)
             while upcoming < len(timed_steps) and timed_steps[upcoming] <= k:
@@ -378,10 +382,10 @@ class Master:
                     return f"terminated by {site.instance.name}"
             else:  # a threshold fired at k_stop (its row is recorded): its events, then its doStep
                 recorder.rows = k_stop + 1
-                for check, (event, value) in zip(kernel.thresholds, plan.thresholds):
+                for check, scheduled in zip(kernel.thresholds, plan.thresholds):
                     if check.fired:
                         check.fired = 0
-                        self._apply_event(plan, event, value, t_stop, "threshold")
+                        self._apply_event(plan, scheduled, t_stop, "threshold")
                 k, from_step = k_stop, True
             self._check(kernel, outcome, t_stop)
             last = recorder.rows - 1

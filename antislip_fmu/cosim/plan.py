@@ -13,27 +13,28 @@ Which operations exist follows from the algorithm (see :mod:`antislip_fmu.cosim.
 Gauss-Seidel has, per FMU in the order, the gathers and sets of its forward connections, then the
 gets of its outputs, and finally the gathers and sets of the back edges; Jacobi reads everything
 first, then sets every input. Every call is a :class:`~antislip_fmu.cosim.kernel.CallSite` (its
-instance and label, for status checks, warnings and the profile).
+instance and label, for status checks, warnings and the profile). :meth:`ExchangePlan.kernel` hands
+all of it to the C loop as one :class:`~antislip_fmu.cosim.kernel.LoopPlan`.
 """
 
 from __future__ import annotations
 
 from ctypes import POINTER, addressof, c_uint, cast, sizeof
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
-from .config import GAUSS_SEIDEL, RunConfig
-from .events import ThresholdEvent, TimedEvent
-from .inputs import sampling_of
-from .kernel import Call, CallSite, Copy, SteppingKernel
+from .config import GAUSS_SEIDEL, RunConfig, ScheduledEvent
+from .events import TimedEvent
+from .inputs import ExternalInput, sampling_of
+from .kernel import Call, CallSite, Copy, LoopPlan, RecordedColumn, Stepper, SteppingKernel, ThresholdCheck, ValueSlot
 from ..timegrid import TimeGrid
 from .loading import CTYPES, FmuInstance
 from .references import parse_reference
 from .system import Connection
 from .variables import BOOLEAN, INTEGER, REAL, kind_of
 
-__all__ = ["ExchangePlan", "ExternalSamples"]
+__all__ = ["ExchangePlan", "ExternalSamples", "SampledInput", "CallableInput"]
 
 _EXCHANGED_KINDS = (REAL, INTEGER, BOOLEAN)
 #: Communication points sampled at a time for the external tables and signals (8 bytes each).
@@ -47,14 +48,17 @@ class ExchangePlan:
         sites: every :class:`~antislip_fmu.cosim.kernel.CallSite` of the run.
         init_exchange, exchange: the operations in initialization mode and at every communication
             point.
-        columns: ``(read buffer, index, is_real, row column)`` per recorded column.
-        timed: step index -> [(event, value)] of the timed events.
-        thresholds: ``(event, value)`` per threshold event, in the order of ``threshold_checks``.
-        threshold_checks: ``(read buffer, index, is_real, operator, threshold)`` per threshold event.
+        read_slots: ``"<instance>.<variable>"`` -> where the exchange reads its value
+            (:class:`~antislip_fmu.cosim.kernel.ValueSlot`), for every output read.
+        columns: the recorded columns (:class:`~antislip_fmu.cosim.kernel.RecordedColumn`).
+        timed: step index -> the timed events (:class:`~antislip_fmu.cosim.config.ScheduledEvent`) at it.
+        thresholds: the threshold events (:class:`~antislip_fmu.cosim.config.ScheduledEvent`), in
+            the order of ``threshold_checks``.
+        threshold_checks: their conditions (:class:`~antislip_fmu.cosim.kernel.ThresholdCheck`).
         samples: the tables and signals of the external inputs (:class:`ExternalSamples`).
-        external_functions: ``(values array, index, function, target, kind)`` per callable one.
+        external_functions: the callable external inputs (:class:`CallableInput`).
         external_sets: the ``fmi2SetXxx`` calls of the external inputs.
-        steppers: ``(fmi2DoStep, component, site)`` per instance, in the order.
+        steppers: ``fmi2DoStep`` of every instance, in the order (:class:`~antislip_fmu.cosim.kernel.Stepper`).
     """
 
     def __init__(self, config: RunConfig, instances: Mapping[str, FmuInstance]) -> None:
@@ -70,13 +74,14 @@ class ExchangePlan:
         self._build_external_inputs()
         self._build_events()
         self.fired: list[dict[str, Any]] = []  # events applied so far: {"time", "kind", "event"}
-        self.steppers = [(instances[n].do_step_function, instances[n].component,
-                          self._site(instances[n], "doStep", "fmi2DoStep")) for n in config.order]
+        self.steppers = [Stepper(instances[n].do_step_function, instances[n].component,
+                                 self._site(instances[n], "doStep", "fmi2DoStep")) for n in config.order]
 
     def kernel(self, rows: np.ndarray) -> SteppingKernel:
         """The C stepping loop of this plan, recording into ``rows`` (the recorder's buffer)."""
-        return SteppingKernel(self.sites, self.exchange, self.steppers, self.columns, self.threshold_checks,
-                              self.samples, self.external_sets, self.config.grid, rows)
+        return SteppingKernel(LoopPlan(sites=self.sites, exchange=self.exchange, steppers=self.steppers,
+                                       columns=self.columns, thresholds=self.threshold_checks, samples=self.samples,
+                                       external_sets=self.external_sets, grid=self.config.grid), rows)
 
     def _site(self, instance: FmuInstance, category: str, label: str) -> int:
         self.sites.append(CallSite(instance, category, label))
@@ -101,15 +106,15 @@ class ExchangePlan:
             instance, var_name = parse_reference(reference)
             if var_name not in needed[instance]:
                 needed[instance].append(var_name)
-        self.read_index: dict[str, tuple[str, int]] = {}
         layout: dict[str, list[tuple[str, Any]]] = {kind: [] for kind in _EXCHANGED_KINDS}
         for name in system.names:
             for var_name in needed[name]:
                 variable = system.variable(f"{name}.{var_name}")
-                kind = kind_of(variable)
-                self.read_index[f"{name}.{var_name}"] = (kind, len(layout[kind]))
-                layout[kind].append((name, variable))
+                layout[kind_of(variable)].append((name, variable))
         self.buffers = {kind: (CTYPES[kind] * max(len(layout[kind]), 1))() for kind in _EXCHANGED_KINDS}
+        self.read_slots: dict[str, ValueSlot] = {
+            f"{name}.{variable.name}": ValueSlot(self.buffers[kind], i, kind == REAL)
+            for kind in _EXCHANGED_KINDS for i, (name, variable) in enumerate(layout[kind])}
         self.gets: dict[str, list[Call]] = {name: [] for name in system.names}
         for kind in _EXCHANGED_KINDS:
             entries = layout[kind]
@@ -127,14 +132,14 @@ class ExchangePlan:
                 self.gets[name].append(self._call(instance, instance.get_functions[kind], vrs, pointer, "get", label))
                 start = stop
 
-    def _set_call(self, name: str, kind: str, variables: Sequence[Any]) -> tuple[Any, Call]:
-        """A values array and the ``fmi2Set<kind>`` call of FMU ``name`` that sends it to ``variables``
-        (model variables of that kind, in the array's order)."""
+    def _set_call(self, name: str, kind: str, variables: Sequence[Any]) -> Call:
+        """The ``fmi2Set<kind>`` call of FMU ``name`` that sends its values array (``call.values``,
+        new, zeros) to ``variables`` (model variables of that kind, in the array's order)."""
         instance = self.instances[name]
         values = (CTYPES[kind] * len(variables))()
         vrs = (c_uint * len(variables))(*[v.valueReference for v in variables])
         label = f"fmi2Set{kind}({', '.join(v.name for v in variables)})"
-        return values, self._call(instance, instance.set_functions[kind], vrs, values, "set", label)
+        return self._call(instance, instance.set_functions[kind], vrs, values, "set", label)
 
     def _sets(self, connections: Sequence[Connection]) -> list[Copy | Call]:
         """Gathers and set calls for ``connections``, grouped per target FMU and kind."""
@@ -145,10 +150,10 @@ class ExchangePlan:
         gathers: list[Copy | Call] = []
         sets: list[Copy | Call] = []
         for (name, kind), members in groups.items():
-            values, call = self._set_call(name, kind, [self.system.variable(c.target) for c in members])
+            call = self._set_call(name, kind, [self.system.variable(c.target) for c in members])
             for j, connection in enumerate(members):
-                src_kind, i = self.read_index[connection.source]
-                gathers.append(Copy(values, j, self.buffers[src_kind], i, kind == REAL))
+                source = self.read_slots[connection.source]
+                gathers.append(Copy(call.values, j, source.buffer, source.index, kind == REAL))
             sets.append(call)
         return gathers + sets
 
@@ -172,14 +177,12 @@ class ExchangePlan:
             self.exchange = all_gets + self._sets(connections)
 
     def _build_recording(self) -> None:
-        self.columns: list[tuple[Any, int, bool, int]] = []
-        for column, reference in enumerate(self.record_sources, start=1):
-            kind, i = self.read_index[reference]
-            self.columns.append((self.buffers[kind], i, kind == REAL, column))
+        self.columns = [RecordedColumn(self.read_slots[reference], column)
+                        for column, reference in enumerate(self.record_sources, start=1)]
 
     def _build_external_inputs(self) -> None:
-        sampled: list[tuple[Any, int, Any, str, bool]] = []
-        self.external_functions: list[tuple[Any, int, Any, str, str]] = []
+        sampled: list[SampledInput] = []
+        self.external_functions: list[CallableInput] = []
         self.external_sets: list[Call] = []
         groups: dict[tuple[str, str], list[tuple[str, Any]]] = {}
         for target, external in self.config.external_inputs.items():
@@ -187,29 +190,50 @@ class ExchangePlan:
             groups.setdefault((parse_reference(target)[0], kind), []).append((target, external))
         for (name, kind), members in groups.items():
             variables = [self.system.variable(t) for t, _ in members]
-            values, call = self._set_call(name, kind, variables)
+            call = self._set_call(name, kind, variables)
             for j, ((target, external), variable) in enumerate(zip(members, variables)):
                 if external.function is None:
-                    sampled.append((values, j, external, *sampling_of(variable)))
+                    sampled.append(SampledInput(call.values, j, external, *sampling_of(variable)))
                 else:
-                    self.external_functions.append((values, j, external.function, target, kind))
+                    self.external_functions.append(CallableInput(call.values, j, external.function, target, kind))
             self.external_sets.append(call)
         self.samples = ExternalSamples(sampled, bool(self.external_functions), self.config.grid)
 
     def _build_events(self) -> None:
-        self.timed: dict[int, list[tuple[TimedEvent, Any]]] = {}
-        self.thresholds: list[tuple[ThresholdEvent, Any]] = []
-        self.threshold_checks: list[tuple[Any, int, bool, str, float]] = []
+        self.timed: dict[int, list[ScheduledEvent]] = {}
+        self.thresholds: list[ScheduledEvent] = []
+        self.threshold_checks: list[ThresholdCheck] = []
         for scheduled in self.config.events:
             event = scheduled.event
             if isinstance(event, TimedEvent):
-                self.timed.setdefault(scheduled.step, []).append((event, scheduled.value))
+                self.timed.setdefault(scheduled.step, []).append(scheduled)
             else:
-                kind, i = self.read_index[event.variable]
                 condition = event.condition
-                self.thresholds.append((event, scheduled.value))
-                self.threshold_checks.append((self.buffers[kind], i, kind == REAL, condition.operator,
-                                              float(condition.threshold)))
+                self.thresholds.append(scheduled)
+                self.threshold_checks.append(ThresholdCheck(self.read_slots[event.variable], condition.operator,
+                                                            float(condition.threshold)))
+
+
+class SampledInput(NamedTuple):
+    """An external table or signal: sampled a window of points at a time (:class:`ExternalSamples`)
+    and copied by the C loop into the values array of its set call."""
+
+    values: Any  #: ctypes values array of its ``fmi2SetXxx`` call
+    index: int  #: its element in ``values``
+    external: ExternalInput  #: the table or signal
+    kind: str  #: REAL, INTEGER or BOOLEAN (the FMI type of the input)
+    hold: bool  #: a discrete Real input: its table is held, not interpolated
+
+
+class CallableInput(NamedTuple):
+    """An external input given as a callable ``u(t)``: Python evaluates it at every communication
+    point and writes the value into the values array of its set call."""
+
+    values: Any  #: ctypes values array of its ``fmi2SetXxx`` call
+    index: int  #: its element in ``values``
+    function: Callable[[float], Any]  #: ``u(t)``, ``t`` in seconds
+    target: str  #: the input, ``"<instance>.<variable>"``
+    kind: str  #: REAL, INTEGER or BOOLEAN (the FMI type of the input)
 
 
 class ExternalSamples:
@@ -222,22 +246,20 @@ class ExternalSamples:
     window when the run reaches it, so memory does not grow with the run's length.
 
     Args:
-        entries: ``(values array, index, external input, kind, hold)`` per table or signal, where
-            ``values[index]`` is the element the set call sends and ``hold`` marks a discrete Real
-            input (its table is held, not interpolated).
+        entries: the tables and signals (:class:`SampledInput`).
         every_point: a callable input exists (the inputs are set at every point).
         grid: the run's communication points.
 
     A window holds :data:`SAMPLE_WINDOW` points (at least 2, so that it always spans one grid step).
     """
 
-    def __init__(self, entries: Sequence[tuple[Any, int, Any, str, bool]], every_point: bool, grid: TimeGrid) -> None:
+    def __init__(self, entries: Sequence[SampledInput], every_point: bool, grid: TimeGrid) -> None:
         self.entries = list(entries)
         self.every_point = every_point
         self.grid = grid
         self.length = max(2, min(SAMPLE_WINDOW, grid.n_steps + 1))
-        self.arrays = [np.zeros(self.length, dtype=np.float64 if kind == REAL else np.intc)
-                       for _v, _j, _e, kind, _h in self.entries]
+        self.arrays = [np.zeros(self.length, dtype=np.float64 if entry.kind == REAL else np.intc)
+                       for entry in self.entries]
         self.changes = np.zeros(self.length, dtype=np.uint8)
         self.base = self.end = 0
 
@@ -249,8 +271,8 @@ class ExternalSamples:
         first = max(base - 1, 0)  # one point before the window: the change flag at its first point
         times = self.grid.points(first, base + self.length - first)
         changed = np.zeros(self.length, dtype=bool)
-        for array, (_values, _j, external, kind, hold) in zip(self.arrays, self.entries):
-            sampled = np.asarray(external.sample(times, kind, hold=hold), dtype=array.dtype)
+        for array, entry in zip(self.arrays, self.entries):
+            sampled = np.asarray(entry.external.sample(times, entry.kind, hold=entry.hold), dtype=array.dtype)
             current = sampled[base - first:]
             previous = sampled[:-1] if base > 0 else np.concatenate((sampled[:1], sampled[:-1]))
             changed |= current != previous
