@@ -6,10 +6,10 @@ and ``antislip_fmu/scenarios`` (see ``antislip_fmu/locations.py``), so an instal
 FMUs and runs the shipped scenarios from any folder. pyproject.toml cannot map extra folders next
 to the packages it finds; everything else about the package is declared there.
 
-``antislip_fmu/cosim/stepping.c`` becomes the extension ``antislip_fmu.cosim._stepping``: the
-co-simulation master's loop (exchange, recording, doStep) without a Python call between two FMI
-calls (``antislip_fmu/cosim/kernel.py``). It needs a C compiler and the Python headers at install
-time, as building the FMUs does at run time.
+``antislip_fmu/cosim/stepping.c`` (its structures in ``stepping.h``) becomes the extension
+``antislip_fmu.cosim._stepping``: the co-simulation master's loop (exchange, recording, doStep)
+without a Python call between two FMI calls (``antislip_fmu/cosim/kernel.py``). It needs a C
+compiler and the Python headers at install time, as building the FMUs does at run time.
 """
 
 from setuptools import Extension, find_packages, setup
@@ -17,9 +17,10 @@ from setuptools import Extension, find_packages, setup
 #: Package name inside the wheel -> folder in the source tree.
 DATA_FOLDERS = {"antislip_fmu.fmu_sources": "fmus", "antislip_fmu.scenarios": "scenarios"}
 
-#: The master's C stepping loop (warnings on; the tests compile it with -Werror as well).
+#: The master's C stepping loop (warnings on; the tests compile it with -Werror as well). Its header
+#: ``stepping.h`` (the structures) is a dependency: a change rebuilds the extension, and an sdist ships it.
 STEPPING_LOOP = Extension("antislip_fmu.cosim._stepping", ["antislip_fmu/cosim/stepping.c"],
-                          extra_compile_args=["-O2", "-Wall", "-Wextra"])
+                          depends=["antislip_fmu/cosim/stepping.h"], extra_compile_args=["-O2", "-Wall", "-Wextra"])
 
 setup(packages=find_packages(include=["antislip_fmu", "antislip_fmu.*"]) + list(DATA_FOLDERS),
       package_dir=DATA_FOLDERS, ext_modules=[STEPPING_LOOP])

@@ -15,7 +15,8 @@ range and names the call site.
 The C functions are called with the GIL held (``ctypes.PYFUNCTYPE``): an FMU that runs Python code
 (as this project's do) then acquires a GIL its thread already holds, which costs next to nothing.
 The extension ``antislip_fmu.cosim._stepping`` is compiled when the package is installed
-(``setup.py``); its structure sizes are checked against the mirror here when it is loaded.
+(``setup.py``); its structure sizes are checked against the mirror here when it is loaded, and the
+tests check the mirror field by field against ``stepping.h`` (names, offsets, sizes, C types).
 
 Each call site (one ``fmi2SetXxx``/``fmi2GetXxx`` call of a group of variables, or one instance's
 ``fmi2DoStep``) is a :class:`CallSite`; with ``profile`` on, the kernel adds up calls and seconds
@@ -58,6 +59,10 @@ COMPARISONS = OPERATORS
 _OP_COPY_REAL, _OP_COPY_INTEGER, _OP_CALL = 0, 1, 2
 
 
+# The mirror of stepping.h's structures: field for field, in order, with the ctypes type of each C type
+# (c_void_p for any untyped pointer: void *, a function pointer, const unsigned int *).
+
+
 class _Op(Structure):
     _fields_ = [("kind", c_int), ("site", c_int), ("function", c_void_p), ("component", c_void_p),
                 ("value_references", c_void_p), ("count", c_size_t), ("target", c_void_p), ("source", c_void_p)]
@@ -98,6 +103,11 @@ class _Outcome(Structure):
     _fields_ = [("reason", c_int), ("k", c_longlong), ("site", c_int), ("status", c_int)]
 
 
+#: The ctypes mirror of each structure of ``stepping.h`` by its C name, in the order of ``ks_layout``.
+STRUCTURES = {"ks_op": _Op, "ks_stepper": _Stepper, "ks_column": _Column, "ks_threshold": _Threshold,
+              "ks_external": _External, "ks_kernel": _Kernel, "ks_outcome": _Outcome}
+
+
 @functools.cache
 def _functions() -> dict[str, Any]:
     """The C functions (loaded once), after checking the extension's structure sizes against this mirror."""
@@ -108,7 +118,7 @@ def _functions() -> dict[str, Any]:
             "the master's C stepping loop (antislip_fmu.cosim._stepping) is not built: install the package "
             f"with pip (pip install -e . in a checkout), which compiles it ({exc})") from exc
     layout = PYFUNCTYPE(None, POINTER(c_size_t))(_stepping.layout)
-    mirrors = (_Op, _Stepper, _Column, _Threshold, _External, _Kernel, _Outcome)
+    mirrors = tuple(STRUCTURES.values())
     sizes = (c_size_t * len(mirrors))()
     layout(sizes)
     expected = [sizeof(s) for s in mirrors]
