@@ -10,7 +10,7 @@ import pickle
 import numpy as np
 import pytest
 
-from antislip_fmu.cosim import Master, System, simulate
+from antislip_fmu.cosim import Master, System
 
 
 
@@ -201,12 +201,13 @@ def test_system_and_master_are_picklable_and_rerunnable(cosim_fmus):
     first, second = master.run(), master.run()
     np.testing.assert_array_equal(first.data, second.data)
     assert master.last_result is second
-    np.testing.assert_array_equal(simulate(system, H, 10 * H, algorithm="jacobi").data, first.data)
+    np.testing.assert_array_equal(Master(system, H, 10 * H, algorithm="jacobi").run().data, first.data)
 
 
-def test_with_parameters_returns_a_modified_copy(cosim_fmus):
+def test_a_copy_takes_other_parameters_and_leaves_the_original_alone(cosim_fmus):
     system = source_chain(cosim_fmus, with_integrator=False)
-    other = system.with_parameters({"gain": {"k": 5.0}})
+    other = system.copy()
+    other.set_parameters("gain", {"k": 5.0})
     assert system.fmu("gain").parameters == {"k": 2.0}
     assert other.fmu("gain").parameters == {"k": 5.0}
     result = Master(other, H, 5 * H).run()

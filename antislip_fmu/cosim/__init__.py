@@ -38,7 +38,7 @@ Example::
 from ..errors import ConfigurationError, RunInterrupted, SimulationError
 from .events import ThresholdEvent, TimedEvent
 from .inputs import ExternalInput
-from .master import ALGORITHMS, GAUSS_SEIDEL, JACOBI, Master, simulate
+from .master import ALGORITHMS, GAUSS_SEIDEL, JACOBI, Master
 from .recording import Result, ResultMetadata, atomic_write, read_csv, write_csv
 from .references import Condition, parse_condition, parse_reference
 from .system import Connection, FmuSpec, System
@@ -64,6 +64,5 @@ __all__ = [
     "parse_condition",
     "parse_reference",
     "read_csv",
-    "simulate",
     "write_csv",
 ]

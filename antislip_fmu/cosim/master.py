@@ -80,7 +80,7 @@ from .streaming import DEFAULT_CHUNK_ROWS, StreamingRecorder
 from .references import parse_reference
 from .system import System
 
-__all__ = ["Master", "simulate", "ALGORITHMS", "GAUSS_SEIDEL", "JACOBI"]
+__all__ = ["Master", "ALGORITHMS", "GAUSS_SEIDEL", "JACOBI"]
 
 _PROGRESS_INTERVAL = 0.05  # seconds of wall time between progress calls (at most ~20 per second)
 _CHUNK_SECONDS = 0.02  # wall time the C loop runs before Python looks at progress and Ctrl-C
@@ -184,10 +184,6 @@ class Master:
     def record(self) -> tuple[str, ...]:
         """The recorded columns."""
         return self.config.record
-
-    def times(self):
-        """The communication points ``t_0 + k*h`` for ``k = 0..n_steps``, in seconds."""
-        return self.config.grid.times()
 
     def _metadata(self) -> ResultMetadata:
         config = self.config
@@ -414,10 +410,3 @@ class Master:
             scratch.remove()
         return problems
 
-
-def simulate(system: System, step_size: float, stop_time: float, **options: Any) -> Result:
-    """Run ``system`` once: ``Master(system, step_size, stop_time, **options).run()``.
-
-    ``step_size`` and ``stop_time`` are in seconds; see :class:`Master` for the options.
-    """
-    return Master(system, step_size, stop_time, **options).run()

@@ -341,17 +341,6 @@ class System:
         new._variable_index = dict(self._variable_index)
         return new
 
-    def with_parameters(self, overrides: Mapping[str, Mapping[str, Any]]) -> "System":
-        """A copy with parameter values merged in, e.g. ``{"plant": {"M": 0.1}}`` (for sweeps).
-
-        Raises:
-            ConfigurationError: as :meth:`set_parameters`.
-        """
-        new = self.copy()
-        for name, parameters in overrides.items():
-            new.set_parameters(name, parameters)
-        return new
-
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_model_descriptions"] = {}
