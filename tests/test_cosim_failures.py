@@ -9,7 +9,7 @@ import fmpy
 import numpy as np
 import pytest
 
-from antislip_fmu.cosim import Master, SimulationError, System
+from antislip_fmu.cosim import Master, SimulationError, System, write_csv
 from antislip_fmu.scratch import private_root
 
 
@@ -61,13 +61,15 @@ def test_failing_fmu_raises_with_name_time_log_and_partial_result(cosim_fmus, pr
 STOP_H = 1e-3  # step of the runs with the Stop FMU (t_end = 5 ms)
 
 
-def stop_system(fmus, request_end=True, t_end=0.005):
-    """Source -> Integrator beside the Stop FMU, which refuses the step that would pass ``t_end``."""
+def stop_system(fmus, request_end=True, t_end=0.005, reach_end=False):
+    """Source -> Integrator and Source -> the Stop FMU's input, which refuses the step that would pass
+    ``t_end`` (or, with ``reach_end``, computes up to ``t_end`` and ends there)."""
     system = System()
     system.add_fmu("src", fmus["Source"])
-    system.add_fmu("stop", fmus["Stop"], {"t_end": t_end, "request_end": request_end})
+    system.add_fmu("stop", fmus["Stop"], {"t_end": t_end, "request_end": request_end, "reach_end": reach_end})
     system.add_fmu("integ", fmus["Integrator"])
     system.connect("src.y", "integ.u")
+    system.connect("src.y", "stop.u")  # the Stop FMU refuses any set after its last step
     return system
 
 
@@ -92,6 +94,74 @@ def test_a_termination_request_ends_the_run_cleanly_at_the_last_completed_step(c
     assert reference["time"][-1] == pytest.approx(result["time"][-1], abs=1e-12)
     assert reference["y"][-1] == result["stop.y"][-1]
     assert os.listdir(private_tempdir) == []
+
+
+ORDERS = [("src", "stop", "integ"), ("integ", "src", "stop"), ("stop", "integ", "src")]
+
+
+@pytest.mark.parametrize("order", ORDERS)
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_a_step_completed_to_its_end_with_a_termination_request_is_the_last_row(cosim_fmus, private_tempdir,
+                                                                                 algorithm, order):
+    """The Stop FMU computes up to t_end = 5 ms and ends there, like the Reference FMU Stair: the step
+    to 5 ms returns fmi2Discard, fmi2Terminated and fmi2LastSuccessfulTime = 5 ms. The row t = 5 ms
+    is recorded, as fmpy records it, and the whole run equals one that stops at 5 ms without a
+    termination: the FMUs after the Stop FMU in the order take that step too, and no value is set on
+    the Stop FMU at 5 ms (it would answer fmi2Error)."""
+    result = Master(stop_system(cosim_fmus, reach_end=True), STOP_H, 0.01, algorithm=algorithm, order=order).run()
+    assert result.complete and result.metadata.error is None and result.metadata.end_reason == "terminated by stop"
+    np.testing.assert_allclose(result["time"], np.arange(6) * STOP_H, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(result["stop.y"], np.arange(6))
+    stopping_there = Master(stop_system(cosim_fmus, t_end=1.0, reach_end=True), STOP_H, 0.005,
+                            algorithm=algorithm, order=order).run()
+    assert stopping_there.metadata.end_reason == "stop time"
+    np.testing.assert_array_equal(result.data, stopping_there.data)
+    reference = fmpy.simulate_fmu(str(cosim_fmus["Stop"]), stop_time=0.01, step_size=STOP_H, output_interval=STOP_H,
+                                  start_values={"reach_end": True})
+    assert reference["time"][-1] == pytest.approx(0.005, abs=1e-12) and reference["y"][-1] == 5.0
+    assert result["time"][-1] == pytest.approx(reference["time"][-1], abs=1e-12)
+    assert result["stop.y"][-1] == reference["y"][-1] and result["stop.t"][-1] == reference["t"][-1]
+    assert os.listdir(private_tempdir) == []
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_a_termination_request_inside_a_step_records_no_row_for_it(cosim_fmus, private_tempdir, algorithm):
+    """t_end = 5.5 ms, inside the step from 5 ms: the Stop FMU computes to 5.5 ms and ends there
+    (fmi2LastSuccessfulTime = 5.5 ms). Its outputs are valid at 5.5 ms only, no communication point,
+    where the other FMUs have no values: the result ends at 5 ms, where fmpy adds a row at 5.5 ms."""
+    result = Master(stop_system(cosim_fmus, t_end=0.0055, reach_end=True), STOP_H, 0.01, algorithm=algorithm).run()
+    assert result.complete and result.metadata.end_reason == "terminated by stop"
+    stopping_there = Master(stop_system(cosim_fmus, t_end=1.0, reach_end=True), STOP_H, 0.005,
+                            algorithm=algorithm).run()
+    np.testing.assert_array_equal(result.data, stopping_there.data)
+    reference = fmpy.simulate_fmu(str(cosim_fmus["Stop"]), stop_time=0.01, step_size=STOP_H, output_interval=STOP_H,
+                                  start_values={"reach_end": True, "t_end": 0.0055})
+    assert reference["time"][-1] == pytest.approx(0.0055, abs=1e-12) and reference["time"][-2] == result["time"][-1]
+    assert os.listdir(private_tempdir) == []
+
+
+@pytest.mark.parametrize("chunk_rows", [3, 5, 6])
+def test_the_last_row_after_a_termination_request_streams_like_any_other(cosim_fmus, tmp_path, chunk_rows):
+    """Streamed in chunks of 3, 5 (the last row starts a chunk) and 6 rows: the file holds the rows of
+    the run kept in memory, byte for byte."""
+    system = stop_system(cosim_fmus, reach_end=True)
+    kept = Master(system, STOP_H, 0.01).run()
+    write_csv(kept, tmp_path / "kept.csv")
+    streamed = Master(system, STOP_H, 0.01, stream_to=tmp_path / "streamed.csv", chunk_rows=chunk_rows).run()
+    assert streamed.complete and streamed.metadata.n_rows == 6
+    assert (tmp_path / "streamed.csv").read_bytes() == (tmp_path / "kept.csv").read_bytes()
+
+
+def test_two_fmus_ending_the_simulation_in_one_step(cosim_fmus):
+    """Both Stop FMUs complete the step to 5 ms and request the end: the row t = 5 ms is recorded
+    (the second one is stepped after the first ended it), and the first one is named."""
+    system = System()
+    for name in ("first", "second"):
+        system.add_fmu(name, cosim_fmus["Stop"], {"reach_end": True})
+    system.connect("first.t", "second.u")
+    result = Master(system, STOP_H, 0.01).run()
+    assert result.metadata.end_reason == "terminated by first" and len(result) == 6
+    np.testing.assert_array_equal(result["second.y"], np.arange(6))
 
 
 def test_a_pythonfmu_step_returning_false_is_a_termination_request(cosim_fmus):

@@ -357,6 +357,29 @@ class SteppingKernel:
         self._functions["run"](self._kernel, k_begin, k_end, int(from_step), self.outcome)
         return self.outcome
 
+    def finish_step(self, k: int, first_stepper: int) -> _Outcome:
+        """``fmi2DoStep(t_k, h)`` of the steppers from index ``first_stepper`` on, the rest of the step
+        from ``t_k`` after an earlier FMU in the order ended the simulation there; returns the outcome
+        (``reason`` :data:`DONE`, or :data:`FAILED` with the call site and status)."""
+        kernel = _Kernel.from_buffer_copy(self._kernel)  # the same arrays; only the steppers' range differs
+        kernel.steppers = cast(addressof(self._steppers) + first_stepper * sizeof(_Stepper), POINTER(_Stepper))
+        kernel.n_steppers = max(self._kernel.n_steppers - first_stepper, 0)
+        self._functions["run"](kernel, k, k + 1, 1, self.outcome)  # from_step: only the doStep of point k
+        return self.outcome
+
+    def run_last_point(self, k: int, row_base: int, exchange: Sequence[Copy | Call],
+                       external_sets: Sequence[Call]) -> _Outcome:
+        """Run point ``k`` as the run's last with these operations instead of the plan's: the external
+        inputs that change at ``k`` (``external_sets``), ``exchange``, the row (into the buffer from
+        point ``row_base``); no threshold is checked and no step follows. Returns the outcome."""
+        exchange_ops, set_ops = _ops(exchange), _ops(external_sets)
+        kernel = _Kernel.from_buffer_copy(self._kernel)  # the same buffers, rows and counters
+        kernel.exchange, kernel.n_exchange = cast(exchange_ops, POINTER(_Op)), len(exchange)
+        kernel.external_sets, kernel.n_external_sets = cast(set_ops, POINTER(_Op)), len(external_sets)
+        kernel.n_thresholds, kernel.n_steps, kernel.row_base = 0, k, row_base
+        self._functions["run"](kernel, k, k + 1, 0, self.outcome)
+        return self.outcome
+
     def take_warnings(self) -> list[WarningCount]:
         """The call sites that returned fmi2Warning since the last call, with their counts (reset)."""
         found = []

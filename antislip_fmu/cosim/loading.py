@@ -61,7 +61,7 @@ STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 """fmi2Status labels by value."""
 
 _OK, _WARNING, _DISCARD, _ERROR, _FATAL = 0, 1, 2, 3, 4
-_FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
+_FMI2_LAST_SUCCESSFUL_TIME, _FMI2_TERMINATED = 2, 3  # fmi2StatusKind fmi2LastSuccessfulTime, fmi2Terminated
 
 CTYPES = {REAL: c_double, INTEGER: c_int, BOOLEAN: c_int, STRING: c_char_p}
 """ctypes element type of each exchange kind (fmi2Boolean is an int)."""
@@ -271,6 +271,17 @@ class FmuInstance:
         except Exception:  # pragma: no cover - a missing entry point: no request
             return False
         return status == _OK and bool(value.value)
+
+    def last_successful_time(self) -> float | None:
+        """``fmi2GetRealStatus(fmi2LastSuccessfulTime)`` [s]: up to where the FMU computed the last
+        step, meant after ``fmi2DoStep`` returned ``fmi2Discard``; ``None`` if it does not answer (any
+        status but OK)."""
+        value = c_double(0.0)
+        try:
+            status = self.fmu.dll.fmi2GetRealStatus(self.component, _FMI2_LAST_SUCCESSFUL_TIME, byref(value))
+        except Exception:  # pragma: no cover - a missing entry point: no answer
+            return None
+        return value.value if status == _OK else None
 
     def call(self, function: str, *args: Any, time: float | None = None) -> None:
         """Call the FMI function ``function`` on this instance (component prepended) and check it."""

@@ -46,7 +46,12 @@ Order of things at t_k
 How a run ends
     At the stop time; or cleanly when an FMU asks to end the simulation (``fmi2DoStep`` returns
     ``fmi2Discard`` and ``fmi2GetBooleanStatus(fmi2Terminated)`` is true): the result then ends at the
-    last completed communication point and ``metadata.end_reason`` names the FMU; or with an error:
+    last completed communication point and ``metadata.end_reason`` names the FMU. If the FMU
+    completed that step (``fmi2LastSuccessfulTime`` is its end ``t_{k+1}``), the FMUs after it in the
+    order take the step too and ``t_{k+1}`` is recorded as the last point (its timed events,
+    external inputs and exchange, without setting any value on the FMU that ended the simulation, no
+    threshold checked); if it stopped inside the step, the last row is ``t_k`` (see
+    :meth:`Master._end_step` for the FMI 2.0 sections). Or with an error:
     every FMI call's status is checked (``warning``: counted, logged, the run goes on; other
     ``discard``, ``error``, ``fatal``: the run stops with a
     :class:`~antislip_fmu.errors.SimulationError` naming the FMU, the function and ``t_k``, quoting
@@ -72,13 +77,14 @@ from ..scratch import ScratchFolder
 from .config import ALGORITHMS, GAUSS_SEIDEL, JACOBI, RunConfig, ScheduledEvent
 from .interrupts import InterruptFlag, deferred_interrupts
 from .kernel import DONE, FAILED, SteppingKernel
-from .loading import FmuInstance, extract_fmus
+from .loading import FMU_LOGGER, FmuInstance, extract_fmus
 from .plan import ExchangePlan
 from .profiling import profile_report
 from .recording import Recorder, Result, ResultMetadata
 from .streaming import DEFAULT_CHUNK_ROWS, StreamingRecorder
 from .references import parse_reference
 from .system import System
+from ..timegrid import TIME_TOLERANCE
 
 __all__ = ["Master", "ALGORITHMS", "GAUSS_SEIDEL", "JACOBI"]
 
@@ -331,7 +337,8 @@ class Master:
         events or callable external inputs, when the record buffer is full (streaming) or the
         external inputs' window of samples ends, when a threshold fires, when a call fails, and
         after about ``_CHUNK_SECONDS`` of wall time, so progress and a pending Ctrl-C are looked at
-        between chunks.
+        between chunks. When an FMU ends the simulation with a step it completed (:meth:`_end_step`),
+        the next point is the run's last: recorded without setting a value on the FMUs that ended it.
         """
         grid = self.config.grid
         t0, h, n = grid.start, grid.step, grid.n_steps
@@ -344,11 +351,14 @@ class Master:
         perf_counter = _time.perf_counter
         k, from_step, chunk, upcoming = 0, False, 1, 0  # point 0 alone: progress(0, n) comes first
         samples_end = plan.samples.end if plan.external_sets else n + 1  # initialization loaded point 0's window
+        ended_by: str | None = None  # the end reason once an FMU ended the simulation: k is the last point
+        ended: frozenset[str] = frozenset()  # the instances that ended it (no value is set on them)
         while True:
             t = t0 + k * h  # the grid's t_k exactly (TimeGrid.times computes it the same way)
             if k and not from_step:
                 for scheduled in timed.get(k, ()):
-                    self._apply_event(plan, scheduled, t, "timed")
+                    if parse_reference(scheduled.event.target)[0] not in ended:
+                        self._apply_event(plan, scheduled, t, "timed")
                 if every_step:
                     self._evaluate_external_functions(plan, t)
             while upcoming < len(timed_steps) and timed_steps[upcoming] <= k:
@@ -359,7 +369,11 @@ class Master:
             if upcoming < len(timed_steps):
                 end = min(end, timed_steps[upcoming])
             started = perf_counter()
-            outcome = kernel.run(k, end, recorder.base, from_step)
+            if ended_by is None:
+                outcome = kernel.run(k, end, recorder.base, from_step)
+            else:
+                outcome = kernel.run_last_point(k, recorder.base, plan.without_sets_to(plan.exchange, ended),
+                                                plan.without_sets_to(plan.external_sets, ended))
             elapsed = perf_counter() - started
             k_stop, reason = outcome.k, outcome.reason
             t_stop = t0 + k_stop * h
@@ -375,7 +389,14 @@ class Master:
                 recorder.rows = k_stop + 1 if site.category == "doStep" else k_stop
                 if site.category == "doStep" and site.instance.ends_simulation(outcome.status, "fmi2DoStep"):
                     self._note_warnings(kernel, t_stop)  # an FMU ends the run: not a failure
-                    return f"terminated by {site.instance.name}"
+                    ended_by = f"terminated by {site.instance.name}"
+                    ended = self._end_step(plan, kernel, outcome.site, k_stop)
+                    if not ended:
+                        return ended_by
+                    k, from_step = k_stop + 1, False  # its point t_{k+1} is the last one
+                    if k - recorder.base == capacity:
+                        recorder.flush()
+                    continue
             else:  # a threshold fired at k_stop (its row is recorded): its events, then its doStep
                 recorder.rows = k_stop + 1
                 for check, scheduled in zip(kernel.thresholds, plan.thresholds):
@@ -390,10 +411,50 @@ class Master:
                 if now >= next_progress or last == n:
                     progress(last, n)
                     next_progress = now + _PROGRESS_INTERVAL
+            if ended_by is not None:
+                return ended_by
             if interrupt.requested:
                 return "interrupted"
             if k > n:
                 return "stop time"
+
+    def _end_step(self, plan: ExchangePlan, kernel: SteppingKernel, site: int, k: int) -> frozenset[str]:
+        """After the doStep of call site ``site`` from ``t_k`` returned fmi2Discard with a termination
+        request: the instances that ended the simulation if every FMU completed the step to
+        ``t_{k+1}`` (those after it in the order are stepped now), else the empty set (the result
+        then ends at ``t_k``).
+
+        FMI 2.0 (section 4.2.3, status information from the slave): after a discarded step,
+        fmi2Terminated tells that the FMU asks to end the simulation and fmi2LastSuccessfulTime the
+        time up to which it computed, where it terminated. The co-simulation state machine
+        (section 4.2.4) leaves it in the state stepFailed, in which fmi2GetXxx may still be called,
+        the values being valid (not for debugging only) when the FMU terminated, while fmi2SetXxx and
+        fmi2DoStep may not. So a step that the FMU completed to its end (fmi2LastSuccessfulTime =
+        t_{k+1} within the grid's tolerance, as fmpy and the reference results record for the
+        Reference FMU Stair) has valid outputs at t_{k+1}, and that point is recorded once the other
+        FMUs have taken the same step, setting no value on an FMU that ended it. A step that ended
+        inside (t_k, t_{k+1}) has valid outputs only at that time, which is no communication point
+        and at which the other FMUs have no values: no row is recorded for it.
+        """
+        grid = self.config.grid
+        t, t_next = grid.start + k * grid.step, grid.start + (k + 1) * grid.step
+        ended: list[str] = []
+        while True:
+            instance = kernel.sites[site].instance
+            reached = instance.last_successful_time()
+            if reached is None or abs(reached - t_next) > TIME_TOLERANCE * grid.step:
+                FMU_LOGGER.info("%s: ended the simulation at t = %r s, inside the step from t = %r s to %r s: "
+                                "the result ends at t = %r s", instance.name, reached, t, t_next, t)
+                return frozenset()
+            ended.append(instance.name)
+            outcome = kernel.finish_step(k, plan.stepper_after(site))
+            if outcome.reason == DONE:
+                self._note_warnings(kernel, t)
+                return frozenset(ended)
+            site = outcome.site
+            if not kernel.sites[site].instance.ends_simulation(outcome.status, "fmi2DoStep"):
+                self._check(kernel, outcome, t)  # raises: a failed step
+            self._note_warnings(kernel, t)
 
     def _cleanup(self, instances: Mapping[str, FmuInstance], scratch: ScratchFolder | None) -> list[str]:
         """Terminate (where allowed) and free every instance, then remove the extracted files.

@@ -20,7 +20,7 @@ all of it to the C loop as one :class:`~antislip_fmu.cosim.kernel.LoopPlan`.
 from __future__ import annotations
 
 from ctypes import POINTER, addressof, c_uint, cast, sizeof
-from typing import Any, Callable, Mapping, NamedTuple, Sequence
+from typing import Any, Callable, Collection, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
@@ -82,6 +82,16 @@ class ExchangePlan:
         return SteppingKernel(LoopPlan(sites=self.sites, exchange=self.exchange, steppers=self.steppers,
                                        columns=self.columns, thresholds=self.threshold_checks, samples=self.samples,
                                        external_sets=self.external_sets, grid=self.config.grid), rows)
+
+    def without_sets_to(self, operations: Sequence[Copy | Call], names: Collection[str]) -> list[Copy | Call]:
+        """``operations`` without the ``fmi2SetXxx`` calls to the instances ``names`` (FMUs that ended
+        the simulation: FMI 2.0 allows no set call in the state a discarded step leaves them in)."""
+        return [op for op in operations if not (isinstance(op, Call) and self.sites[op.site].category == "set"
+                                                and self.sites[op.site].instance.name in names)]
+
+    def stepper_after(self, site: int) -> int:
+        """Index in :attr:`steppers` of the stepper after the one of call site ``site``."""
+        return [stepper.site for stepper in self.steppers].index(site) + 1
 
     def _site(self, instance: FmuInstance, category: str, label: str) -> int:
         self.sites.append(CallSite(instance, category, label))

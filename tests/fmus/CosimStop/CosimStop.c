@@ -1,21 +1,28 @@
 /* Test FMU CosimStop (FMI 2.0 Co-Simulation, plain C): asks the master to end the simulation.
  *
  * Output  y [1]   (vr 0): the number of completed steps.
- * Output  t [s]   (vr 1): the FMU's time.
+ * Output  t [s]   (vr 1): the FMU's time (fmi2LastSuccessfulTime).
  * Parameter t_end [s] (vr 2, fixed, start 0.005): a step that would end after t_end (beyond a
  * relative 1e-9 of the step) is refused with fmi2Discard, and fmi2GetBooleanStatus(fmi2Terminated)
  * then answers fmi2True -- the way an FMU requests the end of the simulation (FMI 2.0, 4.2.3).
  * Parameter request_end (Boolean, vr 3, fixed, start true): with false the step is refused with
  * fmi2Discard but no termination is requested (a plain failure of the step).
  * Parameter warn_until [s] (vr 4, fixed, start -1): while the FMU's time is before warn_until, every
- * fmi2GetReal and fmi2DoStep does its work and returns fmi2Warning (a master counts and goes on). */
+ * fmi2GetReal and fmi2DoStep does its work and returns fmi2Warning (a master counts and goes on).
+ * Input  u [1]    (vr 5, start 0): not used by the model; after a step returned fmi2Discard, setting
+ * it (or any variable) returns fmi2Error, as the FMI 2.0 state machine allows no fmi2SetXxx then.
+ * Parameter reach_end (Boolean, vr 6, fixed, start false): with true the FMU computes up to t_end
+ * instead of refusing the step: the step that reaches t_end returns fmi2Discard with the termination
+ * request and fmi2LastSuccessfulTime = t_end -- its end if t_end is the step's end (the step counts
+ * in y, like the Modelica Reference FMU Stair, which ends with its last step), a time inside it
+ * otherwise (a partial step, not counted). */
 #include <stdlib.h>
 #include <string.h>
 #include "fmi2Functions.h"
 
 typedef struct {
-    fmi2Real time, t_end, steps, warn_until;
-    fmi2Boolean terminated, request_end, discarded;
+    fmi2Real time, t_end, steps, warn_until, u;
+    fmi2Boolean terminated, request_end, discarded, reach_end;
     const fmi2CallbackFunctions *callbacks;
 } Model;
 
@@ -52,14 +59,18 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
         else if (vr[k] == 1) value[k] = m->time;
         else if (vr[k] == 2) value[k] = m->t_end;
         else if (vr[k] == 4) value[k] = m->warn_until;
+        else if (vr[k] == 5) value[k] = m->u;
         else return fmi2Error;
     }
     return m->time < m->warn_until ? fmi2Warning : fmi2OK;
 }
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real value[]) {
+    Model *m = (Model *)c;
+    if (m->terminated || m->discarded) return fmi2Error;
     for (size_t k = 0; k < n; k++) {
-        if (vr[k] == 2) ((Model *)c)->t_end = value[k];
-        else if (vr[k] == 4) ((Model *)c)->warn_until = value[k];
+        if (vr[k] == 2) m->t_end = value[k];
+        else if (vr[k] == 4) m->warn_until = value[k];
+        else if (vr[k] == 5) m->u = value[k];
         else return fmi2Error;
     }
     return fmi2OK;
@@ -67,17 +78,21 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) { return n ? fmi2Error : fmi2OK; }
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
     for (size_t k = 0; k < n; k++) {
-        if (vr[k] != 3) return fmi2Error;
-        v[k] = ((Model *)c)->request_end;
+        if (vr[k] == 3) v[k] = ((Model *)c)->request_end;
+        else if (vr[k] == 6) v[k] = ((Model *)c)->reach_end;
+        else return fmi2Error;
     }
     return fmi2OK;
 }
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) { return n ? fmi2Error : fmi2OK; }
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) { return n ? fmi2Error : fmi2OK; }
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]) {
+    Model *m = (Model *)c;
+    if (m->terminated || m->discarded) return fmi2Error;
     for (size_t k = 0; k < n; k++) {
-        if (vr[k] != 3) return fmi2Error;
-        ((Model *)c)->request_end = v[k];
+        if (vr[k] == 3) m->request_end = v[k];
+        else if (vr[k] == 6) m->reach_end = v[k];
+        else return fmi2Error;
     }
     return fmi2OK;
 }
@@ -101,6 +116,14 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior) {
     Model *m = (Model *)c;
     if (m->terminated || m->discarded) return fmi2Error;
+    int reaches_end = t + h > m->t_end - 1e-9 * h;  /* the step ends at t_end or after it */
+    if (m->reach_end && reaches_end) {
+        int whole = t + h <= m->t_end + 1e-9 * h;
+        m->time = whole ? t + h : m->t_end;
+        m->steps += whole;
+        m->terminated = fmi2True;
+        return fmi2Discard;
+    }
     if (t + h > m->t_end + 1e-9 * h) {
         if (m->request_end) m->terminated = fmi2True;
         else m->discarded = fmi2True;

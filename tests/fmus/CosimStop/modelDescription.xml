@@ -16,6 +16,10 @@
                     description="ask to end the simulation (true) or only refuse the step (false)"><Boolean start="true"/></ScalarVariable>
     <ScalarVariable name="warn_until" valueReference="4" causality="parameter" variability="fixed" initial="exact"
                     description="fmi2GetReal and fmi2DoStep return fmi2Warning while the time is before this"><Real unit="s" start="-1"/></ScalarVariable>
+    <ScalarVariable name="u" valueReference="5" causality="input" variability="continuous"
+                    description="not used; setting it after a discarded step returns fmi2Error"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="reach_end" valueReference="6" causality="parameter" variability="fixed" initial="exact"
+                    description="compute up to t_end and end there (true) or refuse the step that passes it (false)"><Boolean start="false"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
