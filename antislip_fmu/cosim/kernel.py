@@ -1,14 +1,16 @@
-"""The stepping loop in C: ctypes mirror of ``stepping.c`` and the object the master drives.
+"""The stepping loop in C: ctypes mirror of ``stepping.h`` and the object the master drives.
 
 :class:`SteppingKernel` packs what a compiled :class:`~antislip_fmu.cosim.plan.ExchangePlan` hands
 it, a :class:`LoopPlan` (exchange operations :class:`Copy` and :class:`Call`, :class:`Stepper` doStep
 calls, :class:`RecordedColumn` columns and :class:`ThresholdCheck` conditions, both reading a
-:class:`ValueSlot`, and the external-input tables), into the C structures of ``stepping.c`` once per
-run; :meth:`SteppingKernel.run` then runs a range of
-communication points without returning to Python between two FMI calls. What it does at each
-point k, in order: the external inputs that change at k (k >= 1), the exchange, the row ``k`` of the
-record buffer, the threshold events (a firing one stops the range before its doStep), then
-``fmi2DoStep(t_k, h)`` of every FMU in the order, except at the last point. A status of
+:class:`ValueSlot`, and the external-input tables), into the C structures of ``stepping.h`` once per
+run; :meth:`SteppingKernel.run` then runs a range of communication points without returning to
+Python between two FMI calls. What it does at each point k, in order: the external inputs that
+change at k (k >= 1), the exchange, the row ``k`` of the record buffer, the threshold events (a
+firing one stops the range before its doStep), then ``fmi2DoStep(t_k, h)`` of every FMU in the
+order, except at the last point. After an FMU ended the simulation, :meth:`SteppingKernel.finish_step`
+and :meth:`SteppingKernel.run_last_point` run the rest of that step and the last point through the
+same C loop, on a copy of its structure. A status of
 ``fmi2Warning`` is counted per call site and the run goes on; any other non-OK status stops the
 range and names the call site.
 

@@ -443,8 +443,9 @@ class Master:
             instance = kernel.sites[site].instance
             reached = instance.last_successful_time()
             if reached is None or abs(reached - t_next) > TIME_TOLERANCE * grid.step:
-                FMU_LOGGER.info("%s: ended the simulation at t = %r s, inside the step from t = %r s to %r s: "
-                                "the result ends at t = %r s", instance.name, reached, t, t_next, t)
+                FMU_LOGGER.info("%s ended the simulation inside the step from t = %r s to %r s "
+                                "(fmi2LastSuccessfulTime: %s): the result ends at t = %r s", instance.name, t, t_next,
+                                "not answered" if reached is None else f"{reached!r} s", t)
                 return frozenset()
             ended.append(instance.name)
             outcome = kernel.finish_step(k, plan.stepper_after(site))
