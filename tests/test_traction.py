@@ -26,9 +26,9 @@ def oracle(params: PlantParameters, u_r: float, stop_time: float, slip_target: f
                              Ti_slip=0.01, v_eps=params.v_eps)
     regulator = TractionRegulator(p)
     for k in range(int(round(stop_time / h))):
-        u, target, v_pred, limiting = regulator.command(u_r, plant.v_w, plant.v, 0.0, params.M)
-        regulator.advance(u_r, target, v_pred, plant.v_w, 0.0, limiting)
-        plant.step(u, h, k * h)
+        command = regulator.command(u_r, plant.v_w, plant.v, 0.0, params.M)
+        regulator.advance(u_r, command, plant.v_w, 0.0)
+        plant.step(command.u, h, k * h)
     return plant
 
 
@@ -217,15 +217,14 @@ def test_the_regulator_does_not_wind_up():
     p = ControllerParameters(mode="traction")
     reg = TractionRegulator(p)
     for _ in range(2000):  # the wheel runs 1 m/s ahead of the body
-        u, target, v_pred, limiting = reg.command(1.0, 2.0, 1.0, 0.05, 0.06)
-        reg.advance(1.0, target, v_pred, 2.0, 0.05, limiting)
+        reg.advance(1.0, reg.command(1.0, 2.0, 1.0, 0.05, 0.06), 2.0, 0.05)
     assert reg.u_int == 0.0  # driving: the lower bound is zero
     for k in range(200):  # now it grips (wheel at the body speed)
-        u, target, v_pred, limiting = reg.command(1.0, 1.0, 1.0, 0.05, 0.06)
-        reg.advance(1.0, target, v_pred, 1.0, 0.05, limiting)
-        if u == 1.0:
+        command = reg.command(1.0, 1.0, 1.0, 0.05, 0.06)
+        reg.advance(1.0, command, 1.0, 0.05)
+        if command.u == 1.0:
             break
-    assert u == 1.0 and k * p.T < 0.15
+    assert command.u == 1.0 and k * p.T < 0.15
 
 
 def test_amplifier_limits_bound_the_plant_and_the_limit_follows():
@@ -450,9 +449,9 @@ def _drive_regulator(reg, samples, slip_of, force_of, touch=()):
         F = force_of(k)
         v_pred = 1.0 + (reg.p.T2 + reg.p.T3) * F / 0.06
         v_w = v_pred * 0.9 if k in touch else v_pred / (1.0 - slip_of(k))
-        u, target, v_pred, limiting = reg.command(1.0, v_w, 1.0, F, 0.06)
-        assert limiting == (k not in touch), k
-        reg.advance(1.0, target, v_pred, v_w, F, limiting)
+        command = reg.command(1.0, v_w, 1.0, F, 0.06)
+        assert command.limiting == (k not in touch), k
+        reg.advance(1.0, command, v_w, F)
         targets.append(reg.target)
     return targets
 

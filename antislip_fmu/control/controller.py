@@ -89,6 +89,7 @@ INPUTS = (
 #: Names of the inputs, in the order of :attr:`AntiSlipController.inputs`.
 INPUT_NAMES = tuple(name for name, *_rest in INPUTS)
 (_I_LOW, _I_HIGH), (_W_LOW, _W_HIGH), (_U_R_LOW, _U_R_HIGH) = ((b.low, b.high) for *_rest, b in INPUTS)
+#: The inputs the command ``u`` depends on at the same instant (direct feedthrough): all of them.
 _FEEDTHROUGH = INPUT_NAMES
 #: Outputs of the controller at one sample: (name, Python type, unit, description, inputs it depends on at
 #: the same instant). :class:`ControllerOutputs` has one attribute per entry; the FMU adapter registers
@@ -143,38 +144,55 @@ class ControllerOutputs:
 #: Names of the outputs, in the order of :data:`OUTPUTS`.
 OUTPUT_NAMES = ControllerOutputs.__slots__
 
-_new_sample = tuple.__new__
 
+class _Sample:
+    """The signals of one sample that depend on its inputs (SI units): computed once by
+    :meth:`AntiSlipController._compute_sample` for the inputs set and the state, read by
+    :meth:`AntiSlipController.outputs` and :meth:`AntiSlipController.advance`, which adds the
+    sample's regression data for the estimation.
 
-class _Sample(NamedTuple):
-    """Everything at one sample that depends on the inputs, computed once for the outputs and the update.
-
-    Built with ``tuple.__new__`` (a third of the cost of a slots object) and read by field name.
+    A slotted object whose fields are set and read by name: creating it and setting its fields costs
+    about what building the same values into a tuple and unpacking them does (0.3-0.4 us per sample).
     """
 
-    u: float  #: voltage command [V]
-    tau: float  #: observed disturbance torque tau_f_hat [N m]
-    F: float  #: estimated tyre force after the T3 low-pass [N]
-    v_hat: float  #: estimated vehicle speed [m/s]
-    slip_hat: float  #: estimated slip ratio [-]
-    slip_det: float  #: slip ratio for detection, wheel speed lagged like v_hat [-]
-    q1: float  #: observer's filtered drive torque Q[K_t i] [N m]
-    q2: float  #: observer's filtered wheel speed Q[w] [rad/s]
-    x_c: float  #: Coulomb friction input of the Q lag this sample [N m]
-    c: float  #: Q-lagged Coulomb friction [N m]
-    f1_raw: float  #: drive force without the inertial term, before the T3 low-pass [N]
-    x_raw: float  #: drive force per unit J_hat, before the T3 low-pass [N/(kg m^2)]
-    f1: float  #: f1_raw after the T3 low-pass [N]
-    x: float  #: x_raw after the T3 low-pass [N/(kg m^2)]
-    p1: float  #: body momentum part independent of J_hat [N s]
-    px: float  #: body momentum part per unit J_hat [N s/(kg m^2)]
-    moving: bool  #: the wheel turns (|w| >= w_stop)
-    v_wf: float  #: wheel speed lagged like v_hat [m/s]
-    v_raw: float  #: v_hat before it is taken as the estimate [m/s]
-    target: float  #: traction mode: the regulator's wheel-speed target [m/s] (r w in other modes)
-    v_pred: float  #: traction mode: the body speed the target is made from [m/s] (v_hat in other modes)
-    limiting: bool  #: traction mode: the regulator holds the slip this sample
-    w: float  #: the wheel speed the controller works with (:meth:`AntiSlipController._wheel_speed`) [rad/s]
+    __slots__ = {
+        "u": "voltage command [V]",
+        "tau_f_hat": "observed disturbance torque [N m]",
+        "F_hat": "estimated tyre force after the T3 low-pass [N]",
+        "v_hat": "estimated vehicle speed [m/s]",
+        "slip_hat": "estimated slip ratio of the wheel speed against v_hat [-]",
+        "slip_detect": "slip ratio for detection, wheel speed lagged like v_hat [-]",
+        "q1": "observer's filtered drive torque Q[K_t i] [N m]",
+        "q2": "observer's filtered wheel speed Q[w] [rad/s]",
+        "x_c": "Coulomb friction input of the Q lag this sample [N m]",
+        "c": "Q-lagged Coulomb friction [N m]",
+        "f1_raw": "drive force without the inertial term, before the T3 low-pass [N]",
+        "x_raw": "drive force per unit J_hat, before the T3 low-pass [N/(kg m^2)]",
+        "f1": "f1_raw after the T3 low-pass [N]",
+        "x": "x_raw after the T3 low-pass [N/(kg m^2)]",
+        "p1": "body momentum part independent of J_hat [N s]",
+        "px": "body momentum part per unit J_hat [N s/(kg m^2)]",
+        "moving": "the wheel turns (|w| >= w_stop) [bool]",
+        "v_wf": "wheel speed lagged like v_hat [m/s]",
+        "traction": "traction mode: the regulator's command of this sample (None in the other modes)",
+        "w": "the wheel speed the controller works with (AntiSlipController._wheel_speed) [rad/s]",
+        # the regression data of eq. (20), set by advance() (the filters advance with it); a sample waits
+        # in the estimation's delay line until its window qualifies
+        "tau_a": "G0-filtered motor torque K_t i [N m]",
+        "w_a": "G0-filtered wheel speed [rad/s]",
+        "w_a_dot": "G1-filtered wheel speed, its derivative [rad/s^2]",
+        "sgn_a": "G0-filtered sign of the wheel speed [-]",
+    }
+
+
+class _Prior(NamedTuple):
+    """Start and bounds of one RLS: estimate, covariance diagonal and projection box, per parameter
+    in the model's order (their units)."""
+
+    theta0: tuple  #: initial estimate
+    covariance: tuple  #: initial covariance diagonal P0 theta0^2, also its cap
+    low: tuple  #: lower bounds of the estimate
+    high: tuple  #: upper bounds of the estimate
 
 
 class AntiSlipController:
@@ -248,7 +266,7 @@ class AntiSlipController:
         self._g0 = g0_coefficients(p.T1, T)
         self._g1 = g1_coefficients(p.T1, T)
         self._feedback = 0.0 if p.mode in ("open_loop", "traction") else p.K_fb
-        tuned = p.for_sensor()  # w_observer, K_slip, seek_deadband for the speed sensor
+        tuned = p.for_sensor()  # with the speed sensor's tuning (SENSOR_TUNING: w_observer, the regulator's)
         self._w_observer = tuned.w_observer
         self._traction = TractionRegulator(tuned) if p.mode == "traction" else None
         self._estimate = p.mode != "fixed"
@@ -263,17 +281,17 @@ class AntiSlipController:
         scale_b = max(theta2_0, p.J0 / 1.0)  # a finite prior even for B0 = 0: J0 per second
         P0 = p.P0
         try:
-            self._ns_init = ((theta1_0, theta2_0, p.D),
-                             (P0 * theta1_0 ** 2, P0 * scale_b ** 2, P0 * max(p.D, 1e-4) ** 2))
-            self._ns_bounds = ((p.J_min + p.M_min * r2, 0.0, 0.0),
-                               (p.J_max + p.M_max * r2, p.B_max + p.C * r2, 4.0 * p.D + 1e-2))
+            self._ns_prior = _Prior(theta0=(theta1_0, theta2_0, p.D),
+                                    covariance=(P0 * theta1_0 ** 2, P0 * scale_b ** 2, P0 * max(p.D, 1e-4) ** 2),
+                                    low=(p.J_min + p.M_min * r2, 0.0, 0.0),
+                                    high=(p.J_max + p.M_max * r2, p.B_max + p.C * r2, 4.0 * p.D + 1e-2))
             tau_max = 4.0 * p.D + 0.1
             if self._paper:
-                self._sl_init = ((p.J0, p.B0), (P0 * p.J0 ** 2, P0 * scale_b ** 2))
-                self._sl_bounds = ((p.J_min, 0.0), (p.J_max, p.B_max))
+                self._sl_prior = _Prior(theta0=(p.J0, p.B0), covariance=(P0 * p.J0 ** 2, P0 * scale_b ** 2),
+                                        low=(p.J_min, 0.0), high=(p.J_max, p.B_max))
             else:
-                self._sl_init = ((p.J0, p.D), (P0 * p.J0 ** 2, P0 * max(p.D, 1e-4) ** 2))
-                self._sl_bounds = ((p.J_min, -tau_max), (p.J_max, tau_max))
+                self._sl_prior = _Prior(theta0=(p.J0, p.D), covariance=(P0 * p.J0 ** 2, P0 * max(p.D, 1e-4) ** 2),
+                                        low=(p.J_min, -tau_max), high=(p.J_max, tau_max))
         except OverflowError:  # a square beyond the largest float (each parameter valid on its own)
             raise ParameterError(
                 f"controller parameters P0 = {P0!r}, J0 = {p.J0!r}, M0 = {p.M0!r}, r = {p.r!r}, B0 = {p.B0!r}, "
@@ -300,10 +318,9 @@ class AntiSlipController:
         self._f_w = Biquad(*self._g0)
         self._f_wdot = Biquad(*self._g1)
         self._f_sgn = Biquad(*self._g0)
-        (t0, P0d), (lo, hi) = self._ns_init, self._ns_bounds
-        self._rls_ns = RLS3(t0, P0d, p.lambda_f0, p.mu_f, lo, hi, P_cap=P0d)
-        (t0, P0d), (lo, hi) = self._sl_init, self._sl_bounds
-        self._rls_sl = RLS2(t0, P0d, p.lambda_f0, p.mu_f, lo, hi, P_cap=P0d)
+        ns, sl = self._ns_prior, self._sl_prior
+        self._rls_ns = RLS3(ns.theta0, ns.covariance, p.lambda_f0, p.mu_f, ns.low, ns.high, P_cap=ns.covariance)
+        self._rls_sl = RLS2(sl.theta0, sl.covariance, p.lambda_f0, p.mu_f, sl.low, sl.high, P_cap=sl.covariance)
         self._c_y = 0.0  # Q[D sgn w]: output and input of the previous sample
         self._c_x = 0.0
         # body model as momenta: v_hat = (p1 - J_hat px) / M_hat, so that v_hat is always the estimate
@@ -413,19 +430,23 @@ class AntiSlipController:
             # state included (so an estimation error cannot accumulate into v_hat and feed back).
             v_raw = v_wf
             p1 = M_hat * v_wf + J_hat * px
-        slip_det = (v_wf - v_raw) / max(abs(v_wf), abs(v_raw), p.v_eps)
-        v_hat = v_raw
+        s = _Sample()
+        s.slip_detect = (v_wf - v_raw) / max(abs(v_wf), abs(v_raw), p.v_eps)
+        s.v_hat = v_hat = v_raw
         v_w = p.r * w
-        slip_hat = (v_w - v_hat) / max(abs(v_w), abs(v_hat), p.v_eps)
+        s.slip_hat = (v_w - v_hat) / max(abs(v_w), abs(v_hat), p.v_eps)
         if self._traction is not None:
-            u, target, v_pred, limiting = self._traction.command(u_r, v_w, v_hat, F, M_hat)
+            s.traction = command = self._traction.command(u_r, v_w, v_hat, F, M_hat)
+            s.u = command.u
         else:
+            s.traction = None
             correction = self._feedback * (v_w - v_hat)
             lim = p.u_fb_max
-            u = u_r - (lim if correction > lim else -lim if correction < -lim else correction)
-            target, v_pred, limiting = v_w, v_hat, False
-        return _new_sample(_Sample, (u, tau, F, v_hat, slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1,
-                                     px, moving, v_wf, v_raw, target, v_pred, limiting, w))
+            s.u = u_r - (lim if correction > lim else -lim if correction < -lim else correction)
+        s.tau_f_hat, s.F_hat, s.w, s.moving, s.v_wf = tau, F, w, moving, v_wf
+        s.q1, s.q2, s.x_c, s.c = q1, q2, x_c, c
+        s.f1_raw, s.x_raw, s.f1, s.x, s.p1, s.px = f1_raw, x_raw, f1, x, p1, px
+        return s
 
     def outputs(self) -> ControllerOutputs:
         """Outputs at the current sample for the inputs set (computed once per inputs and state;
@@ -442,12 +463,14 @@ class AntiSlipController:
         s = self._sample
         if s is None:
             s = self._sample = self._compute_sample(*self._inputs)
-        u, tau, F, v_hat, slip_hat, slip_det = fed = s[:6]  # the fields u .. slip_det of _Sample, in order
-        if not math.isfinite(u + tau + F + v_hat + slip_hat + slip_det):
-            check_finite(_FEEDTHROUGH_NAMES, fed, "controller output",
-                         f"at sample {self.k} for the inputs (i, w, u_r) = {self._inputs}")
+        u, tau_f_hat, F_hat, v_hat = s.u, s.tau_f_hat, s.F_hat, s.v_hat
+        slip_hat, slip_detect = s.slip_hat, s.slip_detect
+        if not math.isfinite(u + tau_f_hat + F_hat + v_hat + slip_hat + slip_detect):
+            check_finite(_INPUT_DEPENDENT_OUTPUTS, (u, tau_f_hat, F_hat, v_hat, slip_hat, slip_detect),
+                         "controller output", f"at sample {self.k} for the inputs (i, w, u_r) = {self._inputs}")
         out = self._outputs = ControllerOutputs()
-        out.u, out.tau_f_hat, out.F_hat, out.v_hat, out.slip_hat, out.slip_detect = fed
+        out.u, out.tau_f_hat, out.F_hat, out.v_hat = u, tau_f_hat, F_hat, v_hat
+        out.slip_hat, out.slip_detect = slip_hat, slip_detect
         out.J_hat, out.B_hat, out.M_hat = self.J_hat, self.B_hat, self.M_hat
         ns = self._rls_ns
         out.theta1_noslip, out.theta2_noslip, out.theta3_noslip = ns.t1, ns.t2, ns.t3
@@ -489,9 +512,7 @@ class AntiSlipController:
             s = self._compute_sample(*self._inputs)
         self._sample = self._outputs = None
         i, w_measured, u_r = self._inputs
-        # the fields of _Sample, in its declared order; w is the speed the rest of the update works on
-        (_u, tau, F, _v_hat, _slip_hat, slip_det, q1, q2, x_c, c, f1_raw, x_raw, f1, x, p1, px, moving, v_wf,
-         v_raw, target, v_pred, limiting, w) = s
+        w, F, f1 = s.w, s.F_hat, s.f1  # w: the wheel speed the rest of the update works on
         if self._speed_observer is not None:
             self._speed_observer.advance(w_measured, i)
         p = self.params
@@ -499,31 +520,32 @@ class AntiSlipController:
         # the traction mode while moving finds it)
         self._impulse += p.T * (F - p.C * self._v)
         if self._traction is not None:
-            self._traction.advance(u_r, target, v_pred, p.r * w, F, limiting)
+            self._traction.advance(u_r, s.traction, p.r * w, F)
             # evidence that the body is not slower than the wheel: a lost grip, or tyre and motor braking
             if self._traction.premise_failed or (u_r > 0.0 and F < 0.0 and f1 < 0.0):
-                self._bound_mass(u_r, v_wf)
+                self._bound_mass(u_r, s.v_wf)
         # observer, Coulomb lag, force low-passes, body momenta, lag-matched wheel speed
-        self._obs.advance(i, w, q1, q2)
-        self._c_y, self._c_x = c, x_c
-        if moving:
+        self._obs.advance(i, w, s.q1, s.q2)
+        self._c_y, self._c_x = s.c, s.x_c
+        f1_raw, x_raw, x, p1, px = s.f1_raw, s.x_raw, s.x, s.p1, s.px
+        if s.moving:
             self._F_hold = F
-        elif v_raw == 0.0:
+        elif s.v_hat == 0.0:
             # the vehicle has stopped: forget the impulse history
             self._F_hold = f1_raw = x_raw = f1 = x = p1 = px = self._impulse = 0.0
             self._impulse_known = True
         self._lag_f.advance(f1_raw, f1)
         self._lag_x.advance(x_raw, x)
-        self._f1, self._x, self._p1, self._px, self._v = f1, x, p1, px, v_raw
-        self._lag_vw.advance(p.r * q2, v_wf)
+        self._f1, self._x, self._p1, self._px, self._v = f1, x, p1, px, s.v_hat
+        self._lag_vw.advance(p.r * s.q2, s.v_wf)
         # estimation filters, eq. (20)
-        tau_a = self._f_tau.update(p.Kt * i)
-        w_a = self._f_w.update(w)
-        w_a_dot = self._f_wdot.update(w)
-        s_a = self._f_sgn.update(1.0 if w > 0.0 else -1.0 if w < 0.0 else 0.0)
+        s.tau_a = self._f_tau.update(p.Kt * i)
+        s.w_a = self._f_w.update(w)
+        s.w_a_dot = self._f_wdot.update(w)
+        s.sgn_a = self._f_sgn.update(1.0 if w > 0.0 else -1.0 if w < 0.0 else 0.0)
         self.k += 1
         if self._estimate:
-            self._estimation_step(w, slip_det, F, f1, (tau_a, w_a, w_a_dot, s_a, tau))
+            self._estimation_step(s)
         self._check_state()
 
     def _check_state(self) -> None:
@@ -555,8 +577,10 @@ class AntiSlipController:
         elif failed:
             regulator.release()
 
-    def _estimation_step(self, w: float, slip_det: float, F: float, f1: float, data: tuple) -> None:
-        """Slip detection, model selection through the delay line, RLS updates and the derived estimates."""
+    def _estimation_step(self, sample: _Sample) -> None:
+        """Slip detection, model selection through the delay line, RLS updates and the derived estimates,
+        for the sample just advanced (:class:`_Sample`, with its regression data)."""
+        w, slip_det, F = sample.w, sample.slip_detect, sample.F_hat
         p = self.params
         moving = abs(w) > p.w_min
         if self._trusted:
@@ -564,7 +588,7 @@ class AntiSlipController:
                 self._slip = moving and abs(slip_det) >= p.slip_off
             else:
                 # the slip must have the direction of the tyre force (by the estimate or by the motor)
-                self._slip = moving and abs(slip_det) > p.slip_on and (slip_det * F > 0.0 or slip_det * f1 > 0.0)
+                self._slip = moving and abs(slip_det) > p.slip_on and (slip_det * F > 0.0 or slip_det * sample.f1 > 0.0)
             cond_slip = self._slip
             cond_ns = moving and abs(slip_det) < p.slip_grip
         else:
@@ -575,14 +599,14 @@ class AntiSlipController:
         # delay line: the sample n_post periods old is used once its whole window satisfied the condition
         buf, idx = self._buffer, self._index
         old = buf[idx]
-        buf[idx] = data
+        buf[idx] = sample
         self._index = idx + 1 if idx + 1 < len(buf) else 0
         self._phase = PHASE_NONE
         if old is None:
             return
-        tau_a, w_a, w_a_dot, s_a, tau_hat = old
+        tau_a, w_a, w_a_dot = old.tau_a, old.w_a, old.w_a_dot  # of the sample n_post periods old
         if self._run_ns >= self._need:
-            self._rls_ns.update(w_a_dot, w_a, s_a, tau_a)
+            self._rls_ns.update(w_a_dot, w_a, old.sgn_a, tau_a)
             self._ns_updates += 1
             self._phase = PHASE_NOSLIP
             if not self._trusted and self._ns_updates >= p.noslip_samples:
@@ -590,13 +614,13 @@ class AntiSlipController:
         if self._run_slip >= self._need:
             rls = self._rls_sl
             if self._paper:
-                rls.update(w_a_dot, w_a, tau_a - tau_hat)  # eq. (24) as printed
+                rls.update(w_a_dot, w_a, tau_a - old.tau_f_hat)  # eq. (24) as printed
             else:
                 y = tau_a - self.B_hat * w_a
                 if not self._episode:
                     # new slip episode: the friction torque is a new unknown; start it from this sample
                     rls.t2 = min(max(y - rls.t1 * w_a_dot, rls.lo[1]), rls.hi[1])
-                    rls.p22, rls.p12 = self._sl_init[1][1], 0.0
+                    rls.p22, rls.p12 = self._sl_prior.covariance[1], 0.0
                 rls.update(w_a_dot, 1.0, y)
             self._episode = True
             self._phase = PHASE_SLIP
@@ -623,8 +647,9 @@ class AntiSlipController:
         return out
 
 
-#: Names of the outputs :meth:`AntiSlipController.outputs` computes from the inputs, in its order.
-_FEEDTHROUGH_NAMES = ("u", "tau_f_hat", "F_hat", "v_hat", "slip_hat", "slip_detect")
+#: Names of the outputs that depend on the inputs of the same instant (:data:`OUTPUTS`), in its order: the
+#: ones :meth:`AntiSlipController.outputs` checks when it computes them.
+_INPUT_DEPENDENT_OUTPUTS = tuple(name for name, _type, _unit, _text, inputs in OUTPUTS if inputs)
 #: Names of the values :meth:`AntiSlipController._check_state` checks: the output each makes.
 _STATE_NAMES = ("J_hat", "B_hat", "M_hat", "theta1_noslip", "theta2_noslip", "theta3_noslip",
                 "J_hat (slip model)", "tau_c_hat (slip model; B_hat with slip_model = paper)", "lambda_f",

@@ -58,12 +58,24 @@ Plain floats, no FMI.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 #: Lost grips (law 5) in one direction of the command after which the regulator stops regulating and
 #: passes the command on until the command changes direction or returns to zero. Every evaluated run
 #: of a working setup has at most one (the unidentified light vehicle's first cut); many mean that
 #: the estimates cannot be trusted at all, e.g. raw encoder counts at walking speed, which read the
 #: wheel as standing and then as jumping by a count: regulating on them stalls the vehicle.
 LOST_GRIPS_TO_RELEASE = 3
+
+
+class TractionCommand(NamedTuple):
+    """What the regulator decides at one sample (:meth:`TractionRegulator.command`), handed back to
+    :meth:`TractionRegulator.advance` with the same sample."""
+
+    u: float  #: voltage command [V]
+    target: float  #: the wheel-speed target v_w* [m/s] (the wheel speed itself without a command)
+    v_pred: float  #: the body speed the target is made from [m/s] (v_hat without a command)
+    limiting: bool  #: the regulator takes torque away this sample (the command is not passed on)
 
 
 class TractionRegulator:
@@ -101,10 +113,8 @@ class TractionRegulator:
         self.lost_grips = 0  # in the command's present direction
         self._reset_episode()
 
-    def command(self, u_r: float, v_w: float, v_hat: float, F_hat: float,
-                M_hat: float) -> tuple[float, float, float, bool]:
-        """``(u [V], target wheel speed v_w* [m/s], body speed v_pred [m/s] it is made from, limiting)``
-        for this sample; no state change.
+    def command(self, u_r: float, v_w: float, v_hat: float, F_hat: float, M_hat: float) -> TractionCommand:
+        """The command and the target of this sample; no state change.
 
         Args:
             u_r: driver's command [V]; v_w: measured wheel circumferential speed r w [m/s];
@@ -112,7 +122,7 @@ class TractionRegulator:
         """
         s = 1.0 if u_r > 0.0 else -1.0 if u_r < 0.0 else 0.0
         if s == 0.0:
-            return u_r, v_w, v_hat, False
+            return TractionCommand(u_r, v_w, v_hat, False)
         p = self.p
         v_pred = v_hat + self._lead * F_hat / M_hat
         lam = self.target
@@ -124,20 +134,21 @@ class TractionRegulator:
         magnitude = abs(u_r)
         integral = self.u_int if s == self.direction else magnitude
         if self.released and s == self.direction:
-            return u_r, target, v_pred, False
+            return TractionCommand(u_r, target, v_pred, False)
         level = integral + p.K_slip * error
         low = self._lowest(s)
         level = low if level < low else magnitude if level > magnitude else level
-        return s * level, target, v_pred, level < magnitude
+        return TractionCommand(s * level, target, v_pred, level < magnitude)
 
     def _lowest(self, s: float) -> float:
         """Lower bound of ``s u`` [V]: 0 while driving (the motor never brakes a spinning wheel, which
         would also tell the speed estimator that the tyre brakes), ``-u_reverse_max`` while braking."""
         return 0.0 if s > 0.0 else -self.p.u_reverse_max
 
-    def advance(self, u_r: float, target: float, v_pred: float, v_w: float, F_hat: float, limiting: bool) -> None:
-        """Advance one sample with this sample's command [V], target, body speed and wheel speed [m/s]
-        (:meth:`command`'s), F_hat [N]."""
+    def advance(self, u_r: float, command: TractionCommand, v_w: float, F_hat: float) -> None:
+        """Advance one sample with this sample's driver's command ``u_r`` [V], the regulator's
+        ``command`` for it (:meth:`command`'s), the wheel circumferential speed ``v_w`` [m/s] and the
+        estimated tyre force ``F_hat`` [N]."""
         s = 1.0 if u_r > 0.0 else -1.0 if u_r < 0.0 else 0.0
         magnitude = abs(u_r)
         if s != self.direction:  # new direction or no command: restart at the command
@@ -149,11 +160,11 @@ class TractionRegulator:
         if self.released:
             self.u_int = magnitude
             return
-        error = s * (target - v_w)
+        error = s * (command.target - v_w)
         u_int = self.u_int + self._ki * error
         low = self._lowest(s)
         self.u_int = low if u_int < low else magnitude if u_int > magnitude else u_int
-        if not limiting:
+        if not command.limiting:
             self._braking_run = 0
             self._passed += 1
             if self._passed >= self._period:  # the command passed on for a whole period: start afresh
@@ -172,7 +183,7 @@ class TractionRegulator:
         if self._braking_run >= self._period // 4:  # the tyre brakes against the command
             self._premise_false(magnitude)
             return
-        mean = self._window(s * F_hat, s, v_pred, v_w)
+        mean = self._window(s * F_hat, s, command.v_pred, v_w)
         if mean is None:
             return
         if mean > self._f_max:
