@@ -13,6 +13,7 @@ from antislip_fmu.control.speed_observer import WheelSpeedObserver
 from antislip_fmu.evaluation import Case, run_case
 from antislip_fmu.physics.limit import traction_limit
 from antislip_fmu.physics.plant import Plant, PlantParameters
+from antislip_fmu.physics.tyre import wheel_speed_for_slip
 
 SURFACES = ("paper_snow", "dry_asphalt", "wet_asphalt", "snow", "ice")
 
@@ -448,7 +449,7 @@ def _drive_regulator(reg, samples, slip_of, force_of, touch=()):
     for k in range(samples):
         F = force_of(k)
         v_pred = 1.0 + (reg.p.T2 + reg.p.T3) * F / 0.06
-        v_w = v_pred * 0.9 if k in touch else v_pred / (1.0 - slip_of(k))
+        v_w = v_pred * 0.9 if k in touch else wheel_speed_for_slip(slip_of(k), v_pred, reg.p.v_eps)[0]
         command = reg.command(1.0, v_w, 1.0, F, 0.06)
         assert command.limiting == (k not in touch), k
         reg.advance(1.0, command, v_w, F)

@@ -65,6 +65,7 @@ from typing import NamedTuple
 
 from ..errors import ParameterError, check_finite
 from ..parameters import Range, check_value, describe, tunable_names
+from ..physics.tyre import slip_ratio
 from ..timegrid import TIME_TOLERANCE
 from .filters import Biquad, Lag, g0_coefficients, g1_coefficients, lag_coefficients
 from .observer import DisturbanceObserver
@@ -431,10 +432,10 @@ class AntiSlipController:
             v_raw = v_wf
             p1 = M_hat * v_wf + J_hat * px
         s = _Sample()
-        s.slip_detect = (v_wf - v_raw) / max(abs(v_wf), abs(v_raw), p.v_eps)
+        s.slip_detect = slip_ratio(v_wf, v_raw, p.v_eps)
         s.v_hat = v_hat = v_raw
         v_w = p.r * w
-        s.slip_hat = (v_w - v_hat) / max(abs(v_w), abs(v_hat), p.v_eps)
+        s.slip_hat = slip_ratio(v_w, v_hat, p.v_eps)
         if self._traction is not None:
             s.traction = command = self._traction.command(u_r, v_w, v_hat, F, M_hat)
             s.u = command.u

@@ -89,7 +89,9 @@ def derivative_factory(p, mu_law: Callable[[float], float]):
         coulomb = D * direction
 
         def rhs(e_i: float, i: float, w: float, v: float) -> tuple:
-            v_w = r * w  # slip ratio inline (see tyre.slip_ratio): this runs 7 times per step
+            # tyre.slip_ratio written out: this runs about 8 times per step, where the call costs several
+            # percent of the closed loop; it gives the same value (tests/test_tyre.py)
+            v_w = r * w
             scale = v_w if v_w > 0.0 else -v_w
             if v > scale:
                 scale = v

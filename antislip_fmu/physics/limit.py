@@ -52,6 +52,7 @@ import numpy as np
 from ..timegrid import TIME_TOLERANCE
 from .dynamics import limited_command
 from .plant import Plant, PlantParameters
+from .tyre import wheel_speed_for_slip
 
 #: Fine steps per communication step used by :func:`traction_limit` by default, in the steps where
 #: the motion switches between motor-limited and tyre-limited (the others are taken whole).
@@ -138,20 +139,15 @@ class _PeakPath:
     def wheel_speed(self, v: float) -> float:
         """Wheel angular velocity [rad/s] with the slip ratio at the peak for vehicle speed ``v`` [m/s].
 
-        Inverts ``slip = (r w - v) / max(|r w|, |v|, v_eps)`` of :func:`.tyre.slip_ratio` (the wheel is
-        faster than the body while driving, slower while braking).
+        The inverse of the slip ratio (:func:`.tyre.wheel_speed_for_slip`): the wheel is faster than the
+        body while driving, slower while braking.
         """
         return self._wheel(v)[0]
 
     def _wheel(self, v: float) -> tuple[float, float]:
         """:meth:`wheel_speed` [rad/s] at ``v`` [m/s] and its slope dw/dv [rad/m] (piecewise linear)."""
-        p, slip = self.p, self.slip
-        if slip > 0.0:
-            v_w, slope = v / (1.0 - slip), 1.0 / (1.0 - slip)
-        else:
-            v_w, slope = v * (1.0 + slip), 1.0 + slip
-        if max(abs(v_w), abs(v)) < p.v_eps:
-            v_w, slope = v + slip * p.v_eps, 1.0
+        p = self.p
+        v_w, slope = wheel_speed_for_slip(self.slip, v, p.v_eps)
         return v_w / p.r, slope / p.r
 
     def acceleration(self, v: float) -> float:
@@ -246,7 +242,7 @@ def traction_limit(plant_params: PlantParameters, command: Callable[[float], flo
                 if outcome == _MOVED:
                     continue
                 if outcome == _STOPS:  # braked to a stop: the body stands still from here
-                    plant.set_state((0.0, 0.0, 0.0, 0.0, plant.state()[4], x))
+                    plant.set_state((0.0, 0.0, 0.0, 0.0, plant.theta, x))
                     plant.t, path = t_next, None
                     continue
                 path = None  # the motor cannot follow: the plant's own dynamics take over with u = u_r
@@ -340,6 +336,5 @@ def _enter_path(plant: Plant, direction: float) -> _PeakPath | None:
 def _place(plant: Plant, path: _PeakPath, v: float, x: float, e_i: float, i: float, t: float) -> None:
     """Put the plant onto the path at speed ``v`` [m/s], distance ``x`` [m], time ``t`` [s]."""
     w = path.wheel_speed(v)
-    theta = plant.state()[4]
-    plant.set_state((e_i, i, w, v, theta + (t - plant.t) * 0.5 * (w + plant.w), x))
+    plant.set_state((e_i, i, w, v, plant.theta + (t - plant.t) * 0.5 * (w + plant.w), x))
     plant.t = t

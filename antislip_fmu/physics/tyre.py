@@ -65,28 +65,35 @@ SURFACES: dict[str, MagicFormula] = {
 DEFAULT_SURFACE = "paper_snow"
 
 
-def surface(name: str) -> MagicFormula:
-    """Return the Magic Formula coefficients of a named surface.
-
-    Raises:
-        ValueError: naming the unknown surface and the known ones.
-    """
-    try:
-        return SURFACES[name]
-    except KeyError:
-        raise ValueError(f"unknown road surface {name!r}; known surfaces: {', '.join(SURFACES)}") from None
-
-
 #: Floor of the slip ratio's denominator [m/s]: the default ``v_eps`` of the plant and the controller.
 SLIP_SPEED_FLOOR = 0.01
 
 
 def slip_ratio(wheel_speed: float, vehicle_speed: float, v_eps: float) -> float:
-    """Slip ratio [-] from the wheel circumferential speed ``r w`` [m/s] and vehicle speed ``v`` [m/s].
+    """Slip ratio [-] from the wheel circumferential speed ``r w`` [m/s] and vehicle speed ``v`` [m/s]:
+    the one definition of the project (module docstring), positive driving, negative braking.
 
     ``v_eps`` [m/s] is the floor of the denominator that keeps the ratio finite at standstill.
     """
     return (wheel_speed - vehicle_speed) / max(abs(wheel_speed), abs(vehicle_speed), v_eps)
+
+
+def wheel_speed_for_slip(slip: float, vehicle_speed: float, v_eps: float) -> tuple[float, float]:
+    """The inverse of :func:`slip_ratio` for a body moving forward: the wheel circumferential speed
+    ``r w`` [m/s] at which the body's speed ``v >= 0`` [m/s] gives the slip ratio ``slip`` in (-1, 1) [-],
+    and its slope ``d(r w)/dv`` [-] (the inverse is piecewise linear in ``v``).
+
+    Driving (``slip > 0``) the wheel is the faster one, ``r w = v / (1 - slip)``; braking (``slip <= 0``)
+    the slower one, ``r w = v (1 + slip)``; where both speeds lie below the floor ``v_eps`` [m/s] of the
+    denominator, ``r w = v + slip v_eps``.
+    """
+    if slip > 0.0:
+        wheel_speed, slope = vehicle_speed / (1.0 - slip), 1.0 / (1.0 - slip)
+    else:
+        wheel_speed, slope = vehicle_speed * (1.0 + slip), 1.0 + slip
+    if max(abs(wheel_speed), abs(vehicle_speed)) < v_eps:
+        wheel_speed, slope = vehicle_speed + slip * v_eps, 1.0
+    return wheel_speed, slope
 
 
 def friction_law(mf: MagicFormula, form: str = "standard"):
@@ -113,11 +120,6 @@ def friction_law(mf: MagicFormula, form: str = "standard"):
     else:
         raise ValueError(f"unknown Magic Formula form {form!r}; allowed: {', '.join(MAGIC_FORMULA_FORMS)}")
     return mu
-
-
-def friction_coefficient(slip: float, mf: MagicFormula, form: str = "standard") -> float:
-    """Friction coefficient mu [-] at slip ratio ``slip`` [-] (see :func:`friction_law`)."""
-    return friction_law(mf, form)(slip)
 
 
 @functools.lru_cache(maxsize=64)
