@@ -10,9 +10,12 @@ Law, per sample T, with ``s = sign(u_r)`` (+1 driving, -1 braking):
 1. Body speed now: ``v_pred = v_hat + (T2 + T3) F_hat / M_hat`` [m/s]. ``v_hat`` and ``F_hat`` lag the
    truth by about the observer and low-pass time constants ``T2 + T3``; ``v_pred`` extrapolates over
    that lag with the estimated acceleration.
-2. Wheel-speed target for the slip target ``lambda*``: ``v_w* = v_pred / (1 - lambda*)`` driving,
-   ``v_w* = v_pred (1 - lambda*)`` braking, and at least ``lambda* slip_speed_min`` away from
-   ``v_pred`` (near standstill the target slip velocity does not vanish).
+2. Wheel-speed target for the slip target ``lambda*`` (a size, > 0, in the command's direction): the
+   wheel speed at which the body at ``v_pred`` has the slip ratio ``s lambda*``
+   (:func:`~antislip_fmu.physics.tyre.wheel_speed_for_slip`, the inverse of the plant's slip ratio):
+   ``v_w* = v_pred / (1 - lambda*)`` driving, ``v_w* = v_pred (1 - lambda*)`` braking, and at least
+   ``lambda* slip_speed_min`` away from ``v_pred`` (near standstill the target slip velocity does not
+   vanish).
 3. PI on the wheel-speed error, in the direction of the command: ``e = s (v_w* - r w)`` [m/s]
    (negative when the wheel runs ahead of the target, i.e. spins or locks),
    ``s u = clip(u_I + K_slip e, low, |u_r|)`` with ``low = 0`` driving and ``-u_reverse_max`` braking.
@@ -60,6 +63,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from ..physics.tyre import wheel_speed_for_slip
+
 #: Lost grips (law 5) in one direction of the command after which the regulator stops regulating and
 #: passes the command on until the command changes direction or returns to zero. Every evaluated run
 #: of a working setup has at most one (the unidentified light vehicle's first cut); many mean that
@@ -87,7 +92,7 @@ class TractionRegulator:
             ``seek_period``, ``seek_period_settled`` [s],
             ``seek_fast_steps``, ``grip_ratio``,
             ``release_ratio``, ``new_road_ratio`` [-], ``u_reverse_max`` [V], ``T``, ``T2``, ``T3`` [s], ``r`` [m],
-            ``slip_speed_min`` [m/s]).
+            ``slip_speed_min``, ``v_eps`` [m/s]).
     """
 
     def __init__(self, p):
@@ -126,10 +131,13 @@ class TractionRegulator:
         p = self.p
         v_pred = v_hat + self._lead * F_hat / M_hat
         lam = self.target
+        # the wheel speed at which the body at v_pred slips by lam in the command's direction, at least
+        # lam slip_speed_min away from v_pred
+        target = wheel_speed_for_slip(s * lam, v_pred, p.v_eps)[0]
         if s > 0.0:
-            target = max(v_pred / (1.0 - lam), v_pred + lam * p.slip_speed_min)
+            target = max(target, v_pred + lam * p.slip_speed_min)
         else:
-            target = min(v_pred * (1.0 - lam), v_pred - lam * p.slip_speed_min)
+            target = min(target, v_pred - lam * p.slip_speed_min)
         error = s * (target - v_w)
         magnitude = abs(u_r)
         integral = self.u_int if s == self.direction else magnitude
@@ -217,15 +225,19 @@ class TractionRegulator:
 
     def _window(self, force: float, s: float, v_pred: float, v_w: float) -> float | None:
         """Collect ``force`` [N] and the slip the wheel runs at (wheel speed ``v_w`` against the body
-        speed ``v_pred`` [m/s], in the command's direction ``s``); at the end of a seek period return the
-        force's mean over its second half (and keep the slip's in ``_slip_mean``)."""
+        speed ``v_pred`` [m/s], times the command's direction ``s``: positive while the wheel spins or
+        locks); at the end of a seek period return the force's mean over its second half (and keep the
+        slip's in ``_slip_mean``)."""
         self._count += 1
         if self._count > self._period // 2:
             self._sum += force
+            # the slip ratio (tyre.slip_ratio: positive driving, negative braking) on the side the regulator
+            # holds the wheel, the wheel the faster one driving and the slower one braking, without the floor
             if s > 0.0:
-                self._slip_sum += 1.0 - v_pred / v_w if v_w > 0.0 else 0.0
+                slip = 1.0 - v_pred / v_w if v_w > 0.0 else 0.0
             else:
-                self._slip_sum += 1.0 - v_w / v_pred if v_pred > 0.0 else 0.0
+                slip = v_w / v_pred - 1.0 if v_pred > 0.0 else 0.0
+            self._slip_sum += s * slip  # in the command's direction
         if self._count < self._period:
             return None
         half = self._averaged_samples()
