@@ -285,5 +285,5 @@ def test_restore_undoes_the_steps_since_a_checkpoint_noise_and_encoder_included(
 
     first = five_steps()
     plant.restore(checkpoint)
-    assert (plant.t, plant.w_meas) == (checkpoint[0], checkpoint[2])
+    assert (plant.t, plant.w_meas) == (checkpoint.t, checkpoint.w_meas)
     assert five_steps() == first

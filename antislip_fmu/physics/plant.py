@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from ..errors import NumericalError, ParameterError, check_finite, closest_name
 from ..paper import TABLE_I
@@ -24,7 +25,7 @@ from ..parameters import Range, check_value, describe, parameter, tunable, valid
 from ..timegrid import MAX_COMMUNICATION_STEP, check_step
 from .dynamics import applied_wheel_torque, coulomb_friction, derivative_factory
 from .integrator import AdaptiveIntegrator
-from .sensor import SpeedSensor
+from .sensor import SensorCheckpoint, SpeedSensor
 from .tyre import DEFAULT_SURFACE, MAGIC_FORMULA_FORMS, SLIP_SPEED_FLOOR, SURFACES, MagicFormula, friction_law, peak, slip_ratio
 
 #: Allowed values of :attr:`PlantParameters.surface`: the named surfaces, or ``"custom"`` for mf_B..mf_E.
@@ -116,6 +117,16 @@ PLANT_OUTPUTS = (
 #: reference in closed loop, e_i within 1e-4 of an amplifier limit e_max (which is not located as an
 #: event), and take about half the internal steps (docs/plant.md).
 _STATE_SCALE = (100.0, 100.0, 10.0, 1.0)
+
+
+class PlantCheckpoint(NamedTuple):
+    """The plant at one instant, for :meth:`Plant.restore` (:meth:`Plant.checkpoint`)."""
+
+    t: float  #: time [s]
+    state: tuple  #: the state vector (e_i [V], i [A], w [rad/s], v [m/s], theta [rad], x [m])
+    w_meas: float  #: measured wheel speed [rad/s]
+    integrator_step: float  #: the integrator's carried step size [s]
+    sensor: SensorCheckpoint  #: the sensor's memory (noise sequence and encoder count)
 
 
 class Plant:
@@ -300,19 +311,17 @@ class Plant:
         """The state vector (e_i [V], i [A], w [rad/s], v [m/s], theta [rad], x [m])."""
         return self._y
 
-    def checkpoint(self) -> tuple:
-        """What :meth:`restore` needs to put the plant back to this instant: its time [s], state,
-        measured speed, the integrator's carried step and the sensor's memory (noise sequence and
-        encoder count)."""
-        return self.t, self._y, self.w_meas, self._integrator.h, self._sensor.checkpoint()
+    def checkpoint(self) -> PlantCheckpoint:
+        """What :meth:`restore` needs to put the plant back to this instant."""
+        return PlantCheckpoint(self.t, self._y, self.w_meas, self._integrator.h, self._sensor.checkpoint())
 
-    def restore(self, checkpoint: tuple) -> None:
+    def restore(self, checkpoint: PlantCheckpoint) -> None:
         """Return to the instant of a :meth:`checkpoint` of this plant (its parameters unchanged since):
         the steps taken after it are undone, including their measurement noise."""
-        self.t, self._y, w_meas, self._integrator.h, sensor = checkpoint
-        self._sensor.restore(sensor)
+        self.t, self._y, self._integrator.h = checkpoint.t, checkpoint.state, checkpoint.integrator_step
+        self._sensor.restore(checkpoint.sensor)
         self._update_outputs()
-        self.w_meas = w_meas
+        self.w_meas = checkpoint.w_meas
 
     def set_state(self, state) -> None:
         """Put the plant into state ``(e_i [V], i [A], w [rad/s], v [m/s], theta [rad], x [m])`` at its

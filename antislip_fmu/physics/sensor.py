@@ -18,6 +18,14 @@ from __future__ import annotations
 
 import math
 import random
+from typing import NamedTuple
+
+
+class SensorCheckpoint(NamedTuple):
+    """The sensor's memory at one instant, for :meth:`SpeedSensor.restore`."""
+
+    random_state: object  #: the noise generator's state (None without noise)
+    count: int | None  #: the last encoder count [pulses] (None before the first measurement or without encoder)
 
 
 class SpeedSensor:
@@ -38,16 +46,15 @@ class SpeedSensor:
         self.sigma = math.sqrt(params.noise_variance) / params.S_v if params.noise_enabled else 0.0
         self.ppr = int(params.encoder_ppr)
 
-    def checkpoint(self) -> tuple:
-        """The sensor's memory for :meth:`restore`: the noise generator's state (None without noise)
-        and the last encoder count."""
-        return (self._random.getstate() if self.sigma > 0.0 else None), self._count
+    def checkpoint(self) -> SensorCheckpoint:
+        """The sensor's memory for :meth:`restore`."""
+        return SensorCheckpoint(self._random.getstate() if self.sigma > 0.0 else None, self._count)
 
-    def restore(self, checkpoint: tuple) -> None:
+    def restore(self, checkpoint: SensorCheckpoint) -> None:
         """Return to the memory of a :meth:`checkpoint`: the same noise samples and counts follow."""
-        random_state, self._count = checkpoint
-        if random_state is not None:
-            self._random.setstate(random_state)
+        self._count = checkpoint.count
+        if checkpoint.random_state is not None:
+            self._random.setstate(checkpoint.random_state)
 
     def measure(self, w: float, theta: float, h: float | None) -> float:
         """Measured angular velocity [rad/s] for true speed ``w`` [rad/s] and wheel angle ``theta`` [rad].
