@@ -10,9 +10,12 @@ Law, per sample T, with ``s = sign(u_r)`` (+1 driving, -1 braking):
 1. Body speed now: ``v_pred = v_hat + (T2 + T3) F_hat / M_hat`` [m/s]. ``v_hat`` and ``F_hat`` lag the
    truth by about the observer and low-pass time constants ``T2 + T3``; ``v_pred`` extrapolates over
    that lag with the estimated acceleration.
-2. Wheel-speed target for the slip target ``lambda*``: ``v_w* = v_pred / (1 - lambda*)`` driving,
-   ``v_w* = v_pred (1 - lambda*)`` braking, and at least ``lambda* slip_speed_min`` away from
-   ``v_pred`` (near standstill the target slip velocity does not vanish).
+2. Wheel-speed target for the slip target ``lambda*`` (a size, > 0, in the command's direction): the
+   wheel speed at which the body at ``v_pred`` has the slip ratio ``s lambda*``
+   (:func:`~antislip_fmu.physics.tyre.wheel_speed_for_slip`, the inverse of the plant's slip ratio):
+   ``v_w* = v_pred / (1 - lambda*)`` driving, ``v_w* = v_pred (1 - lambda*)`` braking, and at least
+   ``lambda* slip_speed_min`` away from ``v_pred`` (near standstill the target slip velocity does not
+   vanish).
 3. PI on the wheel-speed error, in the direction of the command: ``e = s (v_w* - r w)`` [m/s]
    (negative when the wheel runs ahead of the target, i.e. spins or locks),
    ``s u = clip(u_I + K_slip e, low, |u_r|)`` with ``low = 0`` driving and ``-u_reverse_max`` braking.
@@ -58,12 +61,26 @@ Plain floats, no FMI.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
+from ..physics.tyre import wheel_speed_for_slip
+
 #: Lost grips (law 5) in one direction of the command after which the regulator stops regulating and
 #: passes the command on until the command changes direction or returns to zero. Every evaluated run
 #: of a working setup has at most one (the unidentified light vehicle's first cut); many mean that
 #: the estimates cannot be trusted at all, e.g. raw encoder counts at walking speed, which read the
 #: wheel as standing and then as jumping by a count: regulating on them stalls the vehicle.
 LOST_GRIPS_TO_RELEASE = 3
+
+
+class TractionCommand(NamedTuple):
+    """What the regulator decides at one sample (:meth:`TractionRegulator.command`), handed back to
+    :meth:`TractionRegulator.advance` with the same sample."""
+
+    u: float  #: voltage command [V]
+    target: float  #: the wheel-speed target v_w* [m/s] (the wheel speed itself without a command)
+    v_pred: float  #: the body speed the target is made from [m/s] (v_hat without a command)
+    limiting: bool  #: the regulator takes torque away this sample (the command is not passed on)
 
 
 class TractionRegulator:
@@ -75,7 +92,7 @@ class TractionRegulator:
             ``seek_period``, ``seek_period_settled`` [s],
             ``seek_fast_steps``, ``grip_ratio``,
             ``release_ratio``, ``new_road_ratio`` [-], ``u_reverse_max`` [V], ``T``, ``T2``, ``T3`` [s], ``r`` [m],
-            ``slip_speed_min`` [m/s]).
+            ``slip_speed_min``, ``v_eps`` [m/s]).
     """
 
     def __init__(self, p):
@@ -101,10 +118,8 @@ class TractionRegulator:
         self.lost_grips = 0  # in the command's present direction
         self._reset_episode()
 
-    def command(self, u_r: float, v_w: float, v_hat: float, F_hat: float,
-                M_hat: float) -> tuple[float, float, float, bool]:
-        """``(u [V], target wheel speed v_w* [m/s], body speed v_pred [m/s] it is made from, limiting)``
-        for this sample; no state change.
+    def command(self, u_r: float, v_w: float, v_hat: float, F_hat: float, M_hat: float) -> TractionCommand:
+        """The command and the target of this sample; no state change.
 
         Args:
             u_r: driver's command [V]; v_w: measured wheel circumferential speed r w [m/s];
@@ -112,32 +127,36 @@ class TractionRegulator:
         """
         s = 1.0 if u_r > 0.0 else -1.0 if u_r < 0.0 else 0.0
         if s == 0.0:
-            return u_r, v_w, v_hat, False
+            return TractionCommand(u_r, v_w, v_hat, False)
         p = self.p
         v_pred = v_hat + self._lead * F_hat / M_hat
         lam = self.target
+        # the wheel speed at which the body at v_pred slips by lam in the command's direction, at least
+        # lam slip_speed_min away from v_pred
+        target = wheel_speed_for_slip(s * lam, v_pred, p.v_eps)[0]
         if s > 0.0:
-            target = max(v_pred / (1.0 - lam), v_pred + lam * p.slip_speed_min)
+            target = max(target, v_pred + lam * p.slip_speed_min)
         else:
-            target = min(v_pred * (1.0 - lam), v_pred - lam * p.slip_speed_min)
+            target = min(target, v_pred - lam * p.slip_speed_min)
         error = s * (target - v_w)
         magnitude = abs(u_r)
         integral = self.u_int if s == self.direction else magnitude
         if self.released and s == self.direction:
-            return u_r, target, v_pred, False
+            return TractionCommand(u_r, target, v_pred, False)
         level = integral + p.K_slip * error
         low = self._lowest(s)
         level = low if level < low else magnitude if level > magnitude else level
-        return s * level, target, v_pred, level < magnitude
+        return TractionCommand(s * level, target, v_pred, level < magnitude)
 
     def _lowest(self, s: float) -> float:
         """Lower bound of ``s u`` [V]: 0 while driving (the motor never brakes a spinning wheel, which
         would also tell the speed estimator that the tyre brakes), ``-u_reverse_max`` while braking."""
         return 0.0 if s > 0.0 else -self.p.u_reverse_max
 
-    def advance(self, u_r: float, target: float, v_pred: float, v_w: float, F_hat: float, limiting: bool) -> None:
-        """Advance one sample with this sample's command [V], target, body speed and wheel speed [m/s]
-        (:meth:`command`'s), F_hat [N]."""
+    def advance(self, u_r: float, command: TractionCommand, v_w: float, F_hat: float) -> None:
+        """Advance one sample with this sample's driver's command ``u_r`` [V], the regulator's
+        ``command`` for it (:meth:`command`'s), the wheel circumferential speed ``v_w`` [m/s] and the
+        estimated tyre force ``F_hat`` [N]."""
         s = 1.0 if u_r > 0.0 else -1.0 if u_r < 0.0 else 0.0
         magnitude = abs(u_r)
         if s != self.direction:  # new direction or no command: restart at the command
@@ -149,11 +168,11 @@ class TractionRegulator:
         if self.released:
             self.u_int = magnitude
             return
-        error = s * (target - v_w)
+        error = s * (command.target - v_w)
         u_int = self.u_int + self._ki * error
         low = self._lowest(s)
         self.u_int = low if u_int < low else magnitude if u_int > magnitude else u_int
-        if not limiting:
+        if not command.limiting:
             self._braking_run = 0
             self._passed += 1
             if self._passed >= self._period:  # the command passed on for a whole period: start afresh
@@ -172,7 +191,7 @@ class TractionRegulator:
         if self._braking_run >= self._period // 4:  # the tyre brakes against the command
             self._premise_false(magnitude)
             return
-        mean = self._window(s * F_hat, s, v_pred, v_w)
+        mean = self._window(s * F_hat, s, command.v_pred, v_w)
         if mean is None:
             return
         if mean > self._f_max:
@@ -206,15 +225,19 @@ class TractionRegulator:
 
     def _window(self, force: float, s: float, v_pred: float, v_w: float) -> float | None:
         """Collect ``force`` [N] and the slip the wheel runs at (wheel speed ``v_w`` against the body
-        speed ``v_pred`` [m/s], in the command's direction ``s``); at the end of a seek period return the
-        force's mean over its second half (and keep the slip's in ``_slip_mean``)."""
+        speed ``v_pred`` [m/s], times the command's direction ``s``: positive while the wheel spins or
+        locks); at the end of a seek period return the force's mean over its second half (and keep the
+        slip's in ``_slip_mean``)."""
         self._count += 1
         if self._count > self._period // 2:
             self._sum += force
+            # the slip ratio (tyre.slip_ratio: positive driving, negative braking) on the side the regulator
+            # holds the wheel, the wheel the faster one driving and the slower one braking, without the floor
             if s > 0.0:
-                self._slip_sum += 1.0 - v_pred / v_w if v_w > 0.0 else 0.0
+                slip = 1.0 - v_pred / v_w if v_w > 0.0 else 0.0
             else:
-                self._slip_sum += 1.0 - v_w / v_pred if v_pred > 0.0 else 0.0
+                slip = v_w / v_pred - 1.0 if v_pred > 0.0 else 0.0
+            self._slip_sum += s * slip  # in the command's direction
         if self._count < self._period:
             return None
         half = self._averaged_samples()
