@@ -61,3 +61,14 @@ def test_the_in_process_loop_refuses_what_it_cannot_run():
     with pytest.raises(ScenarioError, match="scenario.step_size: the in-process loop steps at the controller's"):
         run_in_process(coarse)
     assert len(run_in_process(scenario)) == scenario.n_steps + 1
+
+
+def test_the_shipped_identified_first_scenario_is_its_evaluation_case():
+    """``antislip run traction_identified_first`` reproduces the evaluation table's row."""
+    shipped = load_scenario(SCENARIO_DIR / "traction_identified_first.toml")
+    case = Case("ice", 1.0, "traction", M=0.09, identify=True)
+    made = load_scenario(case.document())
+    for field in ("stop_time", "step_size", "evaluate_from", "command", "road"):
+        assert getattr(shipped, field) == getattr(made, field), field
+    assert [(i.name, dict(i.parameters)) for i in shipped.instances] == [(i.name, dict(i.parameters)) for i in made.instances]
+    assert run_metrics(run_in_process(shipped))["distance_vs_limit"] == run_case(case)["distance_vs_limit"]

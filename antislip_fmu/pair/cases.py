@@ -67,8 +67,18 @@ class Case:
 
     @property
     def name(self) -> str:
-        """A name for the case's scenario, e.g. ``traction_paper_snow_1V``."""
-        return f"{self.mode}_{self.surface}_{self.u_r:g}V"
+        """A name for the case's scenario, e.g. ``traction_paper_snow_1V`` or
+        ``traction_ice_1V_M0.09_identified``."""
+        mass = f"_M{self.M:g}" if self.M is not None else ""
+        return f"{self.mode}_{self.surface}_{self.u_r:g}V{mass}{'_identified' if self.identify else ''}"
+
+    @property
+    def description(self) -> str:
+        """A one-line description of the case."""
+        vehicle = f", M = {self.M:g} kg" if self.M is not None else ""
+        sensor = f", {self.encoder_ppr} pulse/rev encoder" if self.encoder_ppr else ""
+        first = ", identified first on dry asphalt" if self.identify else ""
+        return f"{self.mode} mode, {self.u_r:g} V, {self.surface}{vehicle}{sensor}{first}"
 
     def document(self) -> dict[str, Any]:
         """The case's scenario document (a mapping in the scenario file format).
@@ -93,7 +103,7 @@ class Case:
             plant["noise_seed"] = self.noise_seed
         doc["plant"] = plant
         doc["controller"] = dict(doc.get("controller", {}), **dict(self.controller), mode=self.mode)
-        doc["scenario"] = dict(doc["scenario"], name=self.name, stop_time=self.stop_time)
+        doc["scenario"] = dict(doc["scenario"], name=self.name, description=self.description, stop_time=self.stop_time)
         if self.identify:
             if braking or road_case:
                 raise ScenarioError(f"case {self.name}: identification runs before a driving case on one surface")
