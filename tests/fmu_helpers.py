@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import sys
 from contextlib import contextmanager
 
@@ -21,6 +22,7 @@ class LoggedFMU:
 
     def __init__(self, path, instance_name="instance", unzipdir=None):
         self.model_description = read_model_description(path)
+        self._owns_unzipdir = unzipdir is None  # unpacked here: removed again by free()
         self.unzipdir = unzipdir or extract(path)
         self.vr = {v.name: v.valueReference for v in self.model_description.modelVariables}
         self.messages: list[str] = []
@@ -63,6 +65,8 @@ class LoggedFMU:
 
     def free(self):
         self.fmu.freeInstance()
+        if self._owns_unzipdir:
+            shutil.rmtree(self.unzipdir, ignore_errors=True)
 
 
 @contextmanager

@@ -13,7 +13,9 @@ values (mode ``adaptive``). Needs only FMPy (any Python from 3.10); imports noth
 """
 
 import json
+import os
 import sys
+import tempfile
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
@@ -30,11 +32,11 @@ def mapped_libpythons():
         return []
 
 
-def open_fmu(path, name):
-    """Instantiate the FMU at ``path`` as ``name``, experiment set up from t = 0; returns it and its
-    value references by variable name."""
+def open_fmu(path, name, folder):
+    """Instantiate the FMU at ``path`` as ``name``, unpacked into ``folder``, experiment set up from
+    t = 0; returns it and its value references by variable name."""
     description = read_model_description(path)
-    fmu = FMU2Slave(guid=description.guid, unzipDirectory=extract(path), instanceName=name,
+    fmu = FMU2Slave(guid=description.guid, unzipDirectory=extract(path, unzipdir=folder), instanceName=name,
                     modelIdentifier=description.coSimulation.modelIdentifier)
     fmu.instantiate()
     fmu.setupExperiment(startTime=0.0)
@@ -42,10 +44,16 @@ def open_fmu(path, name):
 
 
 def closed_loop(plant_path, controller_path, steps):
-    """Run the coupled FMUs for ``steps`` steps (each FMU extracted afresh); returns the rows
-    ``[time, w, v, slip, i, u, controller_u]`` at every point and the final plant outputs by name."""
-    plant, pv = open_fmu(plant_path, "plant")
-    controller, cv = open_fmu(controller_path, "controller")
+    """Run the coupled FMUs for ``steps`` steps (each FMU extracted afresh into a temporary folder,
+    removed afterwards); returns the rows ``[time, w, v, slip, i, u, controller_u]`` at every point
+    and the final plant outputs by name."""
+    with tempfile.TemporaryDirectory(prefix="antislip-fmpy-") as work:
+        return _closed_loop(plant_path, controller_path, steps, work)
+
+
+def _closed_loop(plant_path, controller_path, steps, work):
+    plant, pv = open_fmu(plant_path, "plant", os.path.join(work, "plant"))
+    controller, cv = open_fmu(controller_path, "controller", os.path.join(work, "controller"))
     sensed, drive = [pv["i"], pv["w_meas"]], [cv["u"]]
     recorded = [pv["w"], pv["v"], pv["slip"], pv["i"], pv["u"]]
     rows = []

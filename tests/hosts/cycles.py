@@ -6,7 +6,9 @@ Prints one JSON line: resident memory after the first 100 cycles (warm-up) and a
 whether sys.path is unchanged, and which private FMU packages are left in sys.modules.
 """
 
+import atexit
 import json
+import shutil
 import sys
 
 from fmpy import extract, read_model_description
@@ -25,6 +27,7 @@ def main():
     path, cycles = sys.argv[1], int(sys.argv[2])
     description = read_model_description(path)
     folder = extract(path)
+    atexit.register(shutil.rmtree, folder, True)  # a host removes what it unpacked
     path_before = list(sys.path)
     after_warmup = 0
     for k in range(cycles):

@@ -15,7 +15,9 @@ one JSON line: the failures (round, thread, error) and whether every thread of e
 the same value as a sequential run.
 """
 
+import atexit
 import json
+import shutil
 import sys
 import threading
 
@@ -53,6 +55,7 @@ def single(path, name):
     """A job that runs the FMU at ``path`` once, from an extraction of its own (see :func:`run`)."""
     description = read_model_description(path)
     folder = extract(path)
+    atexit.register(shutil.rmtree, folder, True)  # a host removes what it unpacked
     return lambda: run(description, folder, name)
 
 
