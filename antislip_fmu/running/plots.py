@@ -13,13 +13,19 @@ What the figures promise:
 * an estimate that never left its initial guess is written "not estimated" instead of drawn as a
   flat 100 % line inside the +-3 % band;
 * ``start`` zooms on the first 0.1 s, where the wheel spins up.
+
+What keeps them fast (docs/performance.md, "Figures"): fixed margins instead of a layout engine
+(constrained layout draws every figure twice), titles at a fixed height, and lines thinned before
+they are drawn to the first, lowest, highest and last point of each pixel column
+(:func:`pixel_column_extremes`), so a spike is never hidden however long the run.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Iterator, Mapping
 
 import matplotlib
 
@@ -32,6 +38,18 @@ from .metrics import ESTIMATES, was_estimated  # noqa: E402
 
 #: Length of the zoom on the start of a run [s].
 START_WINDOW = 0.1
+
+#: Resolution of the PNG files [dots per inch]: a panel of 7 x 4 in is 770 x 440 pixels.
+DPI = 110
+
+#: Size of a figure of one panel, and of one cell of the overview and start grids [in].
+PANEL_SIZE = (7.0, 4.0)
+GRID_CELL = (6.0, 3.4)
+
+#: Room around each axes [in]: left for the tick labels and the value axis's label, bottom for the
+#: tick labels and the time axis's label, top for the axes title; ``suptitle`` on top of a figure
+#: with a title. Fixed margins replace a layout engine, which costs a second drawing of each figure.
+MARGINS = {"left": 0.85, "right": 0.2, "bottom": 0.55, "top": 0.35, "suptitle": 0.35}
 
 
 def _has(result, *names: str) -> bool:
@@ -47,24 +65,31 @@ def _finish(ax, ylabel: str, title: str | None = None) -> None:
     ax.set_xlabel("time t [s]")
     ax.set_ylabel(ylabel)
     if title:
-        ax.set_title(title)
+        ax.set_title(title, y=1.0)  # at a fixed height: matplotlib need not measure the tick labels
     ax.grid(True, alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="best", fontsize="small")
 
 
+#: The ``gid`` of the artists that mark events (:func:`mark_events`), so a zoom can leave them out.
+EVENT_MARK = "event"
+
+
 def mark_events(ax, result, until: float | None = None) -> None:
     """A dotted vertical line and a short label at every fired event (surface changes included),
-    up to the time ``until`` [s] (default: all)."""
+    up to the time ``until`` [s] (default: all). A mark outside the axes' time range is not drawn,
+    so a zoom shows only the events inside it."""
     metadata = getattr(result, "metadata", None)
     for event in getattr(metadata, "events", None) or ():
         if until is not None and event["time"] > until:
             continue
         target, value = event.get("target", ""), event.get("value", "")
         label = f"{value}" if target == "plant.surface" else f"{target.split('.', 1)[-1]} = {value}"
-        ax.axvline(event["time"], color="black", linestyle=":", linewidth=0.8, alpha=0.7)
-        note = ax.annotate(label, (event["time"], 1.0), xycoords=("data", "axes fraction"), xytext=(2, -2),
-                           textcoords="offset points", fontsize="x-small", rotation=90, va="top", ha="left")
+        ax.axvline(event["time"], color="black", linestyle=":", linewidth=0.8, alpha=0.7, gid=EVENT_MARK)
+        # anchored just below the top edge: annotation_clip draws it only while that point is inside the axes
+        note = ax.annotate(label, (event["time"], 0.999), xycoords=("data", "axes fraction"), xytext=(2, -2),
+                           textcoords="offset points", fontsize="x-small", rotation=90, va="top", ha="left",
+                           annotation_clip=True, gid=EVENT_MARK)
         note.set_in_layout(False)
 
 
@@ -166,10 +191,11 @@ def _draw_instance(ax, result, instance: str) -> None:
 
 
 def _zoom(ax, window: float) -> None:
-    """Show ``0 <= t <= window`` [s] with the value axis fitted to the lines in that window."""
+    """Show ``0 <= t <= window`` [s] with the value axis fitted to the lines in that window (event
+    marks left out)."""
     ax.set_xlim(0.0, window)
     values = [np.asarray(line.get_ydata(), float)[np.asarray(line.get_xdata(), float) <= window]
-              for line in ax.get_lines() if len(line.get_xdata()) > 1]
+              for line in ax.get_lines() if len(line.get_xdata()) > 1 and line.get_gid() != EVENT_MARK]
     values = [v[np.isfinite(v)] for v in values if v.size]
     if values:
         low, high = min(float(v.min()) for v in values), max(float(v.max()) for v in values)
@@ -177,24 +203,70 @@ def _zoom(ax, window: float) -> None:
         ax.set_ylim(low - margin, high + margin)
 
 
-def _grid(panels: Mapping[str, Callable[[Any], None]], result, title: str, window: float | None = None):
+def _figure(rows: int, columns: int, cell: tuple[float, float], title: str):
+    """A figure of ``rows`` x ``columns`` axes on cells of ``cell`` [in] (width, height), with the
+    fixed :data:`MARGINS` and, with a ``title``, room for it on top."""
+    top = MARGINS["suptitle"] if title else 0.0
+    width, height = columns * cell[0], rows * cell[1] + top
+    fig, axes = plt.subplots(rows, columns, figsize=(width, height), dpi=DPI, squeeze=False)
+    axes_width = cell[0] - MARGINS["left"] - MARGINS["right"]
+    axes_height = cell[1] - MARGINS["bottom"] - MARGINS["top"]
+    fig.subplots_adjust(left=MARGINS["left"] / width, right=1.0 - MARGINS["right"] / width,
+                        bottom=MARGINS["bottom"] / height, top=1.0 - (top + MARGINS["top"]) / height,
+                        wspace=(MARGINS["left"] + MARGINS["right"]) / axes_width,
+                        hspace=(MARGINS["bottom"] + MARGINS["top"]) / axes_height)
+    if title:
+        _suptitle(fig, title)
+    return fig, axes
+
+
+def _suptitle(fig, title: str) -> None:
+    """Write (or rewrite) the figure's title, centred in the room :func:`_figure` left on top."""
+    fig.suptitle(title, y=1.0 - 0.5 * MARGINS["suptitle"] / fig.get_figheight(), va="center")
+
+
+def _panel_figure(draw: Callable[[Any], None], result, title: str):
+    """The figure of one panel: ``draw(ax)`` and the event marks."""
+    fig, axes = _figure(1, 1, PANEL_SIZE, title)
+    draw(axes[0, 0])
+    mark_events(axes[0, 0], result)
+    return fig
+
+
+def _grid(panels: Mapping[str, Callable[[Any], None]], result, title: str):
+    """The overview: every panel on a grid of two columns, with the event marks."""
     rows = (len(panels) + 1) // 2
-    fig, axes = plt.subplots(rows, 2, figsize=(12, 3.4 * rows), layout="constrained", squeeze=False)
+    fig, axes = _figure(rows, 2, GRID_CELL, title)
     for ax, draw in zip(axes.flat, panels.values()):
         draw(ax)
-        mark_events(ax, result, window)
-        if window is not None:
-            _zoom(ax, window)
+        mark_events(ax, result)
     for ax in list(axes.flat)[len(panels):]:
         ax.set_visible(False)
-    if title:
-        fig.suptitle(title)
     return fig
+
+
+def _zoom_on_start(grid, title: str) -> None:
+    """Turn an overview (:func:`_grid`) into ``start``: every panel zoomed on the first
+    :data:`START_WINDOW` seconds (:func:`_zoom`), and its title says so."""
+    for ax in grid.axes:
+        if ax.get_visible():
+            _zoom(ax, START_WINDOW)
+    if title:
+        _suptitle(grid, _start_title(title))
+
+
+def _start_title(title: str) -> str:
+    return f"{title}: the first {START_WINDOW:g} s".lstrip(": ")
+
+
+def _has_start(result) -> bool:
+    """Whether the result is longer than the zoom on its start (:data:`START_WINDOW`)."""
+    return len(result) > 0 and float(result["time"][-1]) > START_WINDOW
 
 
 def scenario_figures(result, plant_parameters: Mapping[str, Any], title: str = "") -> dict[str, Any]:
     """One figure per panel (see the module docstring), an overview with all of them, and ``start``,
-    the overview of the first 0.1 s.
+    the overview of the first 0.1 s (:func:`write_figures` writes the same files, faster).
 
     Args:
         result: recorded result with ``time`` and ``<instance>.<variable>`` columns.
@@ -206,19 +278,33 @@ def scenario_figures(result, plant_parameters: Mapping[str, Any], title: str = "
         ``{file stem: figure}``.
     """
     panels = _panels(result, plant_parameters)
-    figures = {}
-    for stem, draw in panels.items():
-        fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
-        draw(ax)
-        mark_events(ax, result)
-        if title:
-            fig.suptitle(title)
-        figures[stem] = fig
+    figures = {stem: _panel_figure(draw, result, title) for stem, draw in panels.items()}
     figures["overview"] = _grid(panels, result, title)
-    duration = float(result["time"][-1]) if len(result) else 0.0
-    if duration > START_WINDOW:
-        figures["start"] = _grid(panels, result, f"{title}: the first {START_WINDOW:g} s".lstrip(": "), START_WINDOW)
+    if _has_start(result):
+        figures["start"] = _grid(panels, result, title)
+        _zoom_on_start(figures["start"], title)
     return figures
+
+
+def write_figures(result, plant_parameters: Mapping[str, Any], folder: str | os.PathLike, title: str = "",
+                  dpi: int = DPI) -> list[Path]:
+    """Write the figures of :func:`scenario_figures` to ``folder/<stem>.png`` atomically and return
+    the paths; one figure is alive at a time, and ``start`` is the overview's figure zoomed (each
+    panel is drawn twice, not three times). Arguments as for :func:`scenario_figures`; ``dpi``
+    [dots per inch]."""
+    folder = Path(folder)
+    panels = _panels(result, plant_parameters)
+    paths = [save_figure(_panel_figure(draw, result, title), folder / f"{stem}.png", dpi)
+             for stem, draw in panels.items()]
+    grid = _grid(panels, result, title)
+    try:
+        paths.append(save_figure(grid, folder / "overview.png", dpi, close=False))
+        if _has_start(result):
+            _zoom_on_start(grid, title)
+            paths.append(save_figure(grid, folder / "start.png", dpi, close=False))
+    finally:
+        plt.close(grid)
+    return paths
 
 
 def comparison_figure(results: Mapping[str, Any], plant_parameters: Mapping[str, Any]):
@@ -241,15 +327,80 @@ def comparison_figure(results: Mapping[str, Any], plant_parameters: Mapping[str,
     return fig
 
 
-def save_figures(figures: Mapping[str, Any], folder: str | os.PathLike, dpi: int = 110) -> list[Path]:
-    """Write each figure to ``folder/<stem>.png`` atomically, close it, and return the paths."""
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for stem, fig in figures.items():
-        path = folder / f"{stem}.png"
-        with atomic_write(path, "wb") as handle:
+def pixel_column_extremes(x: np.ndarray, y: np.ndarray, x_range: tuple[float, float],
+                          columns: int) -> tuple[np.ndarray, np.ndarray]:
+    """The points of a line worth drawing on ``columns`` pixel columns spanning ``x_range``.
+
+    The x axis is cut into columns of width ``(x_range[1] - x_range[0]) / columns`` (the same width
+    continues outside the range); of each column's points only the first, the lowest, the highest
+    and the last are kept, in their order. The drawn line then looks the same at that resolution:
+    every peak and trough is kept at its exact time and value, and consecutive columns join as
+    before. A line with no more than four points per column, with x not increasing, or with a value
+    that is not finite (a gap in the line), is returned as it is.
+
+    Args:
+        x: the line's abscissae, non-decreasing (time [s]).
+        y: its values, any unit.
+        x_range: the visible range of x, ``(low, high)``.
+        columns: pixel columns across that range.
+
+    Returns:
+        ``(x, y)`` of the kept points (views of the inputs' values, never the inputs themselves).
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    span = float(x_range[1]) - float(x_range[0])
+    if len(x) <= 4 * columns or not span > 0 or columns < 1:
+        return x.copy(), y.copy()
+    if np.any(np.diff(x) < 0) or not np.all(np.isfinite(y)) or not np.all(np.isfinite(x)):
+        return x.copy(), y.copy()
+    column = np.floor((x - float(x_range[0])) * (columns / span)).astype(np.int64)
+    starts = np.flatnonzero(np.r_[True, column[1:] != column[:-1]])
+    if 4 * len(starts) >= len(x):
+        return x.copy(), y.copy()
+    ends = np.r_[starts[1:], len(x)] - 1
+    segment = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, len(x)]))
+    lowest = np.lexsort((y, segment))[starts]  # sorted by column, then value: a column's first is its lowest
+    highest = np.lexsort((-y, segment))[starts]
+    keep = np.unique(np.concatenate([starts, ends, lowest, highest]))
+    return x[keep], y[keep]
+
+
+@contextlib.contextmanager
+def thinned_lines(fig, dpi: float = DPI) -> Iterator[None]:
+    """Within the block, every line of ``fig`` holds only its :func:`pixel_column_extremes` for the
+    pixel columns its axes has at ``dpi`` [dots per inch] over its visible time range (a zoom keeps
+    its detail); after it, the lines hold all their points again."""
+    width = fig.get_figwidth()
+    kept = []
+    for ax in fig.axes:
+        columns = max(1, int(round(ax.get_position().width * width * dpi)))
+        x_range = ax.get_xlim()
+        for line in ax.get_lines():
+            x, y = line.get_xdata(), line.get_ydata()
+            if len(x) > 4 * columns:
+                kept.append((line, x, y))
+                line.set_data(*pixel_column_extremes(x, y, x_range, columns))
+    try:
+        yield
+    finally:
+        for line, x, y in kept:
+            line.set_data(x, y)
+
+
+def save_figure(fig, path: str | os.PathLike, dpi: int = DPI, close: bool = True) -> Path:
+    """Write ``fig`` as the PNG file ``path`` atomically, with its lines :func:`thinned_lines` while
+    drawn at ``dpi`` [dots per inch]; close it unless ``close`` is false. Returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        with thinned_lines(fig, dpi), atomic_write(path, "wb") as handle:
             fig.savefig(handle, format="png", dpi=dpi)
-        plt.close(fig)
-        paths.append(path)
-    return paths
+    finally:
+        if close:
+            plt.close(fig)
+    return path
+
+
+def save_figures(figures: Mapping[str, Any], folder: str | os.PathLike, dpi: int = DPI) -> list[Path]:
+    """Write each figure to ``folder/<stem>.png`` (:func:`save_figure`), close it, and return the paths."""
+    return [save_figure(fig, Path(folder) / f"{stem}.png", dpi) for stem, fig in figures.items()]
