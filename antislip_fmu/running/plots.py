@@ -42,6 +42,9 @@ START_WINDOW = 0.1
 #: Resolution of the PNG files [dots per inch]: a panel of 7 x 4 in is 770 x 440 pixels.
 DPI = 110
 
+#: zlib level of the PNG files (0-9): 1 writes them ~2x faster than matplotlib's 6, ~10 % larger.
+PNG_COMPRESSION = 1
+
 #: Size of a figure of one panel, and of one cell of the overview and start grids [in].
 PANEL_SIZE = (7.0, 4.0)
 GRID_CELL = (6.0, 3.4)
@@ -49,7 +52,7 @@ GRID_CELL = (6.0, 3.4)
 #: Room around each axes [in]: left for the tick labels and the value axis's label, bottom for the
 #: tick labels and the time axis's label, top for the axes title; ``suptitle`` on top of a figure
 #: with a title. Fixed margins replace a layout engine, which costs a second drawing of each figure.
-MARGINS = {"left": 0.85, "right": 0.2, "bottom": 0.55, "top": 0.35, "suptitle": 0.35}
+MARGINS = {"left": 0.85, "right": 0.3, "bottom": 0.55, "top": 0.35, "suptitle": 0.35}
 
 
 def _has(result, *names: str) -> bool:
@@ -394,7 +397,7 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = DPI, close: bool = True
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
         with thinned_lines(fig, dpi), atomic_write(path, "wb") as handle:
-            fig.savefig(handle, format="png", dpi=dpi)
+            fig.savefig(handle, format="png", dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESSION})
     finally:
         if close:
             plt.close(fig)
