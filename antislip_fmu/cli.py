@@ -92,10 +92,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     try:
         scenario = load_scenario(scenario_file(args.scenario))
         with claimed_output_folder(out_dir), deferred_interrupts() as interrupt:
+            progress = None if args.quiet else ProgressBar(scenario.name)
+            phase = progress.phase if progress is not None else None
             try:
-                progress = None if args.quiet else ProgressBar(scenario.name)
                 master = scenario_master(scenario, args.fmu_dir, progress=progress, profile=args.profile,
-                                         stream_to=_stream_file(out_dir) if args.stream else None)
+                                         stream_to=_stream_file(out_dir) if args.stream else None, phase=phase)
                 result = master.run(scenario)  # its configuration also serves --record-boundaries
             except RunError as exc:
                 code = _report("run", exc)
@@ -104,7 +105,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                     print(f"antislip run: partial result ({exc.result.metadata.end_reason}) in {written[0]}",
                           file=sys.stderr)
                 return code
-            written = write_run(result, out_dir)
+            metrics = _headline_metrics(result, phase)
+            written = write_run(result, out_dir, figures=not args.no_figures, metrics=metrics, phase=phase)
             if args.profile:
                 from .cosim.profiling import format_profile
 
@@ -118,6 +120,42 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for path in written:
         print(path)
     return EXIT_INTERRUPTED if interrupt.requested else EXIT_OK
+
+
+def _headline_metrics(result, phase) -> dict | None:
+    """The metrics of a complete run kept in memory (``None`` for a streamed run, which has none),
+    with their headline printed on stdout at once, before the figures are drawn; ``phase`` (or None)
+    is told that the metrics, with their simulation of the physical traction limit, are computed."""
+    from .running.evaluation import run_metrics
+    from .running.metrics import headline
+
+    if not result.complete or result.metadata.result_file is not None:
+        return None
+    if phase is not None:
+        pair = result.scenario.pair if result.scenario is not None else None
+        phase("metrics (traction limit)" if pair is not None else "metrics")
+    metrics = run_metrics(result)
+    block = headline(metrics)
+    if block:
+        print(block, flush=True)
+    return metrics
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from .running.plots import write_figures
+    from .running.runner import read_run
+
+    from .files.output_folder import claimed_output_folder
+
+    try:
+        result, truth, title = read_run(args.run_dir)
+        with claimed_output_folder(args.run_dir):  # no run replaces the folder while its figures are drawn
+            written = write_figures(result, truth, args.run_dir, title)
+    except _known_failures() as exc:
+        return _report("plot", exc)
+    for path in written:
+        print(path)
+    return EXIT_OK
 
 
 def _write_boundaries(result, config, out_dir: Path) -> list[Path]:
@@ -148,7 +186,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from .running.demo import run_demo
 
     try:
-        run_demo(args.output, fmu_dir=args.fmu_dir, scenario_dir=args.scenarios, stream=sys.stdout)
+        run_demo(args.output, fmu_dir=args.fmu_dir, scenario_dir=args.scenarios, stream=sys.stdout,
+                 figures=not args.no_figures)
     except _known_failures() as exc:
         return _report("demo", exc)
     return EXIT_OK
@@ -215,7 +254,10 @@ def make_parser() -> argparse.ArgumentParser:
     run.add_argument("scenario", help="scenario TOML file, or the name of a shipped one (e.g. paper_adaptive)")
     run.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: out/<scenario>)")
     run.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
-    run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    run.add_argument("-q", "--quiet", action="store_true",
+                     help="no progress bar and no phase names (the headline metrics are still printed)")
+    run.add_argument("--no-figures", action="store_true",
+                     help="write result.csv and metrics.json only; `antislip plot OUTPUT` draws the figures later")
     run.add_argument("--record-boundaries", action="store_true",
                      help="also write each FMU's inputs as an FMPy input file, and the fmpy commands that replay them")
     run.add_argument("--profile", action="store_true",
@@ -224,6 +266,11 @@ def make_parser() -> argparse.ArgumentParser:
                      help="write result.csv in chunks while running (memory independent of the run's length); "
                           "no metrics or figures")
     run.set_defaults(handler=_cmd_run)
+
+    plot = commands.add_parser("plot", help="draw the figures of a finished run from its output folder "
+                                            "(result.csv and metrics.json), e.g. after `antislip run --no-figures`")
+    plot.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="the output folder of an `antislip run`")
+    plot.set_defaults(handler=_cmd_plot)
 
     ssp = commands.add_parser("export-ssp", help="write a scenario's coupled system as an SSP 1.0 archive")
     ssp.add_argument("scenario", help="scenario TOML file, or the name of a shipped one (e.g. paper_adaptive)")
@@ -241,6 +288,8 @@ def make_parser() -> argparse.ArgumentParser:
     demo.add_argument("-o", "--output", type=Path, default=Path("out") / "demo", help="output folder")
     demo.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
     demo.add_argument("--scenarios", type=Path, default=None, help="folder of the scenario files")
+    demo.add_argument("--no-figures", action="store_true", help="no figures: each run's result.csv and metrics.json, "
+                                                                "and the table")
     demo.set_defaults(handler=_cmd_demo)
 
     sweep = commands.add_parser("sweep", help="run a study (sweep or Monte Carlo): one row of metrics per run, "

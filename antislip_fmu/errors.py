@@ -32,6 +32,7 @@ __all__ = [
     "ConfigurationError",
     "ScenarioError",
     "OutputFolderError",
+    "RunFolderError",
     "TemporaryFolderError",
     "RunError",
     "SimulationError",
@@ -79,6 +80,11 @@ class ScenarioError(InputError):
 class OutputFolderError(InputError):
     """The output folder cannot be used: it is a file, cannot be created or written, or another run
     is writing into it."""
+
+
+class RunFolderError(InputError):
+    """A folder given as a finished run's output folder (``antislip plot``) that is not one: missing,
+    not a run's folder, an incomplete or streamed run, or a run written without what is asked of it."""
 
 
 class TemporaryFolderError(InputError):

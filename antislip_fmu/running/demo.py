@@ -50,11 +50,13 @@ def metrics_table(rows: dict[str, dict[str, float]]) -> str:
 
 
 def run_demo(out_dir: str | os.PathLike = "out/demo", fmu_dir: str | os.PathLike | None = None,
-             scenario_dir: str | os.PathLike | None = None, stream: TextIO | None = None) -> dict[str, dict]:
+             scenario_dir: str | os.PathLike | None = None, stream: TextIO | None = None,
+             figures: bool = True) -> dict[str, dict]:
     """Build the FMUs if needed, run the demo scenarios, write their results and a comparison.
 
     Writes ``out_dir/<scenario>/`` (result.csv, metrics.json, figures) for each scenario and
-    ``out_dir/comparison.png``; prints the metrics table to ``stream``.
+    ``out_dir/comparison.png`` (no figures and no comparison without ``figures``); prints the
+    metrics table to ``stream``. Progress and phases go to stderr.
 
     Returns:
         scenario name -> metrics.
@@ -67,18 +69,23 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", fmu_dir: str | os.PathLike
 
     out_dir = Path(out_dir)
     scenario_dir = Path(scenario_dir) if scenario_dir is not None else SCENARIO_DIR
-    fmu_paths = ensure_fmus(fmu_dir)
+    fmu_paths = ensure_fmus(fmu_dir, ProgressBar("demo").phase)
     results, rows = {}, {}
     for stem in DEMO_SCENARIOS:
         scenario = load_scenario(scenario_dir / f"{stem}.toml")
-        result = run_scenario(scenario, fmu_dir=fmu_paths["plant"].parent, progress=ProgressBar(scenario.name))
+        bar = ProgressBar(scenario.name)
+        result = run_scenario(scenario, fmu_dir=fmu_paths["plant"].parent, progress=bar)
+        bar.phase("metrics (traction limit)")
         rows[scenario.name] = run_metrics(result)
-        write_run(result, out_dir / scenario.name, metrics=rows[scenario.name])
+        write_run(result, out_dir / scenario.name, figures=figures, metrics=rows[scenario.name], phase=bar.phase)
         results[scenario.name] = result
-    first = next(iter(results.values()))
-    figure = comparison_figure(results, scenario_truth(first.scenario)[0])
-    (written,) = save_figures({"comparison": figure}, out_dir)
+    if figures:
+        ProgressBar("demo").phase("comparison figure")
+        first = next(iter(results.values()))
+        (written,) = save_figures({"comparison": comparison_figure(results, scenario_truth(first.scenario)[0])},
+                                  out_dir)
     if stream is not None:
         stream.write(metrics_table(rows) + "\n")
-        stream.write(f"results and figures in {out_dir}/ (side by side: {written})\n")
+        stream.write(f"results and figures in {out_dir}/ (side by side: {written})\n" if figures
+                     else f"results in {out_dir}/ (no figures: antislip plot {out_dir}/<scenario> draws them)\n")
     return rows

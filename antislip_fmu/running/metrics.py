@@ -133,3 +133,32 @@ def compute_metrics(result, plant_parameters: Mapping[str, Any],
     if not_estimated:
         metrics["not_estimated"] = not_estimated
     return metrics
+
+
+#: The headline of a run (:func:`headline`): metric key, heading, unit, format; each with the key of
+#: its percentage of the physical traction limit, if any.
+HEADLINE = (
+    ("distance", "distance", "m", "{:.3f}", "distance_vs_limit"),
+    ("stopping_distance", "stopping distance", "m", "{:.3f}", "stopping_distance_vs_limit"),
+    ("peak_slip_after_0.1s", "peak slip after 0.1 s", "-", "{:.3f}", None),
+    ("final_speed", "final speed", "m/s", "{:.3f}", None),
+)
+
+
+def headline(metrics: Mapping[str, Any]) -> str:
+    """A short aligned block of a run's main metrics, one per line: distance [m] and its percentage
+    of the physical traction limit, the stopping distance [m] and its percentage (braking runs),
+    the peak slip after 0.1 s [-] and the final speed [m/s]. Metrics the run does not have are left
+    out (empty text when it has none of them)."""
+    rows = []
+    for key, heading, unit, fmt, vs_limit in HEADLINE:
+        value = metrics.get(key)
+        if value is None:
+            continue
+        text = fmt.format(value) + (f" {unit}" if unit != "-" else "")
+        percent = metrics.get(vs_limit) if vs_limit else None
+        if percent is not None and math.isfinite(percent):
+            text += f"  ({percent:.1f} % of the physical limit)"
+        rows.append((heading, text))
+    width = max((len(heading) for heading, _text in rows), default=0)
+    return "\n".join(f"{heading:<{width}}  {text}" for heading, text in rows)

@@ -1,5 +1,5 @@
 """A text progress bar for long runs and studies, with the time left (the ``progress`` callback of
-the master, and of a study's runs)."""
+the master, and of a study's runs), and the names of the phases before and after the steps."""
 
 from __future__ import annotations
 
@@ -27,6 +27,7 @@ class ProgressBar:
         self._first: tuple[int, float] | None = None
         self._interactive = bool(getattr(self.stream, "isatty", lambda: False)())
         self._last_tenth = -1
+        self._mid_line = False  # a terminal's bar line not yet ended (a run that stopped before n)
         self.shown = False
 
     def __call__(self, k: int, n: int) -> None:
@@ -41,6 +42,7 @@ class ProgressBar:
             filled = int(30 * fraction)
             self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (30 - filled)}] {100 * fraction:5.1f} %"
                               f"{self.time_left_text(k, n)}")
+            self._mid_line = k < n
             if k >= n:
                 self.stream.write("\n")
         else:
@@ -49,6 +51,14 @@ class ProgressBar:
                 return
             self._last_tenth = tenth
             self.stream.write(f"{self.label}: {100 * fraction:.0f} % of {n} {self.unit}{self.time_left_text(k, n)}\n")
+        self.stream.flush()
+
+    def phase(self, name: str) -> None:
+        """Say on its own line that the phase ``name`` starts now (``"building FMUs"``, ``"metrics
+        (traction limit)"``, ``"figures"``): work outside the steps, which the bar does not measure,
+        so the user never waits at 100 % without being told why."""
+        self.stream.write(f"{chr(10) if self._mid_line else ''}{self.label}: {name} ...\n")
+        self._mid_line = False
         self.stream.flush()
 
     def time_left(self, k: int, n: int) -> float | None:

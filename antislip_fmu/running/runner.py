@@ -27,13 +27,16 @@ from ..scenario import Scenario, load_scenario
 from .evaluation import run_metrics, scenario_truth
 from .preparation import make_master
 
-__all__ = ["ensure_fmus", "make_master", "scenario_master", "run_scenario", "run_metadata", "write_run"]
+__all__ = ["ensure_fmus", "make_master", "scenario_master", "run_scenario", "run_metadata", "write_run",
+           "read_run", "TRUTH_KEY"]
 
 
-def ensure_fmus(fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
+def ensure_fmus(fmu_dir: str | os.PathLike | None = None, phase: Callable[[str], None] | None = None
+                ) -> dict[str, Path]:
     """Paths of the built FMUs in ``fmu_dir`` (default ``fmus/``), building them if missing or stale.
 
-    Stale means older than any adapter script or package source file.
+    Stale means older than any adapter script or package source file. ``phase("building FMUs")`` is
+    called before a build (it takes seconds), so the user knows what is being waited for.
 
     Returns:
         default instance name (``plant``, ``controller``) -> FMU path.
@@ -43,6 +46,8 @@ def ensure_fmus(fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
     sources = list(PACKAGE_DIR.rglob("*.py")) + [FMU_SOURCE_DIR / f"{m}.py" for m in MODEL_NAMES]
     newest = max(p.stat().st_mtime for p in sources if p.exists())
     if any(not p.exists() or p.stat().st_mtime < newest for p in paths.values()):
+        if phase is not None:
+            phase("building FMUs")
         build_all(dest_dir=fmu_dir)
     return paths
 
@@ -74,12 +79,14 @@ def run_scenario(source: str | os.PathLike | Mapping[str, Any] | Scenario, fmu_d
 
 def scenario_master(scenario: Scenario, fmu_dir: str | os.PathLike | None = None,
                     progress: Callable[[int, int], None] | None = None, profile: bool = False,
-                    stream_to: str | os.PathLike | None = None) -> Master:
+                    stream_to: str | os.PathLike | None = None, phase: Callable[[str], None] | None = None
+                    ) -> Master:
     """The configured master of ``scenario`` (:func:`~antislip_fmu.running.preparation.make_master`), with the
-    project's FMUs from ``fmu_dir`` (built there if missing or stale) for the instances that name no
-    FMU file; ``progress``, ``profile`` and ``stream_to`` as for :func:`run_scenario`."""
+    project's FMUs from ``fmu_dir`` (built there if missing or stale, announced to ``phase`` as for
+    :func:`ensure_fmus`) for the instances that name no FMU file; ``progress``, ``profile`` and
+    ``stream_to`` as for :func:`run_scenario`."""
     needs_build = any(instance.fmu is None for instance in scenario.instances)
-    return make_master(scenario, ensure_fmus(fmu_dir) if needs_build else {}, progress, profile, stream_to)
+    return make_master(scenario, ensure_fmus(fmu_dir, phase) if needs_build else {}, progress, profile, stream_to)
 
 
 def run_metadata(result: Result) -> dict[str, Any]:
@@ -97,11 +104,14 @@ def run_metadata(result: Result) -> dict[str, Any]:
 
 
 def write_run(result: Result, out_dir: str | os.PathLike, figures: bool = True,
-              metrics: Mapping[str, Any] | None = None) -> list[Path]:
+              metrics: Mapping[str, Any] | None = None, phase: Callable[[str], None] | None = None) -> list[Path]:
     """Write ``result.csv``, ``metrics.json`` and (optionally) the PNG figures as ``out_dir``.
 
     ``metrics``: the result's :func:`run_metrics` when the caller has computed them already (they
-    hold a simulation of the traction limit), else they are computed here.
+    hold a simulation of the traction limit), else they are computed here. ``phase("figures")`` is
+    called before the figures are drawn. ``metrics.json`` holds ``metrics``, ``metadata`` and
+    ``true_plant_parameters`` (what the figures are drawn against), so :func:`read_run` can draw
+    the figures again later (``antislip plot``).
 
     The files are written into a fresh folder that then replaces ``out_dir`` as a whole, so the
     folder never mixes two runs. A result that did not end cleanly (error or interrupt) is written
@@ -136,13 +146,64 @@ def write_run(result: Result, out_dir: str | os.PathLike, figures: bool = True,
             write_csv(result, folder / names[0])
             true = scenario_truth(result.scenario)[0] if result.scenario is not None else {}
             _write_json(folder / names[1], {"metrics": run_metrics(result) if metrics is None else metrics,
-                                            "metadata": metadata})
+                                            "metadata": metadata, TRUTH_KEY: true})
             if figures:
-                from .plots import save_figures, scenario_figures
+                from .plots import write_figures
 
+                if phase is not None:
+                    phase("figures")
                 title = result.scenario.name if result.scenario is not None else ""
-                names += [p.name for p in save_figures(scenario_figures(result, true, title), folder)]
+                names += [p.name for p in write_figures(result, true, folder, title)]
     return [out_dir / name for name in names]
+
+
+#: The key of ``metrics.json`` that holds the true plant parameters the figures are drawn against.
+TRUTH_KEY = "true_plant_parameters"
+
+
+def read_run(run_dir: str | os.PathLike) -> tuple[Result, dict[str, Any], str]:
+    """A finished run's result read back from its output folder (:func:`write_run`), to draw its
+    figures again: ``(result, true plant parameters, scenario name)``. The result holds every row of
+    ``result.csv`` [its columns' units] and the metadata of ``metrics.json`` (events, units);
+    ``result.scenario`` is None.
+
+    Raises:
+        RunFolderError: the folder does not exist, is not a run's output folder, holds an incomplete
+            run (``result.incomplete.csv``) or a streamed one (no metrics, no figures), or was
+            written without the true plant parameters; the message names the folder and what is
+            wanted.
+    """
+    from ..cosim import ResultMetadata, read_csv
+    from ..errors import RunFolderError
+
+    folder = Path(run_dir)
+    wanted = "the output folder of a finished `antislip run` (result.csv and metrics.json)"
+    if not folder.is_dir():
+        raise RunFolderError(f"{folder}: no such folder; give {wanted}")
+    if (folder / "result.incomplete.csv").exists():
+        raise RunFolderError(f"{folder}: an incomplete run (result.incomplete.csv, see metadata.json): it has no "
+                             f"figures; give {wanted}")
+    missing = [name for name in ("result.csv", "metrics.json") if not (folder / name).is_file()]
+    if missing:
+        raise RunFolderError(f"{folder}: not a run's output folder (no {' or '.join(missing)}); give {wanted}")
+    try:
+        stored = json.loads((folder / "metrics.json").read_text())
+        metadata = dict(stored["metadata"])
+    except (ValueError, KeyError, TypeError) as exc:
+        raise RunFolderError(f"{folder / 'metrics.json'}: not the metrics.json of a run ({exc}); give {wanted}") from None
+    if stored.get("metrics") is None:
+        raise RunFolderError(f"{folder}: a streamed run (antislip run --stream) has no metrics or figures; run it "
+                             f"again without --stream to draw them")
+    if TRUTH_KEY not in stored:
+        raise RunFolderError(f"{folder}: metrics.json has no {TRUTH_KEY} (written by an older antislip-fmu); "
+                             f"run the scenario again to draw its figures")
+    try:
+        data = read_csv(folder / "result.csv")
+        known = {f.name for f in fields(ResultMetadata)}
+        result = Result(data, ResultMetadata(**{k: v for k, v in metadata.items() if k in known}))
+    except (ValueError, TypeError) as exc:
+        raise RunFolderError(f"{folder / 'result.csv'}: not the result of a run ({exc}); give {wanted}") from None
+    return result, dict(stored[TRUTH_KEY]), str(metadata.get("scenario") or "")
 
 
 def _write_json(path: Path, data: Mapping[str, Any]) -> None:
