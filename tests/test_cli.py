@@ -72,12 +72,96 @@ def test_run_writes_result_metrics_and_figures(tmp_path, built_fmus):
     np.testing.assert_array_equal(data["time"], np.arange(51) * 1e-3)
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["metadata"]["algorithm"] == "gauss-seidel" and metrics["metadata"]["complete"]
-    assert set(metrics) == {"metrics", "metadata"}  # each fact once: no second scenario name or version key
+    # each fact once: no second scenario name or version key; the truth the figures are drawn against
+    assert set(metrics) == {"metrics", "metadata", "true_plant_parameters"}
+    assert metrics["true_plant_parameters"]["Kt"] == 0.07154
     assert {"fmpy_version", "master_version"} <= set(metrics["metadata"])
     assert not {"fmpy", "antislip_fmu"} & set(metrics["metadata"])
     assert metrics["metrics"]["distance"] > 0
     for stem in ("speeds", "slip", "voltages", "torque", "disturbance", "estimates", "overview"):
         assert (out / f"{stem}.png").stat().st_size > 10_000
+    assert_headline(run.stdout, metrics["metrics"])
+    phases = [line for line in run.stderr.splitlines() if line.startswith("short: ")]
+    assert phases == ["short: metrics (traction limit) ...", "short: figures ..."], run.stderr
+
+
+def assert_headline(stdout: str, metrics: dict) -> None:
+    """The headline block on stdout shows the values of metrics.json (to the printed digits)."""
+    shown = {}
+    for line in stdout.splitlines():
+        heading, _, rest = line.partition("  ")
+        if heading.strip() in ("distance", "peak slip after 0.1 s", "final speed"):
+            shown[heading.strip()] = rest.split()
+    late = metrics["peak_slip_after_0.1s"] == metrics["peak_slip_after_0.1s"]  # NaN for a run of <= 0.1 s
+    assert set(shown) == {"distance", "final speed"} | ({"peak slip after 0.1 s"} if late else set()), stdout
+    assert abs(float(shown["distance"][0]) - metrics["distance"]) <= 5e-4 + 1e-12 and shown["distance"][1] == "m"
+    assert abs(float(shown["distance"][2].lstrip("(")) - metrics["distance_vs_limit"]) <= 0.05 + 1e-9
+    assert shown["distance"][3:] == ["%", "of", "the", "physical", "limit)"]
+    if late:
+        assert abs(float(shown["peak slip after 0.1 s"][0]) - metrics["peak_slip_after_0.1s"]) <= 5e-4 + 1e-12
+    assert abs(float(shown["final speed"][0]) - metrics["final_speed"]) <= 5e-4 + 1e-12
+    assert shown["final speed"][1] == "m/s"
+    assert stdout.index("distance") < stdout.index("result.csv")  # printed before the files are listed
+
+
+def test_no_figures_then_plot_draws_the_figures_of_a_run(tmp_path, built_fmus):
+    path = tmp_path / "short.toml"
+    path.write_text(GOOD.replace("stop_time = 0.05", "stop_time = 0.15") + "[controller]\nmode = 'adaptive'\n")
+    fmu_dir = built_fmus["AntiSlipPlant"].parent
+    with_figures, later = tmp_path / "with", tmp_path / "later"
+    assert antislip("run", path, "-o", with_figures, "--fmu-dir", fmu_dir, "-q").returncode == 0
+    run = antislip("run", path, "-o", later, "--fmu-dir", fmu_dir, "-q", "--no-figures")
+    assert run.returncode == 0, run.stderr
+    assert sorted(p.name for p in later.iterdir()) == ["metrics.json", "result.csv"]  # no PNG
+    assert_headline(run.stdout, json.loads((later / "metrics.json").read_text())["metrics"])  # -q still prints it
+    assert run.stderr == ""  # -q: no progress, no phase names
+    plot = antislip("plot", later)
+    assert plot.returncode == 0, plot.stderr
+    pngs = sorted(p.name for p in with_figures.iterdir() if p.suffix == ".png")
+    assert len(pngs) == 8 and sorted(p.name for p in later.iterdir() if p.suffix == ".png") == pngs
+    assert sorted(plot.stdout.split()) == sorted(str(later / name) for name in pngs)
+    assert not [p for p in later.iterdir() if p.name.startswith(".")]  # no temporary file left
+
+
+def _incomplete_run(folder):
+    from antislip_fmu.cosim import Result, ResultMetadata
+    from antislip_fmu.running.runner import write_run
+
+    data = np.zeros(3, dtype=[("time", float), ("plant.w", float)])
+    data["time"] = [0.0, 1e-3, 2e-3]
+    write_run(Result(data, ResultMetadata("gauss-seidel", ("plant",), 1e-3, 0.0, 0.01, 10, error="failed")), folder)
+
+
+@pytest.mark.parametrize("case, wanted", [
+    ("missing", "no such folder"),
+    ("empty", "not a run's output folder (no result.csv or metrics.json)"),
+    ("incomplete", "an incomplete run (result.incomplete.csv"),
+    ("streamed", "a streamed run (antislip run --stream) has no metrics or figures"),
+    ("corrupt", "metrics.json: not the metrics.json of a run"),
+])
+def test_plot_refuses_what_is_not_a_finished_run_with_one_line_and_exit_2(tmp_path, built_fmus, case, wanted):
+    folder = tmp_path / "run"
+    if case == "empty":
+        folder.mkdir()
+    elif case == "incomplete":
+        _incomplete_run(folder)
+    elif case == "streamed":
+        path = tmp_path / "short.toml"
+        path.write_text(GOOD)
+        assert antislip("run", path, "-o", folder, "--fmu-dir", built_fmus["AntiSlipPlant"].parent, "-q",
+                        "--stream").returncode == 0
+    elif case == "corrupt":
+        folder.mkdir()
+        (folder / "result.csv").write_text("time\n0\n")
+        (folder / "metrics.json").write_text('{"metrics": ')
+    before = sorted(p.name for p in folder.iterdir()) if folder.exists() else None
+    plot = antislip("plot", folder)
+    assert plot.returncode == 2, plot.stderr
+    message = plot.stderr.strip()
+    assert len(message.splitlines()) == 1 and "Traceback" not in message, message
+    assert message.startswith(f"antislip plot: {folder}") and wanted in message, message
+    assert "give the output folder of a finished `antislip run`" in message or "without --stream" in message
+    assert (sorted(p.name for p in folder.iterdir()) if folder.exists() else None) == before  # nothing written
 
 
 def test_demo_writes_the_comparison_and_prints_the_metrics_table(tmp_path, built_fmus):

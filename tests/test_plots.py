@@ -9,7 +9,7 @@ import pytest
 
 from antislip_fmu.cosim import Result, ResultMetadata
 from antislip_fmu.running.metrics import compute_metrics
-from antislip_fmu.running.plots import START_WINDOW, scenario_figures
+from antislip_fmu.running.plots import DPI, START_WINDOW, pixel_column_extremes, scenario_figures, write_figures
 
 TRUE = {"Kt": 0.07154, "J": 4e-5, "B": 2.48e-5, "M": 0.06, "N": 0.7, "slip_peak": 0.0995}
 
@@ -95,3 +95,96 @@ def test_other_fmus_get_one_panel_of_signals_per_instance(figures_of):
     t = np.arange(1001) * 1e-3
     figures = figures_of(synthetic({"src.y": t, "integ.x": t * t}), true={})
     assert set(figures) == {"signals_integ", "signals_src", "overview", "start"}
+
+
+def _column_extremes(x, y, low, high, columns):
+    """Reference: per pixel column of ``[low, high]``, the lowest and highest value, by a plain loop."""
+    width = (high - low) / columns
+    extremes = {}
+    for xi, yi in zip(x, y):
+        column = int(np.floor((xi - low) / width))
+        lo, hi = extremes.get(column, (yi, yi))
+        extremes[column] = (min(lo, yi), max(hi, yi))
+    return extremes
+
+
+def test_thinning_keeps_every_column_s_lowest_and_highest_point_and_a_one_sample_spike():
+    rng = np.random.default_rng(3)
+    x = np.arange(200_001) * 1e-3  # 200 s at 1 ms
+    y = np.sin(x) + 0.01 * rng.standard_normal(len(x))
+    y[123_457] = 40.0  # one sample up, one down: the kind of peak a plain subsampling misses
+    y[7_001] = -25.0
+    kept_x, kept_y = pixel_column_extremes(x, y, (0.0, 200.0), 600)
+    assert len(kept_x) <= 4 * 600 + 4 and len(kept_x) < len(x) / 50
+    assert np.all(np.diff(kept_x) > 0)  # in time order, no point twice
+    assert kept_y.max() == 40.0 and kept_x[kept_y.argmax()] == x[123_457]
+    assert kept_y.min() == -25.0 and kept_x[kept_y.argmin()] == x[7_001]
+    assert kept_x[0] == x[0] and kept_x[-1] == x[-1]
+    reference = _column_extremes(x, y, 0.0, 200.0, 600)
+    mine = _column_extremes(kept_x, kept_y, 0.0, 200.0, 600)
+    assert mine == reference  # every column's extremes, exactly (no tolerance: they are the same samples)
+
+
+def test_thinning_leaves_a_zoom_and_short_lines_alone():
+    x = np.arange(200_001) * 1e-3
+    y = np.cos(x)
+    kept_x, _kept_y = pixel_column_extremes(x, y, (0.0, 0.1), 600)  # 0.1 s on 600 columns: < 1 sample each
+    np.testing.assert_array_equal(kept_x, x)
+    short_x, short_y = pixel_column_extremes(x[:2000], y[:2000], (0.0, 2.0), 600)
+    np.testing.assert_array_equal(short_y, y[:2000])
+
+
+def _paper_adaptive():
+    from antislip_fmu.files.locations import SCENARIO_DIR
+    from antislip_fmu.running.evaluation import scenario_truth
+    from antislip_fmu.running.inprocess import run_in_process
+    from antislip_fmu.scenario import load_scenario
+
+    result = run_in_process(load_scenario(SCENARIO_DIR / "paper_adaptive.toml"))
+    return result, scenario_truth(result.scenario)[0]
+
+
+def test_written_figures_are_those_of_scenario_figures_at_their_size(tmp_path, figures_of):
+    from PIL import Image
+
+    result, truth = _paper_adaptive()
+    figures = figures_of(result, truth)
+    written = write_figures(result, truth, tmp_path, "paper_adaptive")
+    assert [p.name for p in written] == [f"{stem}.png" for stem in figures]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in written)  # no temporary file left
+    for path in written:
+        width, height = figures[path.stem].get_size_inches() * DPI
+        with Image.open(path) as image:
+            assert image.size == (round(width), round(height)), path.name
+
+
+def test_every_label_lies_inside_its_figure_and_clear_of_the_tick_labels(figures_of):
+    """Fixed margins replace the layout engine: on a real run every text must still fit."""
+    result, truth = _paper_adaptive()
+    for stem, fig in figures_of(result, truth).items():
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        frame = fig.bbox
+        for ax in (a for a in fig.axes if a.get_visible()):
+            xticks, yticks = _shown_tick_labels(ax)
+            texts = [ax.title, ax.xaxis.label, ax.yaxis.label, *xticks, *yticks]
+            for text in texts:
+                if text.get_visible() and text.get_text():
+                    box = text.get_window_extent(renderer)
+                    assert frame.x0 - 1 <= box.x0 and box.x1 <= frame.x1 + 1, (stem, text.get_text())
+                    assert frame.y0 - 1 <= box.y0 and box.y1 <= frame.y1 + 1, (stem, text.get_text())
+            ylabel = ax.yaxis.label.get_window_extent(renderer)
+            for tick in yticks:
+                assert tick.get_window_extent(renderer).x0 >= ylabel.x1, (stem, tick.get_text())
+            xlabel = ax.xaxis.label.get_window_extent(renderer)
+            for tick in xticks:
+                assert tick.get_window_extent(renderer).y0 >= xlabel.y1, (stem, tick.get_text())
+
+
+def _shown_tick_labels(ax):
+    """The tick labels matplotlib draws: with a text, at a tick inside the axes' limits."""
+    def shown(labels, limits, coordinate):
+        low, high = sorted(limits)
+        return [t for t in labels if t.get_visible() and t.get_text()
+                and low - 1e-12 <= t.get_position()[coordinate] <= high + 1e-12]
+    return shown(ax.get_xticklabels(), ax.get_xlim(), 0), shown(ax.get_yticklabels(), ax.get_ylim(), 1)

@@ -148,12 +148,13 @@ HEADLINE = (
 def headline(metrics: Mapping[str, Any]) -> str:
     """A short aligned block of a run's main metrics, one per line: distance [m] and its percentage
     of the physical traction limit, the stopping distance [m] and its percentage (braking runs),
-    the peak slip after 0.1 s [-] and the final speed [m/s]. Metrics the run does not have are left
-    out (empty text when it has none of them)."""
+    the peak slip after 0.1 s [-] and the final speed [m/s]. Metrics the run does not have, or that
+    are not a number (the peak slip after 0.1 s of a shorter run), are left out (empty text when it
+    has none of them)."""
     rows = []
     for key, heading, unit, fmt, vs_limit in HEADLINE:
         value = metrics.get(key)
-        if value is None:
+        if value is None or not math.isfinite(value):
             continue
         text = fmt.format(value) + (f" {unit}" if unit != "-" else "")
         percent = metrics.get(vs_limit) if vs_limit else None
