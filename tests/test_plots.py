@@ -125,11 +125,11 @@ def test_thinning_keeps_every_column_s_lowest_and_highest_point_and_a_one_sample
     assert mine == reference  # every column's extremes, exactly (no tolerance: they are the same samples)
 
 
-def test_thinning_leaves_a_zoom_and_short_lines_alone():
+def test_thinning_keeps_a_zoom_s_detail_and_leaves_short_lines_alone():
     x = np.arange(200_001) * 1e-3
     y = np.cos(x)
     kept_x, _kept_y = pixel_column_extremes(x, y, (0.0, 0.1), 600)  # 0.1 s on 600 columns: < 1 sample each
-    np.testing.assert_array_equal(kept_x, x)
+    np.testing.assert_array_equal(kept_x, x[:102])  # every point in the window, and the next one to its edge
     short_x, short_y = pixel_column_extremes(x[:2000], y[:2000], (0.0, 2.0), 600)
     np.testing.assert_array_equal(short_y, y[:2000])
 

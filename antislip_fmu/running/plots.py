@@ -334,12 +334,12 @@ def pixel_column_extremes(x: np.ndarray, y: np.ndarray, x_range: tuple[float, fl
                           columns: int) -> tuple[np.ndarray, np.ndarray]:
     """The points of a line worth drawing on ``columns`` pixel columns spanning ``x_range``.
 
-    The x axis is cut into columns of width ``(x_range[1] - x_range[0]) / columns`` (the same width
-    continues outside the range); of each column's points only the first, the lowest, the highest
-    and the last are kept, in their order. The drawn line then looks the same at that resolution:
-    every peak and trough is kept at its exact time and value, and consecutive columns join as
-    before. A line with no more than four points per column, with x not increasing, or with a value
-    that is not finite (a gap in the line), is returned as it is.
+    Points outside the range are dropped but the nearest one on each side (the line still runs to
+    the edge). The range is cut into columns of width ``(x_range[1] - x_range[0]) / columns``; of
+    each column's points only the first, the lowest, the highest and the last are kept, in their
+    order. The drawn line then looks the same at that resolution: every peak and trough is kept at
+    its exact time and value, and consecutive columns join as before. A line with x not increasing
+    or a value that is not finite (a gap in the line) is returned as it is.
 
     Args:
         x: the line's abscissae, non-decreasing (time [s]).
@@ -348,23 +348,27 @@ def pixel_column_extremes(x: np.ndarray, y: np.ndarray, x_range: tuple[float, fl
         columns: pixel columns across that range.
 
     Returns:
-        ``(x, y)`` of the kept points (views of the inputs' values, never the inputs themselves).
+        ``(x, y)`` of the kept points (copies, never the inputs themselves).
     """
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    span = float(x_range[1]) - float(x_range[0])
-    if len(x) <= 4 * columns or not span > 0 or columns < 1:
+    low, high = float(x_range[0]), float(x_range[1])
+    if not high > low or columns < 1 or len(x) < 3 or np.any(np.diff(x) < 0) \
+            or not (np.all(np.isfinite(y)) and np.all(np.isfinite(x))):
         return x.copy(), y.copy()
-    if np.any(np.diff(x) < 0) or not np.all(np.isfinite(y)) or not np.all(np.isfinite(x)):
-        return x.copy(), y.copy()
-    column = np.floor((x - float(x_range[0])) * (columns / span)).astype(np.int64)
+    first = max(int(np.searchsorted(x, low, side="left")) - 1, 0)
+    last = min(int(np.searchsorted(x, high, side="right")), len(x) - 1)
+    x, y = x[first:last + 1], y[first:last + 1]
+    column = np.clip(np.floor((x - low) * (columns / (high - low))), -1, columns).astype(np.int64)
     starts = np.flatnonzero(np.r_[True, column[1:] != column[:-1]])
     if 4 * len(starts) >= len(x):
         return x.copy(), y.copy()
-    ends = np.r_[starts[1:], len(x)] - 1
-    segment = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, len(x)]))
-    lowest = np.lexsort((y, segment))[starts]  # sorted by column, then value: a column's first is its lowest
-    highest = np.lexsort((-y, segment))[starts]
-    keep = np.unique(np.concatenate([starts, ends, lowest, highest]))
+    lengths = np.diff(np.r_[starts, len(x)])
+    segment = np.repeat(np.arange(len(starts)), lengths)
+    kept = [starts, starts + lengths - 1]
+    for extreme in (np.minimum, np.maximum):
+        at = np.flatnonzero(y == np.repeat(extreme.reduceat(y, starts), lengths))
+        kept.append(at[np.r_[True, segment[at][1:] != segment[at][:-1]]])  # the first of each column
+    keep = np.unique(np.concatenate(kept))
     return x[keep], y[keep]
 
 
@@ -380,7 +384,7 @@ def thinned_lines(fig, dpi: float = DPI) -> Iterator[None]:
         x_range = ax.get_xlim()
         for line in ax.get_lines():
             x, y = line.get_xdata(), line.get_ydata()
-            if len(x) > 4 * columns:
+            if len(x) > 4 * columns and line.get_gid() != EVENT_MARK:
                 kept.append((line, x, y))
                 line.set_data(*pixel_column_extremes(x, y, x_range, columns))
     try:
