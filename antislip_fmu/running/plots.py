@@ -292,9 +292,9 @@ def scenario_figures(result, plant_parameters: Mapping[str, Any], title: str = "
 def write_figures(result, plant_parameters: Mapping[str, Any], folder: str | os.PathLike, title: str = "",
                   dpi: int = DPI) -> list[Path]:
     """Write the figures of :func:`scenario_figures` to ``folder/<stem>.png`` atomically and return
-    the paths; one figure is alive at a time, and ``start`` is the overview's figure zoomed (each
-    panel is drawn twice, not three times). Arguments as for :func:`scenario_figures`; ``dpi``
-    [dots per inch]."""
+    the paths; one figure is alive at a time, and ``start`` is the overview's figure zoomed (no third
+    figure of every panel is built). Arguments as for :func:`scenario_figures`; ``dpi`` [dots per
+    inch]."""
     folder = Path(folder)
     panels = _panels(result, plant_parameters)
     paths = [save_figure(_panel_figure(draw, result, title), folder / f"{stem}.png", dpi)
