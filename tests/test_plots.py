@@ -54,6 +54,16 @@ def test_the_friction_peak_follows_the_surface_and_events_are_marked(figures_of)
     assert len(marks) == 1
 
 
+def test_the_friction_peak_is_drawn_on_the_side_of_the_command(figures_of):
+    """Braking slip is negative: while the command brakes, the peak line is at -slip_peak."""
+    t = np.arange(1001) * 1e-3
+    result = synthetic({"plant.slip": -0.05 + 0 * t, "plant.slip_peak": 0.2 + 0 * t,
+                        "controller.slip_hat": -0.05 + 0 * t, "controller.u_r": np.where(t < 0.5, 0.3, -0.3)})
+    ax = figures_of(result)["slip"].axes[0]
+    (line,) = [ln for ln in ax.get_lines() if ln.get_label() == "friction peak of the surface"]
+    np.testing.assert_array_equal(line.get_ydata(), np.where(t < 0.5, 0.2, -0.2))
+
+
 def test_command_and_drive_voltage_have_their_own_panel(figures_of):
     t = np.arange(1001) * 1e-3
     figures = figures_of(synthetic({"controller.u_r": 0.3 + 0 * t, "controller.u": 0.25 + 0 * t}))

@@ -12,7 +12,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-#: Slip ratio above which the wheel counts as slipping for :func:`time_above_slip` [-].
+#: Size ``|slip|`` of the slip ratio (driving or braking) above which the wheel counts as slipping for
+#: :func:`time_above_slip` [-].
 DEFAULT_SLIP_THRESHOLD = 0.1
 
 #: The controller's parameter estimates and the true plant parameter each estimates.

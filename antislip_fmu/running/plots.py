@@ -110,7 +110,9 @@ def draw_slip(ax, result, slip_peak: float | None = None) -> None:
     _plot(ax, result, "plant.slip", "slip ratio $\\lambda$")
     _plot(ax, result, "controller.slip_hat", "estimated slip $\\hat\\lambda$", linestyle="--", alpha=0.8)
     if _has(result, "plant.slip_peak"):
-        ax.plot(result["time"], result["plant.slip_peak"], color="grey", linestyle=":", drawstyle="steps-post",
+        # the peak on the side the command drives the slip to: braking slip is negative
+        side = np.where(result["controller.u_r"] < 0.0, -1.0, 1.0) if _has(result, "controller.u_r") else 1.0
+        ax.plot(result["time"], side * result["plant.slip_peak"], color="grey", linestyle=":", drawstyle="steps-post",
                 label="friction peak of the surface")
     elif slip_peak is not None:
         ax.axhline(slip_peak, color="grey", linestyle=":", label=f"friction peak $\\lambda$ = {slip_peak:.3f}")
