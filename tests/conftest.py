@@ -21,6 +21,23 @@ settings.register_profile("antislip", database=None)
 settings.load_profile("antislip")
 
 
+def pytest_addoption(parser):
+    """``--full``: the whole suite, the tests marked ``slow`` included (CI and the README's test command)."""
+    parser.addoption("--full", action="store_true",
+                     help="run the whole suite, the tests marked slow included (default: the fast tier)")
+
+
+def pytest_collection_modifyitems(config, items):
+    """The default run is the fast tier: tests marked ``slow`` are deselected (not skipped) unless
+    ``--full`` is given or a ``-m`` expression chooses the tests."""
+    if config.getoption("--full") or config.getoption("markexpr"):
+        return
+    slow = [item for item in items if "slow" in item.keywords]
+    if slow:
+        config.hook.pytest_deselected(items=slow)
+        items[:] = [item for item in items if "slow" not in item.keywords]
+
+
 def pytest_sessionfinish(session, exitstatus):
     """Remove this session's Hypothesis folder."""
     shutil.rmtree(_HYPOTHESIS_HOME, ignore_errors=True)

@@ -113,5 +113,6 @@ def test_the_models_know_nothing_of_fmi(part):
                                                  "physics", "control"}
 
 
+@pytest.mark.slow
 def test_every_module_states_its_job():
     assert [m for m, path in _modules().items() if not ast.get_docstring(ast.parse(path.read_text()))] == []

@@ -81,6 +81,7 @@ CASES = {
 
 
 @pytest.mark.parametrize("case", CASES)
+@pytest.mark.slow
 def test_a_broken_archive_gets_one_line_exit_2_and_leaves_nothing(built_fmus, tmp_path, case):
     make, message = CASES[case]
     plant = make(built_fmus["AntiSlipPlant"], tmp_path / "broken.fmu")
@@ -99,6 +100,7 @@ def test_a_broken_archive_gets_one_line_exit_2_and_leaves_nothing(built_fmus, tm
     assert not Path("/tmp/antislip-evil.txt").exists()
 
 
+@pytest.mark.slow
 def test_an_archive_that_unpacks_to_more_than_the_limit_is_refused_before_anything_is_written(built_fmus, tmp_path):
     """A zip bomb: 600 MiB of zeros (0.6 MiB compressed) added to the plant."""
     bomb = tmp_path / "bomb.fmu"

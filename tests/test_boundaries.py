@@ -17,6 +17,7 @@ def _read(path):
 
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.slow
 def test_replaying_the_boundaries_reproduces_each_fmu(built_fmus, tmp_path, algorithm):
     scenario = tmp_path / "loop.toml"
     scenario.write_text(f'[scenario]\nname = "loop"\nstop_time = 0.5\nstep_size = 1e-3\nalgorithm = "{algorithm}"\n'
@@ -45,6 +46,7 @@ def test_replaying_the_boundaries_reproduces_each_fmu(built_fmus, tmp_path, algo
         np.testing.assert_allclose(controller[name], reference, rtol=0, atol=1e-12 * np.max(np.abs(reference)))
 
 
+@pytest.mark.slow
 def test_the_boundary_of_a_table_input_is_what_the_master_applied(cosim_fmus):
     """A table on a discrete Real input is held between its points by the master, on a continuous one
     interpolated: the recorded boundary of each is the value its FMU received, checked through the

@@ -58,6 +58,7 @@ def test_missing_scenario_file_exits_2(tmp_path):
     assert "nope.toml: no such scenario file" in run.stderr and "Traceback" not in run.stderr
 
 
+@pytest.mark.slow
 def test_run_writes_result_metrics_and_figures(tmp_path, built_fmus):
     path = tmp_path / "short.toml"
     path.write_text(GOOD + "[controller]\nmode = 'adaptive'\n")
@@ -104,6 +105,7 @@ def assert_headline(stdout: str, metrics: dict) -> None:
     assert stdout.index("distance") < stdout.index("result.csv")  # printed before the files are listed
 
 
+@pytest.mark.slow
 def test_no_figures_then_plot_draws_the_figures_of_a_run(tmp_path, built_fmus):
     path = tmp_path / "short.toml"
     path.write_text(GOOD.replace("stop_time = 0.05", "stop_time = 0.15") + "[controller]\nmode = 'adaptive'\n")
@@ -139,6 +141,7 @@ def _incomplete_run(folder):
     ("streamed", "a streamed run (antislip run --stream) has no metrics or figures"),
     ("corrupt", "metrics.json: not the metrics.json of a run"),
 ])
+@pytest.mark.slow
 def test_plot_refuses_what_is_not_a_finished_run_with_one_line_and_exit_2(tmp_path, built_fmus, case, wanted):
     folder = tmp_path / "run"
     if case == "empty":
@@ -164,6 +167,7 @@ def test_plot_refuses_what_is_not_a_finished_run_with_one_line_and_exit_2(tmp_pa
     assert (sorted(p.name for p in folder.iterdir()) if folder.exists() else None) == before  # nothing written
 
 
+@pytest.mark.slow
 def test_demo_writes_the_comparison_and_prints_the_metrics_table(tmp_path, built_fmus):
     """Item 5: ``antislip demo`` runs the paper's two scenarios and writes readable figures."""
     out = tmp_path / "demo"

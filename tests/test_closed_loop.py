@@ -44,6 +44,7 @@ def assert_columns_equal(cosim, reference, atol=1e-12, at_least=15):
 
 
 @pytest.mark.parametrize("mode", ["adaptive", "open_loop"])
+@pytest.mark.slow
 def test_gauss_seidel_cosimulation_equals_the_in_process_loop(fmu_dir, mode, adaptive_run, open_loop_run):
     """Item 1: the master adds no error of its own (same model objects, same sampling)."""
     cosim = adaptive_run if mode == "adaptive" else open_loop_run

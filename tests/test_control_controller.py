@@ -176,6 +176,7 @@ def test_outputs_cover_the_contract():
        surface=st.sampled_from(["paper_snow", "dry_asphalt", "ice", "wet_asphalt"]),
        amplitude=st.floats(0.1, 0.8), model=st.sampled_from(["friction_offset", "paper"]),
        noslip=st.sampled_from([0, 500]))
+@pytest.mark.slow
 def test_estimates_stay_in_their_bounds_and_the_loop_stays_bounded(J0, M0, M, surface, amplitude, model, noslip):
     """Whatever the guesses and the road: every estimate within its bounds at every sample, the
     feedback correction within u_fb_max, and so the wheel speed bounded."""

@@ -46,6 +46,7 @@ def _spin_test(J0_factor, slip_model, M=0.06, seed=1):
 
 
 @pytest.mark.parametrize("J0_factor", [0.5, 1.5])
+@pytest.mark.slow
 def test_friction_offset_variant_converges_to_J_within_3_percent(J0_factor):
     """The default slip model: J_hat within 3 % of J after 10 s (measured -0.23 % from both sides), and
     M_hat = (theta1 - J_hat)/r^2 with it (measured +0.18 %)."""
@@ -58,6 +59,7 @@ def test_friction_offset_variant_converges_to_J_within_3_percent(J0_factor):
 
 
 @pytest.mark.parametrize("J0_factor", [0.5, 1.5])
+@pytest.mark.slow
 def test_printed_slip_model_returns_the_observers_guess(J0_factor):
     """Eq. (24) as printed: the regression of tau_a - tau_f_hat on [w_a_dot, w_a] with tau_f_hat made
     from J_hat returns (nearly) J_hat itself. Same data, same gating as the variant, and J_hat stays
@@ -70,6 +72,7 @@ def test_printed_slip_model_returns_the_observers_guess(J0_factor):
 
 
 @pytest.mark.parametrize("M", [0.06, 0.09])
+@pytest.mark.slow
 def test_identification_sequence_dry_then_snow_from_wrong_guesses(M):
     """One controller, never reset: 10 s of the paper's pulses on dry asphalt (no-slip model from
     J0 = 0.5 J, M0 = 0.06 kg), then 10 s of the spin test on snow. J_hat and M_hat within 3 %

@@ -101,6 +101,7 @@ ORDERS = [("src", "stop", "integ"), ("integ", "src", "stop"), ("stop", "integ", 
 
 @pytest.mark.parametrize("order", ORDERS)
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.slow
 def test_a_step_completed_to_its_end_with_a_termination_request_is_the_last_row(cosim_fmus, private_tempdir,
                                                                                  algorithm, order):
     """The Stop FMU computes up to t_end = 5 ms and ends there, like the Reference FMU Stair: the step
@@ -125,6 +126,7 @@ def test_a_step_completed_to_its_end_with_a_termination_request_is_the_last_row(
 
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.slow
 def test_a_termination_request_inside_a_step_records_no_row_for_it(cosim_fmus, private_tempdir, algorithm):
     """t_end = 5.5 ms, inside the step from 5 ms: the Stop FMU computes to 5.5 ms and ends there
     (fmi2LastSuccessfulTime = 5.5 ms). Its outputs are valid at 5.5 ms only, no communication point,
@@ -141,6 +143,7 @@ def test_a_termination_request_inside_a_step_records_no_row_for_it(cosim_fmus, p
 
 
 @pytest.mark.parametrize("chunk_rows", [3, 5, 6])
+@pytest.mark.slow
 def test_the_last_row_after_a_termination_request_streams_like_any_other(cosim_fmus, tmp_path, chunk_rows):
     """Streamed in chunks of 3, 5 (the last row starts a chunk) and 6 rows: the file holds the rows of
     the run kept in memory, byte for byte."""
@@ -171,6 +174,7 @@ def test_a_pythonfmu_step_returning_false_is_a_termination_request(cosim_fmus):
     assert len(result) == 4 and result["time"][-1] == pytest.approx(0.03)
 
 
+@pytest.mark.slow
 def test_failures_can_be_repeated_without_leaking_or_crashing(cosim_fmus, private_tempdir):
     master = Master(failing_system(cosim_fmus, t_fail=0.02), H, 0.1)
     for _ in range(20):
@@ -188,6 +192,7 @@ def test_failure_at_the_first_step(cosim_fmus):
     assert len(info.value.result) == 1
 
 
+@pytest.mark.slow
 def test_keyboard_interrupt_frees_everything_and_keeps_the_partial_result(cosim_fmus, private_tempdir):
     def interrupt(k, n):
         if k >= 0:
@@ -234,6 +239,7 @@ def closed_states(monkeypatch):
     return seen
 
 
+@pytest.mark.slow
 def test_every_instance_is_closed_on_success_and_on_discard(cosim_fmus, closed_states):
     Master(failing_system(cosim_fmus, t_fail=1.0), H, 0.1).run()
     assert sorted(closed_states) == [("breaker", "freed"), ("integ", "freed"), ("src", "freed")]

@@ -53,6 +53,7 @@ def test_gauss_seidel_closed_loop_is_the_delay_free_sampled_feedback(cosim_fmus)
     assert result.metadata.order == ("integ", "gain")
 
 
+@pytest.mark.slow
 def test_jacobi_closed_loop_has_one_sample_delay_in_the_feedthrough_path(cosim_fmus):
     result = Master(closed_loop(cosim_fmus, A), H, N * H, algorithm="jacobi").run()
     x = result["integ.x"]
@@ -78,6 +79,7 @@ def test_gauss_seidel_order_matters(cosim_fmus):
     assert gain_first.metadata.order == ("gain", "integ")
 
 
+@pytest.mark.slow
 def test_jacobi_shifts_a_feedthrough_chain_by_exactly_one_sample(cosim_fmus):
     system = source_chain(cosim_fmus, with_integrator=False)
     gs = Master(system, H, N * H).run()
@@ -88,6 +90,7 @@ def test_jacobi_shifts_a_feedthrough_chain_by_exactly_one_sample(cosim_fmus):
     assert jacobi["gain.y"][0] == gs["gain.y"][0]  # from initialization mode
 
 
+@pytest.mark.slow
 def test_jacobi_leaves_paths_through_states_unchanged(cosim_fmus):
     system = System()
     system.add_fmu("src", cosim_fmus["Source"], {"a0": 1.0, "a1": 3.0})
@@ -192,6 +195,7 @@ def test_progress_callback_is_rate_limited_and_finishes(cosim_fmus):
     assert len(seen) <= 20 * result.metadata.wall_time + 3
 
 
+@pytest.mark.slow
 def test_system_and_master_are_picklable_and_rerunnable(cosim_fmus):
     system = source_chain(cosim_fmus)
     restored = pickle.loads(pickle.dumps(system))

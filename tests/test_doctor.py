@@ -11,6 +11,8 @@ import sys
 import zipfile
 from pathlib import Path
 
+import pytest
+
 from antislip_fmu import hosts
 from antislip_fmu.hosts import doctor
 from native_hosts import require
@@ -34,6 +36,7 @@ def _doctor(fmu_dir: Path, cwd: Path):
                           cwd=cwd, timeout=900)
 
 
+@pytest.mark.slow
 def test_doctor_reports_the_runtime_a_start_without_python_and_every_host_as_working(built_fmus, tmp_path):
     done = _doctor(built_fmus["AntiSlipPlant"].parent, tmp_path)
     assert done.returncode == 0, done.stdout + done.stderr
@@ -55,6 +58,7 @@ def test_doctor_reports_the_runtime_a_start_without_python_and_every_host_as_wor
     assert "AntiSlipPlant.w = " in rows["host c (dlopen)"][1]
 
 
+@pytest.mark.slow
 def test_doctor_exits_1_and_names_the_failure_when_an_fmu_binary_is_broken(built_fmus, tmp_path):
     """The plant's binary replaced by a truncated copy: its start without Python and every host fail,
     exit code 1."""

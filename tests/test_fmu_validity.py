@@ -9,6 +9,7 @@ from fmu_helpers import FMPY
 
 
 @pytest.mark.parametrize("model", ["AntiSlipPlant", "AntiSlipController"])
+@pytest.mark.slow
 def test_fmpy_validate_reports_no_problem(built_fmus, model):
     path = built_fmus[model]
     assert validate_fmu(str(path)) == []

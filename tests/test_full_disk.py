@@ -56,6 +56,7 @@ def _one_line(done: subprocess.CompletedProcess, verb: str) -> str:
 
 
 @pytest.mark.parametrize("stream", [False, True], ids=["in memory", "streamed"])
+@pytest.mark.slow
 def test_a_run_onto_a_full_disk_ends_with_one_line_and_leaves_no_result(fmu_dir, tmp_path, stream):
     done, left = _on_a_full_disk(tmp_path, "run", "paper_adaptive", "-o", "out", "--fmu-dir", str(fmu_dir),
                                  *(["--stream"] if stream else []))
@@ -63,6 +64,7 @@ def test_a_run_onto_a_full_disk_ends_with_one_line_and_leaves_no_result(fmu_dir,
     assert left == [".out.lock"], left  # the claim's lock file; no result, no work folder
 
 
+@pytest.mark.slow
 def test_an_ssp_export_onto_a_full_disk_leaves_no_archive(fmu_dir, tmp_path):
     done, left = _on_a_full_disk(tmp_path, "export-ssp", "paper_adaptive", "-o", "system.ssp", "--fmu-dir",
                                  str(fmu_dir))
@@ -70,12 +72,14 @@ def test_an_ssp_export_onto_a_full_disk_leaves_no_archive(fmu_dir, tmp_path):
     assert left == [], left
 
 
+@pytest.mark.slow
 def test_a_build_onto_a_full_disk_leaves_no_fmu(tmp_path):
     done, left = _on_a_full_disk(tmp_path, "build", "-o", "fmus")
     assert "No space left on device" in _one_line(done, "build")
     assert not [name for name in left if name.endswith(".fmu")], left
 
 
+@pytest.mark.slow
 def test_a_sweep_onto_a_full_disk_ends_with_one_line(fmu_dir, tmp_path):
     """Two short runs whose result tables do not fit: one line, exit 2, and no results table left
     that a resume would take for the study's."""

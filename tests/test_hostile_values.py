@@ -112,6 +112,7 @@ def test_max_substep_outside_1_us_to_1_s_is_refused_when_set(plant_fmu, value):
         assert fmu.get(*_real_outputs(fmu)) == untouched.get(*_real_outputs(fmu))
 
 
+@pytest.mark.slow
 def test_the_bounds_of_max_substep_are_accepted_and_keep_a_step_short(plant_fmu):
     """1 us (the smallest): a 1 ms step is 1000 internal steps, 0.02 s measured (1e-8 took 1.1 s
     before, 1e-10 never returned); 1 s: the default run's first step. Outputs finite."""
@@ -175,6 +176,7 @@ def test_an_input_beyond_its_bounds_is_refused_when_set(built_fmus, model, name,
 
 
 @pytest.mark.parametrize("model,name,bounds", INPUT_BOUNDS)
+@pytest.mark.slow
 def test_an_input_on_its_bounds_is_accepted(built_fmus, model, name, bounds):
     for value in (bounds.low, bounds.high):
         with logged_fmu(built_fmus[model]) as fmu:
@@ -237,6 +239,7 @@ class _Failed(Exception):
         self.where, self.message = where, message
 
 
+@pytest.mark.slow
 def test_hostile_values_in_every_real_parameter_are_refused_or_end_the_run_with_a_clear_error(built_fmus):
     """Every Real parameter of both FMUs at +-1e308 and +-5e-324, in a closed loop of 60 steps of
     1 ms: each value is refused when set or at the end of initialisation, or the run goes on with

@@ -101,6 +101,7 @@ def _assert_plant_equal(data, reference, rtol=RTOL):
 
 # ---- FMPy alone, in a venv without this project ------------------------------------------------
 
+@pytest.mark.slow
 def test_fmpy_only_runs_both_fmus_one_after_the_other_in_one_process(fmpy_only_python, built_fmus, tmp_path):
     """fmpy.simulate_fmu of the plant, then of the controller, in one process that cannot import
     antislip_fmu: both run their bundled code, with results equal to the project's master running
@@ -127,6 +128,7 @@ def test_fmpy_only_runs_both_fmus_one_after_the_other_in_one_process(fmpy_only_p
                                        err_msg=f"{instance}.{name}")
 
 
+@pytest.mark.slow
 def test_fmpy_only_closed_loop_equals_the_projects_gauss_seidel_run(fmpy_only_python, built_fmus, tmp_path,
                                                                      project_gauss_seidel):
     run = hosts.run_fmpy_loop(built_fmus["AntiSlipPlant"], built_fmus["AntiSlipController"], STEPS, tmp_path,
@@ -138,6 +140,7 @@ def test_fmpy_only_closed_loop_equals_the_projects_gauss_seidel_run(fmpy_only_py
 
 # ---- SSP hosts against the project's Jacobi run --------------------------------------------------
 
+@pytest.mark.slow
 def test_ecos_in_process_runs_the_ssp_like_the_projects_jacobi_run(adaptive_ssp, tmp_path, project_jacobi):
     run = _host(lambda: hosts.run_ecos(adaptive_ssp, STEPS, H, tmp_path))
     _assert_plant_equal(run.data, project_jacobi)
@@ -149,6 +152,7 @@ def test_ecos_in_process_runs_the_ssp_like_the_projects_jacobi_run(adaptive_ssp,
     assert np.max(np.abs(run.data["controller_u"] - project_jacobi["controller_u"])) > 1e-3
 
 
+@pytest.mark.slow
 def test_libcosim_runs_the_ssp_like_the_projects_jacobi_run(adaptive_ssp, tmp_path, project_jacobi):
     run = _host(lambda: hosts.run_libcosim(adaptive_ssp, STEPS, H, tmp_path))
     _assert_plant_equal(run.data, project_jacobi)
@@ -162,6 +166,7 @@ def test_libcosim_runs_the_ssp_like_the_projects_jacobi_run(adaptive_ssp, tmp_pa
 
 
 @pytest.mark.parametrize("hide_python", [False, True], ids=["bare environment", "every Python hidden"])
+@pytest.mark.slow
 def test_the_ecos_program_runs_the_ssp_from_a_bare_environment(adaptive_ssp, tmp_path, project_jacobi, hide_python):
     """``env -i PATH=/usr/bin:/bin HOME=...``, no LD_PRELOAD: the FMUs start the Python they carry;
     also with every Python installation of the machine hidden (a private mount namespace)."""
@@ -174,6 +179,7 @@ def test_the_ecos_program_runs_the_ssp_from_a_bare_environment(adaptive_ssp, tmp
 
 # ---- FMPy's SSP runner: what it runs ------------------------------------------------------------
 
+@pytest.mark.slow
 def test_fmpy_ssp_runner_loads_and_steps_the_ssp_but_runs_another_experiment(adaptive_ssp, tmp_path):
     """FMPy's ``simulate_ssp`` reads the SSP, extracts and instantiates both FMUs and steps them to
     the end, honouring the connections; but (as docs/hosts.md says) it ignores the inline parameter

@@ -67,6 +67,7 @@ def test_a_c_program_runs_each_fmu_from_a_bare_environment(c_host, built_fmus, t
 
 
 @pytest.mark.parametrize("version", ["3.10", "3.12", "3.13"])
+@pytest.mark.slow
 def test_python_hosts_of_other_versions_give_identical_results(built_fmus, host_venvs, tmp_path, version):
     """The FMUs (built for this Python) in FMPy on Python 3.10, 3.12 and 3.13: the closed loop's
     trajectory is bit-identical to the same loop in this interpreter (each shares its host's
@@ -84,6 +85,7 @@ def test_python_hosts_of_other_versions_give_identical_results(built_fmus, host_
 
 # ---- memory safety ----------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_closed_loop_under_valgrind_has_no_invalid_access_and_shuts_down_normally(built_fmus, tmp_path):
     valgrind = shutil.which("valgrind")
     require(valgrind is not None, "valgrind is not installed (apt-get install valgrind)")
@@ -99,6 +101,7 @@ def test_closed_loop_under_valgrind_has_no_invalid_access_and_shuts_down_normall
         assert kind not in report, report[report.find(kind) - 200:report.find(kind) + 3000]
 
 
+@pytest.mark.slow
 def test_fifty_processes_exit_normally_under_the_checking_allocator(built_fmus):
     require(MALLOC_DEBUG.is_file(), f"{MALLOC_DEBUG} not found (glibc >= 2.34)")
     env = {**os.environ, "LD_PRELOAD": str(MALLOC_DEBUG), "MALLOC_CHECK_": "3"}
@@ -111,6 +114,7 @@ def test_fifty_processes_exit_normally_under_the_checking_allocator(built_fmus):
 # ---- lifetimes --------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("model", ["AntiSlipPlant", "AntiSlipController"])
+@pytest.mark.slow
 def test_three_hundred_cycles_leave_memory_sys_path_and_modules_as_they_were(built_fmus, model):
     done = subprocess.run([sys.executable, str(CYCLES), str(built_fmus[model]), "300"], capture_output=True,
                           text=True, timeout=600)
@@ -121,6 +125,7 @@ def test_three_hundred_cycles_leave_memory_sys_path_and_modules_as_they_were(bui
     assert growth_per_100 < 1024, report
 
 
+@pytest.mark.slow
 def test_two_builds_of_the_plant_with_different_code_each_run_their_own(built_fmus, tmp_path):
     """A second build whose default command is 0.6 V instead of 0.3 V: in one process, each FMU runs
     its own code (its private package), in either order."""
@@ -154,6 +159,7 @@ def clean_w(built_fmus) -> float:
     return _reference_w(built_fmus["AntiSlipPlant"])
 
 
+@pytest.mark.slow
 def test_a_format_string_in_a_value_is_logged_as_text(built_fmus, clean_w):
     with logged_fmu(built_fmus["AntiSlipPlant"]) as fmu:
         fmu.fmu.setupExperiment(startTime=0.0)
@@ -215,6 +221,7 @@ def test_calls_in_the_wrong_state_are_errors(built_fmus):
     ("AntiSlipController", "J0", float("nan"), 4e-5),
     ("AntiSlipController", "T1", -1.0, 0.01),
 ])
+@pytest.mark.slow
 def test_a_rejected_parameter_is_an_error_and_a_valid_one_then_works(built_fmus, clean_w, model, name, bad, good):
     with logged_fmu(built_fmus[model]) as fmu:
         fmu.fmu.setupExperiment(startTime=0.0)
@@ -228,6 +235,7 @@ def test_a_rejected_parameter_is_an_error_and_a_valid_one_then_works(built_fmus,
     assert _reference_w(built_fmus["AntiSlipPlant"]) == clean_w
 
 
+@pytest.mark.slow
 def test_special_characters_in_the_temporary_folder(built_fmus, tmp_path):
     """fmpy extracts into TMPDIR, so the resource URI carries every one of these characters."""
     odd = tmp_path / "tmp é % # and spaces"
@@ -350,6 +358,7 @@ def test_status_queries_report_the_last_time_and_a_termination_request(cosim_fmu
 
 
 @pytest.mark.parametrize("model", ["AntiSlipPlant", "AntiSlipController"])
+@pytest.mark.slow
 def test_the_bundled_bytecode_is_used_and_an_edited_source_is_compiled_again(built_fmus, tmp_path, model):
     """In a process that has not imported the project, instantiating and stepping an FMU compiles
     none of its bundled modules (each carries its bytecode, checked against the source's hash);

@@ -84,6 +84,7 @@ def _assert_ran_to_the_stop_time(data, reference, full_precision=True):
 
 
 @pytest.mark.parametrize("name", ["paper_adaptive", "traction_snow"])
+@pytest.mark.slow
 def test_the_python_api_runs_the_ssp_like_the_projects_gauss_seidel_run(omsimulator, runs, tmp_path, name):
     """``SSP(path).instantiate()``, ``stepUntil`` on its own clock and to the stop time. traction_snow
     shows the String parameter ``mode`` applied (the host script sets it after instantiate(), which
@@ -100,6 +101,7 @@ def test_the_python_api_runs_the_ssp_like_the_projects_gauss_seidel_run(omsimula
 
 
 @pytest.mark.parametrize("hide_python", [False, True], ids=["bare environment", "every Python hidden"])
+@pytest.mark.slow
 def test_the_executable_runs_the_ssp_from_a_bare_environment(omsimulator, runs, tmp_path, hide_python):
     """``env -i PATH=/usr/bin:/bin HOME=... OMSimulator --stopTime=2 --resultFile=... paper_adaptive.ssp``:
     the SSP alone (its mode, adaptive, is the controller's start value); also with every Python
@@ -111,6 +113,7 @@ def test_the_executable_runs_the_ssp_from_a_bare_environment(omsimulator, runs, 
     _assert_close(run.data, reference, (*hosts.PLANT_OUTPUTS, "u", "controller_u"), CLI_RTOL, slice(0, STEPS + 1))
 
 
+@pytest.mark.slow
 def test_the_executable_applies_a_string_parameter_only_through_the_lua_script(omsimulator, runs, tmp_path):
     """On the SSP alone the executable cannot set ``mode = traction`` (it logs the String as an
     unknown parameter type and runs the start value, adaptive); through :func:`hosts.omsimulator_lua`

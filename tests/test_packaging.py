@@ -43,6 +43,7 @@ def _antislip(installed, *args, timeout=600):
                           env=installed["env"], capture_output=True, text=True, timeout=timeout)
 
 
+@pytest.mark.slow
 def test_the_installed_package_is_the_one_that_runs(installed):
     done = subprocess.run([sys.executable, "-c", "import antislip_fmu.files.locations as l; print(l.FMU_SOURCE_DIR); "
                            "print(l.SCENARIO_DIR)"], cwd=installed["cwd"], env=installed["env"],
@@ -52,6 +53,7 @@ def test_the_installed_package_is_the_one_that_runs(installed):
     assert (sources / "AntiSlipPlant.py").is_file() and (scenarios / "paper_adaptive.toml").is_file()
 
 
+@pytest.mark.slow
 def test_build_run_and_export_from_another_folder(installed):
     build = _antislip(installed, "build")
     assert build.returncode == 0, build.stderr
@@ -63,6 +65,7 @@ def test_build_run_and_export_from_another_folder(installed):
     assert ssp.returncode == 0 and (installed["cwd"] / "loop.ssp").is_file(), ssp.stderr
 
 
+@pytest.mark.slow
 def test_demo_from_another_folder(installed):
     demo = _antislip(installed, "demo")
     assert demo.returncode == 0, demo.stderr

@@ -44,6 +44,7 @@ def test_model_description_declares_units_start_values_and_structure(plant_fmu):
     assert float(md.defaultExperiment.stopTime) == 2.0 and float(md.defaultExperiment.stepSize) == 1e-3
 
 
+@pytest.mark.slow
 def test_fmpy_simulate_with_no_options_spins_the_wheel_up(plant_fmu, tmp_path):
     out = tmp_path / "out.csv"
     run = subprocess.run(FMPY + ["simulate", str(plant_fmu), "--output-file", str(out)],
@@ -58,6 +59,7 @@ def test_fmpy_simulate_with_no_options_spins_the_wheel_up(plant_fmu, tmp_path):
 
 
 @pytest.mark.parametrize("step", [1e-3])
+@pytest.mark.slow
 def test_fmu_matches_reference_integration(plant_fmu, step):
     """w, v, slip of the FMU vs. solve_ivp(DOP853, rtol 1e-11) within 1e-4.
 
@@ -74,6 +76,7 @@ def test_fmu_matches_reference_integration(plant_fmu, step):
 
 
 
+@pytest.mark.slow
 def test_fmu_in_the_closed_loop_matches_reference_integration(fmu_dir):
     """The plant FMU in the adaptive closed loop (2 s, Gauss-Seidel through the master): w, v, slip and
     i vs. solve_ivp(DOP853, rtol 1e-11) driven by the same commands u_k, within 1e-4 (max error over
@@ -88,6 +91,7 @@ def test_fmu_in_the_closed_loop_matches_reference_integration(fmu_dir):
         error = np.max(np.abs(result[f"plant.{name}"] - ref[name])) / np.max(np.abs(ref[name]))
         assert error < 1e-4, (name, error)
 
+@pytest.mark.slow
 def test_invalid_parameters_give_an_fmi_error_with_a_clear_message(plant_fmu):
     for name, value, text in [("M", -1.0, "M = -1.0 must be > 0"), ("r", 0.0, "r = 0.0 must be > 0"),
                               ("L", -0.006, "L = -0.006 must be > 0"), ("J", float("nan"), "J = nan must be a finite"),
@@ -151,6 +155,7 @@ def test_a_host_tolerance_tightens_the_integration_but_never_loosens_it(plant_fm
     assert not np.array_equal(_in_process(300, 1e-7), _in_process(300, 1e-4))  # the test can tell them apart
 
 
+@pytest.mark.slow
 def test_instances_are_independent_and_reset_restores_the_initial_state(plant_fmu):
     unzipdir = extract(str(plant_fmu))
     try:
@@ -183,6 +188,7 @@ def _rss_bytes() -> int:
 
 
 @pytest.mark.skipif(not Path("/proc/self/statm").exists(), reason="needs Linux /proc to read the RSS")
+@pytest.mark.slow
 def test_hundred_instantiate_simulate_free_cycles_do_not_grow_memory(plant_fmu):
     unzipdir = extract(str(plant_fmu))
     try:
@@ -230,6 +236,7 @@ print("survived")
 """
 
 
+@pytest.mark.slow
 def test_fmu_errors_do_not_corrupt_the_host_interpreter(plant_fmu, tmp_path):
     """Regression: PythonFMU 0.7.0 over-releases objects on every Python exception (see
     ``antislip_fmu.export.adapters.fmu_adapter``); without the guard this run segfaults."""
@@ -256,6 +263,7 @@ print("binaries:", [n for n in zipfile.ZipFile(paths[0]).namelist() if n.startsw
 
 
 @pytest.mark.parametrize("order", ["build-first", "run-first"])
+@pytest.mark.slow
 def test_running_an_fmu_in_process_changes_nothing_a_later_build_sees(plant_fmu, tmp_path, order):
     """An FMU run in-process leaves sys.path as it was, so a build afterwards (or before) in the same
     process finds the project's own packages and writes a complete FMU."""

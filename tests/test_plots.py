@@ -154,6 +154,7 @@ def _paper_adaptive():
     return result, scenario_truth(result.scenario)[0]
 
 
+@pytest.mark.slow
 def test_written_figures_are_those_of_scenario_figures_at_their_size(tmp_path, figures_of):
     from PIL import Image
 
@@ -168,6 +169,7 @@ def test_written_figures_are_those_of_scenario_figures_at_their_size(tmp_path, f
             assert image.size == (round(width), round(height)), path.name
 
 
+@pytest.mark.slow
 def test_every_label_lies_inside_its_figure_and_clear_of_the_tick_labels(figures_of):
     """Fixed margins replace the layout engine: on a real run every text must still fit."""
     result, truth = _paper_adaptive()

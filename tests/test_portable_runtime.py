@@ -100,6 +100,7 @@ def test_an_fmu_unpacked_under_a_path_with_spaces_accents_percent_and_hash_start
 # ---- memory, descriptors, threads ---------------------------------------------------------------
 
 @pytest.mark.parametrize("model", MODELS)
+@pytest.mark.slow
 def test_the_bundled_runtime_under_valgrind_has_no_invalid_access_and_no_definite_leak(c_host, built_fmus, tmp_path,
                                                                                         model):
     """Start of the bundled interpreter, 50 steps, free and unload in a C host under memcheck. The
@@ -122,6 +123,7 @@ def test_the_bundled_runtime_under_valgrind_has_no_invalid_access_and_no_definit
 
 
 @pytest.mark.parametrize("model", MODELS)
+@pytest.mark.slow
 def test_three_hundred_cycles_in_one_c_process_keep_memory_descriptors_and_temporary_files(built_fmus, tmp_path,
                                                                                            model):
     """Instantiate, initialise, step, free 300 times with the bundled runtime: resident memory grows
@@ -161,6 +163,7 @@ def _threads_host_succeeds(fmus: list[ExtractedFMU], work: Path, cycles: int = 1
     assert not failures, failures[:3]
 
 
+@pytest.mark.slow
 def test_the_plant_and_the_controller_instantiated_at_once_from_two_threads_start_one_runtime(built_fmus, tmp_path):
     """Two threads wait at a barrier, then each instantiates one FMU (each FMU carries its own copy
     of the runtime): the first start takes the process-wide lock, the second finds the running
@@ -170,6 +173,7 @@ def test_the_plant_and_the_controller_instantiated_at_once_from_two_threads_star
 
 
 @pytest.mark.parametrize("copies", ["one library", "four extractions"])
+@pytest.mark.slow
 def test_four_threads_creating_the_same_fmu_at_once_all_succeed(built_fmus, tmp_path, copies):
     """Four threads at a barrier instantiate, step and free the plant: through one library (the
     entry's lock) or through four extractions of it, four library copies sharing one private
@@ -179,6 +183,7 @@ def test_four_threads_creating_the_same_fmu_at_once_all_succeed(built_fmus, tmp_
     _threads_host_succeeds(fmus * (4 // len(fmus)), tmp_path)
 
 
+@pytest.mark.slow
 def test_four_threads_creating_and_freeing_in_a_loop_all_succeed(built_fmus, tmp_path):
     """Four threads, two on the plant and two on the controller (each its own extraction), each
     create, step and free their FMU 10 times: instances come and go while others start, so the
@@ -187,6 +192,7 @@ def test_four_threads_creating_and_freeing_in_a_loop_all_succeed(built_fmus, tmp
     _threads_host_succeeds(fmus, tmp_path, cycles=10)
 
 
+@pytest.mark.slow
 def test_the_thread_battery_under_valgrind_has_no_invalid_access(built_fmus, tmp_path):
     """The plant and the controller from two threads at once, twice each, under memcheck."""
     valgrind = shutil.which("valgrind")
@@ -213,18 +219,21 @@ def _fmpy_threads(*arguments: str, runs: int) -> None:
 
 
 @pytest.mark.parametrize("model", MODELS)
+@pytest.mark.slow
 def test_four_fmpy_threads_creating_the_same_fmu_at_once_all_succeed_with_sequential_results(built_fmus, model):
     """In a Python host (the shared runtime): four threads, each with its own extraction, create,
     step and free the FMU at a barrier, 50 rounds."""
     _fmpy_threads(str(built_fmus[model]), "50", runs=200)
 
 
+@pytest.mark.slow
 def test_the_plant_and_the_controller_from_two_fmpy_threads_at_once(built_fmus):
     """In a Python host: one thread creates, steps and frees the plant while another does the
     controller, at a barrier, 50 rounds."""
     _fmpy_threads(str(built_fmus["AntiSlipPlant"]), "50", "--pair", str(built_fmus["AntiSlipController"]), runs=100)
 
 
+@pytest.mark.slow
 def test_closed_loops_in_four_fmpy_threads_give_the_sequential_result(built_fmus):
     """Four threads each couple a plant and a controller of their own (FMPy, 200 steps), 50 rounds:
     every loop ends where the same loop run alone ends."""

@@ -44,6 +44,7 @@ def refused(run, *expected):
 
 # -- the examples of bad input ----------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_a_condition_without_spaces_runs_and_fires(tmp_path, fmu_dir):
     path = tmp_path / "nospace.toml"
     path.write_text(SHORT + "[[events]]\nwhen = 'plant.x>=0.0001'\nset = 'plant.N'\nvalue = 0.8\n")
@@ -66,6 +67,7 @@ def test_a_condition_without_spaces_runs_and_fires(tmp_path, fmu_dir):
     ("[scenario]\nstop_time = 0.02\nstep_size = 1e-3\n[plant]\nM = " + "[" * 5000 + "]" * 5000 + "\n", "",
      "nested too deeply"),
 ])
+@pytest.mark.slow
 def test_bad_input_is_refused_in_one_line_before_anything_runs(tmp_path, fmu_dir, text, field, what):
     path = tmp_path / "bad.toml"
     path.write_text(text)
@@ -77,6 +79,7 @@ def test_bad_input_is_refused_in_one_line_before_anything_runs(tmp_path, fmu_dir
     assert time.perf_counter() - started < 60
 
 
+@pytest.mark.slow
 def test_fmus_naming_both_instances_runs(tmp_path, fmu_dir):
     path = tmp_path / "both.toml"
     path.write_text(SHORT + f"[fmus]\nplant = '{fmu_dir / 'AntiSlipPlant.fmu'}'\n"
@@ -87,6 +90,7 @@ def test_fmus_naming_both_instances_runs(tmp_path, fmu_dir):
 
 # -- output folders ---------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_an_output_folder_that_is_a_file_is_refused_before_the_run(tmp_path, fmu_dir):
     path = tmp_path / "ok.toml"
     path.write_text(SHORT)
@@ -97,6 +101,7 @@ def test_an_output_folder_that_is_a_file_is_refused_before_the_run(tmp_path, fmu
     assert blocker.read_text() == "not a folder"
 
 
+@pytest.mark.slow
 def test_a_second_run_into_a_claimed_folder_is_refused(tmp_path, fmu_dir):
     path = tmp_path / "ok.toml"
     path.write_text(SHORT)
@@ -107,6 +112,7 @@ def test_a_second_run_into_a_claimed_folder_is_refused(tmp_path, fmu_dir):
     assert antislip("run", path, "-o", out, "--fmu-dir", fmu_dir, "-q").returncode == 0
 
 
+@pytest.mark.slow
 def test_a_killed_streamed_run_leaves_nothing_once_the_next_run_has_run(tmp_path, fmu_dir):
     """SIGKILL of ``antislip run --stream``: its partial rows and its FMUs' extraction stay only until
     the next run, which removes them (the rows from the output folder's work folder, the extraction
@@ -150,6 +156,7 @@ def test_a_scratch_folder_in_use_is_kept_and_an_abandoned_one_removed(tmp_path, 
     assert list(private_root().iterdir()) == [] and stat.S_IMODE(private_root().stat().st_mode) == 0o700
 
 
+@pytest.mark.slow
 def test_a_folder_named_in_fmus_is_refused_as_a_folder(tmp_path, fmu_dir):
     extracted = tmp_path / "AntiSlipPlant.fmu"  # an FMU unpacked into a folder of the FMU's name
     extracted.mkdir()
@@ -161,6 +168,7 @@ def test_a_folder_named_in_fmus_is_refused_as_a_folder(tmp_path, fmu_dir):
 
 
 @pytest.mark.parametrize("planted", ["open to others", "another user's", "a link"])
+@pytest.mark.slow
 def test_a_temporary_folder_that_is_not_private_is_refused(tmp_path, fmu_dir, planted):
     """What someone else could have put where the runs keep their FMUs' files (``TMPDIR/antislip-<uid>``)."""
     if planted == "another user's" and os.geteuid() != 0:
@@ -187,6 +195,7 @@ def test_a_temporary_folder_that_is_not_private_is_refused(tmp_path, fmu_dir, pl
         assert list((tmp_path / "elsewhere").iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_failed_run_replaces_an_earlier_result_instead_of_mixing_with_it(tmp_path, fmu_dir, cosim_fmus):
     good = tmp_path / "good.toml"
     good.write_text(SHORT)
@@ -202,6 +211,7 @@ def test_a_failed_run_replaces_an_earlier_result_instead_of_mixing_with_it(tmp_p
     assert json.loads((out / "metadata.json").read_text())["end_reason"] == "error"
 
 
+@pytest.mark.slow
 def test_write_run_replaces_the_folder_as_a_whole(tmp_path, fmu_dir):
     result = run_scenario(load_scenario(SHORT_MAPPING), fmu_dir=fmu_dir)
     out = tmp_path / "out"
@@ -218,6 +228,7 @@ SHORT_MAPPING = {"scenario": {"stop_time": 0.02, "step_size": 1e-3}, "command": 
 
 # -- Ctrl-C -----------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_ctrl_c_stops_between_steps_with_a_partial_result_and_exit_130(tmp_path, fmu_dir):
     path = tmp_path / "long.toml"
     path.write_text(SHORT.replace("stop_time = 0.02", "stop_time = 600.0"))
@@ -240,6 +251,7 @@ def test_ctrl_c_stops_between_steps_with_a_partial_result_and_exit_130(tmp_path,
 
 # -- any FMUs from a scenario file ------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_a_scenario_drives_other_fmus(tmp_path, cosim_fmus):
     path = tmp_path / "generic.toml"
     path.write_text("[scenario]\nstop_time = 0.1\nstep_size = 0.01\n"
@@ -256,6 +268,7 @@ def test_a_scenario_drives_other_fmus(tmp_path, cosim_fmus):
     assert {p.name for p in written} >= {"result.csv", "metrics.json"}
 
 
+@pytest.mark.slow
 def test_a_scenario_fmu_that_requests_termination_ends_the_run_cleanly(tmp_path, cosim_fmus):
     path = tmp_path / "stop.toml"
     path.write_text(f"[scenario]\nstop_time = 0.01\nstep_size = 1e-3\n[fmus]\nstop = '{cosim_fmus['Stop']}'\n")
@@ -319,6 +332,7 @@ documents = st.fixed_dictionaries({"scenario": heads},
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
                                                                  HealthCheck.too_slow])
 @given(documents)
+@pytest.mark.slow
 def test_every_scenario_file_runs_or_is_refused_before_the_first_step(tmp_path_factory, fmu_dir, capsys, document):
     folder = tmp_path_factory.mktemp("property")
     path = folder / "random.toml"

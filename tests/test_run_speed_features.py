@@ -29,6 +29,7 @@ def _master(fmu_dir, stop_time=0.3, **options):
     return master
 
 
+@pytest.mark.slow
 def test_the_profile_counts_every_fmi_call_of_the_loop_and_leaves_the_results_alone(fmu_dir):
     plain = _master(fmu_dir).run()
     profiled = _master(fmu_dir, profile=True).run()
@@ -53,6 +54,7 @@ def test_the_profile_counts_every_fmi_call_of_the_loop_and_leaves_the_results_al
     assert plant["doStep"]["us_per_step"] == pytest.approx(plant["doStep"]["us"] / n)
 
 
+@pytest.mark.slow
 def test_antislip_run_profile_prints_the_table_and_stores_it(fmu_dir, tmp_path):
     out = tmp_path / "run"
     done = subprocess.run([sys.executable, "-m", "antislip_fmu.cli", "run", "paper_open_loop", "-q", "-o", str(out),
@@ -63,6 +65,7 @@ def test_antislip_run_profile_prints_the_table_and_stores_it(fmu_dir, tmp_path):
     assert stored["fmus"]["plant"]["doStep"]["calls"] == stored["steps"]
 
 
+@pytest.mark.slow
 def test_a_streamed_run_writes_the_same_file_as_an_in_memory_run(fmu_dir, tmp_path):
     in_memory = _master(fmu_dir).run()
     write_csv(in_memory, tmp_path / "memory.csv")
@@ -76,6 +79,7 @@ def test_a_streamed_run_writes_the_same_file_as_an_in_memory_run(fmu_dir, tmp_pa
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no temporary file left
 
 
+@pytest.mark.slow
 def test_a_failed_streamed_run_leaves_an_incomplete_file_not_a_result(fmu_dir, tmp_path):
     master = _master(fmu_dir, stream_to=tmp_path / "streamed.csv", chunk_rows=10)
     master.config.system.fmu("plant").parameters["v_eps"] = -1.0  # rejected by the plant at initialization
@@ -185,6 +189,7 @@ def test_the_accessor_plans_refuse_references_of_another_type():
         slave.set_integer([vr_x], [1])
 
 
+@pytest.mark.slow
 def test_antislip_run_stream_writes_the_same_result_csv_and_says_metrics_are_not_computed(fmu_dir, tmp_path):
     outputs = {}
     for flag in ("", "--stream"):

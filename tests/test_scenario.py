@@ -222,6 +222,7 @@ documents = st.dictionaries(st.sampled_from(["scenario", "command", "plant", "co
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(documents)
+@pytest.mark.slow
 def test_loader_never_raises_anything_but_scenario_error(document):
     try:
         load_scenario(document)

@@ -74,6 +74,7 @@ def test_the_parameter_set_carries_the_scenarios_values_and_the_command_at_the_s
     assert export.not_expressed == []
 
 
+@pytest.mark.slow
 def test_what_ssp_cannot_express_is_warned_about_and_annotated(fmu_dir, tmp_path):
     out = tmp_path / "road.ssp"
     done = subprocess.run([sys.executable, "-m", "antislip_fmu.cli", "export-ssp", str(SCENARIOS / "surface_change.toml"),
@@ -86,6 +87,7 @@ def test_what_ssp_cannot_express_is_warned_about_and_annotated(fmu_dir, tmp_path
     assert "plant.surface" in notes["not_expressed"] and "gauss-seidel" in notes["algorithm"]
 
 
+@pytest.mark.slow
 def test_a_bad_scenario_exports_nothing(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('[scenario]\nstop_time = 1.0\nstep_size = 1e-3\n[plant]\nM = -1.0\n')

@@ -55,6 +55,7 @@ def _run_mixed(fmus, tmp_path, name, **options):
 
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.slow
 def test_chunks_of_one_point_and_of_thousands_give_the_same_run(cosim_fmus, tmp_path, monkeypatch, algorithm):
     """Timed and threshold events, streaming in chunks of 7 rows: the same file and events whether
     the C loop returns to Python after every point or runs as far as it may."""
@@ -69,6 +70,7 @@ def test_chunks_of_one_point_and_of_thousands_give_the_same_run(cosim_fmus, tmp_
 
 
 @pytest.mark.parametrize("window", [2, 3, 50])
+@pytest.mark.slow
 def test_external_inputs_sampled_window_by_window_equal_the_whole_grid_sampled_at_once(cosim_fmus, monkeypatch,
                                                                                       window):
     """A table (interpolated, many changes) on the gain's input, a pulse signal on the integrator:
@@ -105,6 +107,7 @@ def test_warnings_are_counted_per_call_and_the_run_goes_on(cosim_fmus, monkeypat
     np.testing.assert_array_equal(chunked["stop.y"], np.arange(11.0))
 
 
+@pytest.mark.slow
 def test_the_profile_counts_every_call_of_the_loop(cosim_fmus):
     result = Master(_mixed_system(cosim_fmus), H, 0.1, record=["src.y", "gain.y", "integ.x"], profile=True).run()
     profile = result.metadata.profile
@@ -133,6 +136,7 @@ MASTER_RUN = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_a_master_run_under_valgrind_has_no_invalid_access(built_fmus, tmp_path):
     """The project's two FMUs through the C loop, a threshold event and the profile on, under
     memcheck: no invalid read, write or free anywhere in the process."""

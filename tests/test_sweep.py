@@ -71,6 +71,7 @@ def private_folder(tmp_path: Path) -> Path:
     return tmp_path / "tmp" / f"antislip-{os.geteuid()}"
 
 
+@pytest.mark.slow
 def test_rows_equal_single_antislip_run_calls_of_the_same_values(local_rows, fmu_dir, tmp_path):
     base = (STUDIES / "base.toml").read_text()
     assert len(local_rows) == 12
@@ -89,6 +90,7 @@ def test_rows_equal_single_antislip_run_calls_of_the_same_values(local_rows, fmu
     assert modes["open_loop"]["peak_slip_after_0.1s"] > 2 * modes["adaptive"]["peak_slip_after_0.1s"]
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_of_two_workers_gives_the_same_rows(local_rows, fmu_dir, tmp_path):
     import distributed
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
@@ -99,6 +101,7 @@ def test_dask_local_cluster_of_two_workers_gives_the_same_rows(local_rows, fmu_d
     assert comparable(read_table(tmp_path / "results.parquet")) == comparable(local_rows)
 
 
+@pytest.mark.slow
 def test_a_run_gets_the_fmus_as_bytes_not_as_driver_paths(fmu_dir, tmp_path):
     copies = tmp_path / "driver_fmus"
     shutil.copytree(fmu_dir, copies)
@@ -115,6 +118,7 @@ def test_a_run_gets_the_fmus_as_bytes_not_as_driver_paths(fmu_dir, tmp_path):
     assert json.loads(outcome.files["metrics.json"])["metrics"]["distance"] == outcome.metrics["distance"]
 
 
+@pytest.mark.slow
 def test_a_failing_run_in_the_middle_is_recorded_and_the_study_completes(fmu_dir, tmp_path):
     run = antislip("sweep", STUDIES / "one_bad_combination.toml", "-o", tmp_path, "--fmu-dir", fmu_dir,
                    "--workers", "2", "--keep-results", "-q")
@@ -132,6 +136,7 @@ def test_a_failing_run_in_the_middle_is_recorded_and_the_study_completes(fmu_dir
                               "error", "wall_time"]
 
 
+@pytest.mark.slow
 def test_a_worker_that_dies_loses_only_its_own_run(fmu_dir):
     study = load_study(STUDIES / "modes_masses_gains.toml")
     payload = FmuPayload.from_paths({"plant": fmu_dir / "AntiSlipPlant.fmu",
@@ -182,6 +187,7 @@ def _check_complete(out: Path) -> None:
     assert len({r["rms_speed_estimate_error"] for r in rows}) == 12  # 12 different noise sequences
 
 
+@pytest.mark.slow
 def test_sigkill_of_the_driver_then_the_same_command_completes_the_study(fmu_dir, tmp_path):
     code, _again = _interrupt_and_resume(tmp_path, fmu_dir, signal.SIGKILL)
     assert code == -signal.SIGKILL
@@ -191,6 +197,7 @@ def test_sigkill_of_the_driver_then_the_same_command_completes_the_study(fmu_dir
     _check_complete(tmp_path / "out")
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_the_study_with_exit_130_and_it_resumes(fmu_dir, tmp_path):
     code, _again = _interrupt_and_resume(tmp_path, fmu_dir, signal.SIGINT)
     assert code == 130
@@ -210,6 +217,7 @@ def test_bad_study_file_exits_2_with_one_line_before_any_run(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_another_study_in_the_same_folder_is_refused(fmu_dir, tmp_path, local_rows):
     run_study(STUDIES / "one_bad_combination.toml", tmp_path, workers=1, fmu_dir=fmu_dir)
     run = antislip("sweep", STUDIES / "modes_masses_gains.toml", "-o", tmp_path, "--fmu-dir", fmu_dir)
@@ -265,6 +273,7 @@ class GivingUp(DaskCluster):
         return super().run(tasks, payload, function=die_on_run_0002)
 
 
+@pytest.mark.slow
 def test_a_run_dask_gave_up_on_is_lost_and_the_resume_runs_it_again(fmu_dir, tmp_path):
     import dask
     import distributed
@@ -288,6 +297,7 @@ def test_a_run_dask_gave_up_on_is_lost_and_the_resume_runs_it_again(fmu_dir, tmp
     assert run_study(study, tmp_path, fmu_dir=fmu_dir, workers=1).ran == 0  # and the journal reads back
 
 
+@pytest.mark.slow
 def test_an_fmu_planted_in_the_temporary_folder_is_never_run(fmu_dir, tmp_path):
     """Someone puts a plant FMU of the same size and other content where a cache in the shared
     temporary folder would keep the genuine one (named by its SHA-256): the study runs what it sent."""
@@ -311,6 +321,7 @@ def test_an_fmu_planted_in_the_temporary_folder_is_never_run(fmu_dir, tmp_path):
     assert list(private_folder(tmp_path).iterdir()) == []  # each run's own FMU files are gone with it
 
 
+@pytest.mark.slow
 def test_fmu_bytes_that_differ_from_their_sha256_are_not_run(fmu_dir):
     payload = FmuPayload.from_paths({"plant": fmu_dir / "AntiSlipPlant.fmu",
                                      "controller": fmu_dir / "AntiSlipController.fmu"})
@@ -325,6 +336,7 @@ def test_fmu_bytes_that_differ_from_their_sha256_are_not_run(fmu_dir):
     assert execute_run(RunTask(run.run_id, run_document(study, run.overrides), "t"), payload).status == "ok"
 
 
+@pytest.mark.slow
 def test_a_second_sweep_into_the_same_folder_is_refused_at_once(fmu_dir, tmp_path):
     out = tmp_path / "out"
     command = ["sweep", STUDIES / "long_runs.toml", "-o", out, "--fmu-dir", fmu_dir, "--workers", "1", "-q"]
@@ -353,6 +365,7 @@ def test_a_second_sweep_into_the_same_folder_is_refused_at_once(fmu_dir, tmp_pat
     assert again.returncode == 0 and "runs to do" not in again.stderr, again.stderr
 
 
+@pytest.mark.slow
 def test_sigkill_of_the_driver_takes_its_workers_down(fmu_dir, tmp_path):
     environment = own_temporary_folder(tmp_path)
     driver = subprocess.Popen(ANTISLIP + ["sweep", str(STUDIES / "minute_runs.toml"), "-o", str(tmp_path / "out"),

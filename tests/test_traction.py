@@ -35,6 +35,7 @@ def oracle(params: PlantParameters, u_r: float, stop_time: float, slip_target: f
 
 
 @pytest.mark.parametrize("surface, u_r", [("paper_snow", 0.3), ("ice", 1.0), ("dry_asphalt", 1.0), ("wet_asphalt", 1.0)])
+@pytest.mark.slow
 def test_an_oracle_reaches_the_limit_and_no_command_sequence_beats_it(surface, u_r):
     """The oracle holding the true slip at the peak reaches the limit within 0.5 %; brute force over
     controllers with u <= u_r (oracles at other slips, constant and random piecewise-constant commands)
@@ -92,6 +93,7 @@ ENCODER_PHASES = (0.0, 0.25, 0.5, 0.75)
 
 @pytest.mark.parametrize("u_r", [0.3, 1.0])
 @pytest.mark.parametrize("surface", SURFACES)
+@pytest.mark.slow
 def test_with_the_encoder_and_speed_sensor_encoder_95_percent(surface, u_r):
     """2000 pulse/rev encoder instead of the noisy speed, the controller told so by the one setting
     ``speed_sensor = "encoder"`` (nothing else), at four encoder phases: at 1 V slip <= 0.3 after
@@ -206,6 +208,7 @@ NOISE_SEEDS = (1, 2, 3)
 
 @pytest.mark.parametrize("M", [0.03, 0.09])
 @pytest.mark.parametrize("surface, u_r", [("paper_snow", 0.3), ("paper_snow", 1.0), ("ice", 0.3), ("ice", 1.0)])
+@pytest.mark.slow
 def test_after_identification_other_masses_reach_95_percent(M, surface, u_r):
     """With the mass identified in a grip phase first, -50 %/+50 % vehicles reach >= 95 % of the limit
     at each of three noise seeds (the closest case, the 0.03 kg vehicle on ice at 1 V, reaches
@@ -255,6 +258,7 @@ def test_amplifier_limits_bound_the_plant_and_the_limit_follows():
     assert res["plant.x"][-1] >= 0.97 * limit.distance
 
 
+@pytest.mark.slow
 def test_traction_scenario_through_the_fmus_equals_the_in_process_loop(built_fmus, tmp_path):
     """The traction mode through the two FMUs and the master: equal to the in-process loop, and its
     metrics.json reports the distance against the limit."""
@@ -274,6 +278,7 @@ def test_traction_scenario_through_the_fmus_equals_the_in_process_loop(built_fmu
     assert metrics["limit_distance"] == pytest.approx(traction_limit(PlantParameters(), lambda _t: 0.3, 2.0).distance)
 
 
+@pytest.mark.slow
 def test_the_encoder_scenario_through_the_fmus_reaches_95_percent(built_fmus, tmp_path):
     """The user's path: the shipped encoder scenario (the plant's encoder stated once) through the two
     FMUs and the master reaches >= 95 % of the limit in its metrics.json, slip <= 0.3 after 0.1 s."""
@@ -289,6 +294,7 @@ def test_the_encoder_scenario_through_the_fmus_reaches_95_percent(built_fmus, tm
     assert metrics["peak_slip_after_0.1s"] <= 0.3
 
 
+@pytest.mark.slow
 def test_road_changes_leave_the_callers_parameters_alone():
     """The in-process loop applies the road to its own copy of the plant parameters, so the limit
     computed afterwards from the same object starts on the right surface (a bug found by comparing
@@ -332,6 +338,7 @@ LIGHT_SHORTFALL = {0.3: 3.0, 1.0: 0.0}
 
 
 @pytest.mark.parametrize("surface, u_r", [("paper_snow", 0.3), ("paper_snow", 1.0), ("ice", 0.3), ("ice", 1.0)])
+@pytest.mark.slow
 def test_a_light_vehicle_without_identification_is_not_worse_than_open_loop(surface, u_r):
     """Light vehicle (M = 0.03 kg) with the nominal guess M0 = 0.06 kg: v_hat runs low and the mode
     first believes the wheel spins. The first cut loses tyre force, which shows the tyre grips; the
@@ -346,6 +353,7 @@ def test_a_light_vehicle_without_identification_is_not_worse_than_open_loop(surf
     assert 0.02 <= traction["final_M_hat"] <= 0.03 * 1.02
 
 
+@pytest.mark.slow
 def test_on_ice_at_0_3_v_no_slip_held_at_the_peak_covers_the_light_vehicles_open_loop_distance():
     """Why the light vehicle stays below open loop on ice at 0.3 V: its open loop spins the wheel far
     past ice's flat peak and lies above the greedy limit, and even the oracle (true speeds, no lag)
@@ -427,6 +435,7 @@ def test_whole_steps_in_the_limit_agree_with_its_fine_steps_everywhere(surface, 
     assert fast.stopping_distance == pytest.approx(fine.stopping_distance, rel=1e-6, nan_ok=True)
 
 
+@pytest.mark.slow
 def test_the_shipped_evaluation_study_through_the_fmus_equals_the_in_process_evaluation(fmu_dir, tmp_path):
     """``antislip sweep scenarios/studies/traction_surface_change.toml`` (the two FMUs through the master, in
     worker processes) gives the metrics of the in-process evaluation of the same cases to 1e-9, and its

@@ -28,6 +28,7 @@ def _assert_same_rows(in_process, through_fmus):
 
 
 @pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.slow
 def test_every_shipped_scenario_runs_the_same_in_process_and_through_the_fmus(name, fmu_dir):
     scenario = load_scenario(SCENARIO_DIR / f"{name}.toml")
     _assert_same_rows(run_in_process(scenario), run_scenario(scenario, fmu_dir=fmu_dir))
@@ -37,6 +38,7 @@ def test_every_shipped_scenario_runs_the_same_in_process_and_through_the_fmus(na
                                   Case("snow", -1.0, "traction", stop_time=1.0),
                                   Case("paper_snow", 1.0, "traction", encoder_ppr=2000, encoder_phase=0.375, stop_time=1.0)],
                          ids=lambda case: case.name)
+@pytest.mark.slow
 def test_an_evaluation_case_is_a_scenario_that_the_cli_reproduces(case, fmu_dir):
     """The case's scenario document run through the FMUs gives the same metrics as the evaluation
     table's in-process run, the identified-first part included (``evaluate_from``)."""
@@ -63,6 +65,7 @@ def test_the_in_process_loop_refuses_what_it_cannot_run():
     assert len(run_in_process(scenario)) == scenario.n_steps + 1
 
 
+@pytest.mark.slow
 def test_the_shipped_identified_first_scenario_is_its_evaluation_case():
     """``antislip run traction_identified_first`` reproduces the evaluation table's row."""
     shipped = load_scenario(SCENARIO_DIR / "traction_identified_first.toml")
