@@ -26,9 +26,26 @@ from typing import Iterator
 from ..errors import OutputFolderError
 from .atomic import process_umask
 
-__all__ = ["claimed_output_folder", "replaced_folder", "work_folder"]
+__all__ = ["claimed_output_folder", "folder_problem", "replaced_folder", "work_folder"]
 
 _HELD: dict[Path, int] = {}  # folders this process has claimed -> depth of nested claims
+
+
+def folder_problem(folder: str | os.PathLike) -> str | None:
+    """Why ``folder`` cannot be used as a folder, or None when it is one or can be created.
+
+    Returns:
+        ``"is a file, not a folder"`` (anything that exists and is not a folder, a broken link too),
+        ``"cannot be created: <part> is a file, not a folder"`` (a part of its path), or None.
+        Permissions are not looked at: whoever writes into the folder finds those.
+    """
+    folder = Path(folder).absolute()
+    for part in (folder, *folder.parents):
+        if part.is_dir():
+            return None
+        if part.exists() or part.is_symlink():
+            return "is a file, not a folder" if part == folder else f"cannot be created: {part} is a file, not a folder"
+    return None
 
 
 @contextlib.contextmanager
@@ -47,12 +64,11 @@ def claimed_output_folder(folder: str | os.PathLike) -> Iterator[Path]:
         finally:
             _HELD[folder] -= 1
         return
-    if folder.exists() and not folder.is_dir():
-        raise OutputFolderError(f"{folder}: the output folder is a file; give a folder (-o DIR)")
+    problem = folder_problem(folder)
+    if problem is not None:
+        raise OutputFolderError(f"{folder}: the output folder {problem}; give a folder (-o DIR)")
     try:
         folder.parent.mkdir(parents=True, exist_ok=True)
-    except (FileExistsError, NotADirectoryError):
-        raise OutputFolderError(f"{folder}: a part of the output folder's path is a file, not a folder") from None
     except OSError as exc:
         raise OutputFolderError(f"{folder}: cannot create the output folder's parent ({exc.strerror})") from None
     if not os.access(folder.parent, os.W_OK | os.X_OK) or (folder.exists() and not os.access(folder, os.W_OK)):

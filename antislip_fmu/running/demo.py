@@ -59,6 +59,7 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", fmu_dir: str | os.PathLike
     Returns:
         scenario name -> metrics.
     """
+    from ..files.output_folder import claimed_output_folder
     from .plots import comparison_figure, save_figures
     from .progress import ProgressBar
     from .evaluation import run_metrics, scenario_truth
@@ -67,17 +68,18 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", fmu_dir: str | os.PathLike
 
     out_dir = Path(out_dir)
     scenario_dir = Path(scenario_dir) if scenario_dir is not None else SCENARIO_DIR
-    fmu_paths = ensure_fmus(fmu_dir)
-    results, rows = {}, {}
-    for stem in DEMO_SCENARIOS:
-        scenario = load_scenario(scenario_dir / f"{stem}.toml")
-        result = run_scenario(scenario, fmu_dir=fmu_paths["plant"].parent, progress=ProgressBar(scenario.name))
-        rows[scenario.name] = run_metrics(result)
-        write_run(result, out_dir / scenario.name, metrics=rows[scenario.name])
-        results[scenario.name] = result
-    first = next(iter(results.values()))
-    figure = comparison_figure(results, scenario_truth(first.scenario)[0])
-    (written,) = save_figures({"comparison": figure}, out_dir)
+    with claimed_output_folder(out_dir):  # checked (and held) before anything is built or run
+        fmu_paths = ensure_fmus(fmu_dir)
+        results, rows = {}, {}
+        for stem in DEMO_SCENARIOS:
+            scenario = load_scenario(scenario_dir / f"{stem}.toml")
+            result = run_scenario(scenario, fmu_dir=fmu_paths["plant"].parent, progress=ProgressBar(scenario.name))
+            rows[scenario.name] = run_metrics(result)
+            write_run(result, out_dir / scenario.name, metrics=rows[scenario.name])
+            results[scenario.name] = result
+        first = next(iter(results.values()))
+        figure = comparison_figure(results, scenario_truth(first.scenario)[0])
+        (written,) = save_figures({"comparison": figure}, out_dir)
     if stream is not None:
         stream.write(metrics_table(rows) + "\n")
         stream.write(f"results and figures in {out_dir}/ (side by side: {written})\n")

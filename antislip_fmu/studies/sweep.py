@@ -137,9 +137,9 @@ def run_study(source: str | os.PathLike | Study, out_dir: str | os.PathLike, wor
         raise StudyError(f"--workers: must be >= 1, got {workers}")
     if executor is not None and (workers is not None or scheduler is not None):
         raise ValueError("run_study: give an executor, or workers and scheduler, not both")
-    payload = FmuPayload.from_paths(study_fmus(study, fmu_dir))
     out_dir = Path(out_dir)
     with claimed_output_folder(out_dir):  # a second study into the folder is refused here, at once
+        payload = FmuPayload.from_paths(study_fmus(study, fmu_dir))  # built only once the folder is claimed
         if executor is None:  # connects to the cluster, or starts the pool
             executor = DaskCluster(scheduler) if scheduler is not None else \
                 LocalPool(workers or min(os.cpu_count() or 1, len(runs)))
