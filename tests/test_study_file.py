@@ -11,7 +11,7 @@ import pytest
 
 from antislip_fmu.studies import StudyError, load_study
 from antislip_fmu.studies.expand import plan_runs, run_document
-from antislip_fmu.studies.fields import FieldPathError, apply_overrides
+from antislip_fmu.scenario.fields import FieldPathError, apply_overrides
 from antislip_fmu.studies.table import Journal, check_manifest
 
 STUDIES = Path(__file__).parent / "studies"
@@ -51,7 +51,7 @@ def write(tmp_path: Path, text: str) -> Path:
     (HEAD + "[[vary]]\nfield = 'fmus.plant'\nvalues = ['a.fmu']\n", "vary[0].field", "the FMUs of a study are fixed"),
     (HEAD + "[[vary]]\nfield = 'M'\nvalues = [0.05]\n", "vary[0].field", "must name a table and a key"),
     (HEAD + "[[vary]]\nfield = 'road[0].surface'\nvalues = ['ice']\n", "vary[0].field",
-     "the base scenario has 0 entries in 'road', so road[0] does not exist"),
+     "the scenario has 0 entries in 'road', so road[0] does not exist"),
     (HEAD + VARY_MODE + "[[figures]]\nx = 'plant.M'\ny = 'distance'\n", "figures[0].x",
      "'plant.M' is not a varied field; varied: controller.mode"),
     (HEAD + "[[vary]]\nfield = 'plant.M'\nvalues = [0.05, 0.05]\n", "vary[0].values[1]", "repeats an earlier value"),
@@ -74,6 +74,14 @@ def write(tmp_path: Path, text: str) -> Path:
      "'../up' is not a file name"),
     (HEAD + VARY_MODE + "[[tables]]\nname = 'a/b'\nrows = 'controller.mode'\ncells = 'distance'\n", "tables[0].name",
      "'a/b' is not a file name"),
+    (HEAD + VARY_MODE + "[[figures]]\nx = 'controller.mode'\ny = 'distnce'\n", "figures[0].y",
+     "'distnce' is not a metric of a run (did you mean 'distance'?); metrics: peak_slip, peak_slip_after_0.1s"),
+    (HEAD + VARY_MODE + "[[figures]]\nx = 'controller.mode'\ny = ['distance', 'slip']\n", "figures[0].y[1]",
+     "'slip' is not a metric of a run"),
+    (HEAD + VARY_MODE + "[[tables]]\nrows = 'controller.mode'\ncells = ['distance', 'stoping_distance']\n",
+     "tables[0].cells[1]", "'stoping_distance' is not a metric of a run (did you mean 'stopping_distance'?)"),
+    (HEAD + VARY_MODE + "[[tables]]\nrows = 'controller.mode'\ncells = 'controller.mode'\n", "tables[0].cells",
+     "'controller.mode' is not a metric of a run"),
 ])
 def test_bad_study_files_name_the_file_the_field_and_what_is_allowed(tmp_path, text, field, message):
     path = write(tmp_path, text)
@@ -203,3 +211,18 @@ def test_every_shipped_study_loads_and_plans(path):
     study = load_study(path)
     runs = plan_runs(study)
     assert len(runs) == int(np.prod([len(v.values) for v in study.variations]))
+
+
+def test_the_metrics_a_study_may_name_are_those_compute_metrics_may_report(monkeypatch):
+    """running.metrics.METRICS is the one list: compute_metrics refuses to report a name it lacks
+    (so a new metric cannot be missed by the study files' check), and reports only names in it."""
+    from antislip_fmu.running import metrics as metrics_module
+
+    time = np.arange(101) * 1e-3
+    result = np.zeros(101, dtype=[(name, float) for name in ("time", "plant.slip", "plant.v", "plant.x",
+                                                              "controller.v_hat")])
+    result["time"], result["plant.v"], result["plant.x"] = time, 0.1 + time, time
+    assert set(metrics_module.compute_metrics(result, {})) <= set(metrics_module.METRICS)
+    monkeypatch.delitem(metrics_module.METRICS, "distance")
+    with pytest.raises(KeyError, match="distance not declared in METRICS"):
+        metrics_module.compute_metrics(result, {})

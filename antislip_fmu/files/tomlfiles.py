@@ -1,4 +1,5 @@
-"""Reading the project's TOML files (scenarios, studies) with one clear error for each way it fails."""
+"""Reading the project's TOML files (scenarios, studies) with one clear error for each way it fails, and
+single TOML values written on a command line."""
 
 from __future__ import annotations
 
@@ -29,3 +30,13 @@ def read_toml(path: Path, error: type[Exception], kind: str) -> dict[str, Any]:
         raise error(f"{label}: not valid TOML ({exc})") from None
     except RecursionError:
         raise error(f"{label}: nested too deeply to be a {kind} file") from None
+
+
+def parse_toml_value(text: str) -> Any:
+    """A value written as in a TOML file (``0.09``, ``true``, ``"ice"``, ``[0.1, 0.2]``); text that is not
+    one TOML value is the string itself, so a bare word (``traction``) is a string."""
+    try:
+        document = tomllib.loads(f"value = {text}")
+    except tomllib.TOMLDecodeError:
+        return text
+    return document["value"] if len(document) == 1 else text

@@ -18,6 +18,21 @@ DEFAULT_SLIP_THRESHOLD = 0.1
 #: The controller's parameter estimates and the true plant parameter each estimates.
 ESTIMATES = (("J_hat", "J"), ("B_hat", "B"), ("M_hat", "M"))
 
+#: Every number the metrics of a run can hold (:func:`compute_metrics`, so a run's ``metrics.json``
+#: and a study's row), name -> unit; a run holds those its recorded columns and its truth allow.
+#: :func:`compute_metrics` refuses to report a name not declared here, so this is the whole list
+#: (a study's figures and tables are checked against it when the study file is loaded).
+METRICS: dict[str, str] = {
+    "peak_slip": "-", "peak_slip_after_0.1s": "-", "time_above_slip_threshold": "s", "slip_threshold": "-",
+    "rms_speed_estimate_error": "m/s", "distance": "m", "final_speed": "m/s", "traction_efficiency": "-",
+    "limit_distance": "m", "limit_final_speed": "m/s", "limit_traction_efficiency": "-",
+    "distance_vs_limit": "%", "final_speed_vs_limit": "%", "stopping_distance": "m",
+    "limit_stopping_distance": "m", "stopping_distance_vs_limit": "%", "peak_slip_braking": "-",
+    **{f"final_error_{estimate}": "%" for estimate, _true in ESTIMATES},
+}
+#: The one entry of a run's metrics that is no number: the estimates that never left their initial guess.
+NOT_ESTIMATED = "not_estimated"
+
 
 def _column(result, name: str) -> np.ndarray | None:
     return np.asarray(result[name], dtype=float) if name in result.dtype.names else None
@@ -89,6 +104,7 @@ def compute_metrics(result, plant_parameters: Mapping[str, Any],
             :func:`limit_metrics` (omitted when None).
 
     Returns:
+        metric name -> value, each name one of :data:`METRICS` (or :data:`NOT_ESTIMATED`):
         ``peak_slip`` [-], ``peak_slip_after_0.1s`` [-], ``time_above_slip_threshold`` [s],
         ``slip_threshold`` [-], ``rms_speed_estimate_error`` [m/s] (``v_hat - v``), ``distance`` [m],
         ``final_speed`` [m/s], ``traction_efficiency`` [-]; for each recorded estimate that was
@@ -131,5 +147,8 @@ def compute_metrics(result, plant_parameters: Mapping[str, Any],
         else:
             not_estimated.append(estimate)
     if not_estimated:
-        metrics["not_estimated"] = not_estimated
+        metrics[NOT_ESTIMATED] = not_estimated
+    undeclared = set(metrics) - set(METRICS) - {NOT_ESTIMATED}
+    if undeclared:  # a programming error: a new metric must be declared in METRICS
+        raise KeyError(f"compute_metrics: {', '.join(sorted(undeclared))} not declared in METRICS")
     return metrics

@@ -67,6 +67,7 @@ the run is prepared (:mod:`antislip_fmu.running.preparation`), with the same kin
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
 from pathlib import Path
@@ -82,6 +83,7 @@ from ..pair import CONTROLLER_MODEL, DEFAULT_INSTANCES, PLANT_MODEL, Pair, plant
 from ..pair.checks import check_parameter, check_parameter_set, check_step, parameter_type
 from ..pair.road import RoadChange, road_fields
 from ..timegrid import TimeGrid
+from .fields import FieldPathError, apply_overrides
 from .objects import Instance, Scenario, ScenarioEvent
 from .signals import COMMAND_TYPES, Command, command_fields
 
@@ -104,16 +106,33 @@ def load_scenario(source: str | os.PathLike | Mapping[str, Any], name: str | Non
     return load_scenario_file(source, name)[0]
 
 
-def load_scenario_file(path: str | os.PathLike, name: str | None = None) -> tuple[Scenario, dict[str, Any]]:
+def load_scenario_file(path: str | os.PathLike, name: str | None = None,
+                       overrides: Mapping[str, Any] | None = None) -> tuple[Scenario, dict[str, Any]]:
     """Load and validate a scenario file; also return the document it was read from (the parsed TOML,
     for callers that derive other scenarios from it).
 
+    Args:
+        path: the scenario file.
+        name: the scenario's name unless the file gives one (default: the file name).
+        overrides: field path -> value (``{"plant.M": 0.09}``, see :mod:`.fields`) set in the document
+            before it is read, as if the file said so: the same checks, and messages that name the
+            file with what was set (``<file> (with plant.M = 0.09)``, also the scenario's ``source``)
+            and the field. The returned document has them set.
+
     Raises:
-        ScenarioError: the file cannot be read or parsed, or any field is wrong.
+        ScenarioError: the file cannot be read or parsed, a field path is malformed or does not fit
+            the document, or any field is wrong.
     """
     path = Path(path)
     data = read_toml(path, ScenarioError, "scenario")
-    return _Reader(str(path), path.parent).scenario(data, name or path.stem), data
+    label = str(path)
+    if overrides:
+        label += f" (with {', '.join(f'{field} = {json.dumps(value)}' for field, value in overrides.items())})"
+        try:
+            data = apply_overrides(data, overrides)
+        except FieldPathError as exc:
+            raise ScenarioError(f"{label}: {exc}") from None
+    return _Reader(label, path.parent).scenario(data, name or path.stem), data
 
 
 def check_model_parameters(scenario: Scenario, instance: Instance, model: str) -> None:

@@ -14,7 +14,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..scenario import ScenarioError, load_scenario
-from .fields import FieldPathError, apply_overrides
+from ..scenario.fields import FieldPathError, apply_overrides
 from .study import Study, StudyError, Variation
 
 

@@ -26,7 +26,7 @@ combination of values set::
     [[figures]]                       # summary figures of the result table
     name = "slip_vs_mass"             # file name of the PNG
     x = "plant.M"                     # a varied field on the x axis
-    y = ["peak_slip_after_0.1s", "distance"]   # metrics, one row of panels each
+    y = ["peak_slip_after_0.1s", "distance"]   # metrics (running.metrics.METRICS), one row of panels each
     lines = "plant.surface"           # optional: one line per value of this varied field
     panels = "controller.mode"        # optional: one panel per value, side by side
     where = { "command.amplitude" = 0.3 }      # optional: only the runs with these values
@@ -57,10 +57,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..errors import type_name
+from ..errors import closest_name, type_name
 from ..files.tomlfiles import read_toml
+from ..running.metrics import METRICS
 from ..scenario import Scenario, ScenarioError, load_scenario_file
-from .fields import FieldPathError, parse_field_path
+from ..scenario.fields import FieldPathError, parse_field_path
 
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "integers": ("low", "high"),
                  "choice": ("values",)}
@@ -70,6 +71,8 @@ _STUDY_FIELDS = ("name", "description", "base", "samples", "seed")
 _VARY_FIELDS = ("field", "values", "grid", "random")
 _FIGURE_FIELDS = ("name", "x", "y", "lines", "panels", "where")
 _TABLE_FIELDS = ("name", "rows", "columns", "cells", "digits", "where")
+#: Top-level tables whose values a study cannot vary: the FMUs are the study's, sent to every worker.
+FIXED_TABLES = ("fmus",)
 #: A summary's name is the name of its file in the output folder.
 _FILE_NAME = re.compile(r"^[A-Za-z0-9_-][A-Za-z0-9_.-]*$")
 #: Decimals of a table's numbers unless ``digits`` says otherwise, and the most allowed.
@@ -249,9 +252,12 @@ class _StudyChecker:
         entry = self.keys(item, where, _VARY_FIELDS, ("field",))
         path = self.text(entry["field"], f"{where}.field")
         try:
-            parse_field_path(path)
+            table = parse_field_path(path)[0][0]
         except FieldPathError as exc:
             self.fail(f"{where}.field", str(exc))
+        if table in FIXED_TABLES:
+            self.fail(f"{where}.field", f"{path!r}: the FMUs of a study are fixed (they are sent to every worker); "
+                                        f"vary parameters instead")
         given = [key for key in ("values", "grid", "random") if key in entry]
         if len(given) != 1:
             self.fail(where, "needs exactly one of values (a list), grid (start, stop, num) or "
@@ -331,9 +337,15 @@ class _StudyChecker:
         return name
 
     def metric_names(self, value: Any, where: str) -> tuple[str, ...]:
+        """The metrics of a figure's ``y`` or a table's ``cells``: names a run can report (METRICS)."""
         names = value if isinstance(value, list) else [value]
         if not names or not all(isinstance(metric, str) for metric in names):
             self.fail(where, f"must be a metric name or a non-empty array of them, got {value!r}")
+        for k, name in enumerate(names):
+            if name not in METRICS:
+                self.fail(f"{where}[{k}]" if isinstance(value, list) else where,
+                          f"{name!r} is not a metric of a run{closest_name(name, METRICS)}; metrics: "
+                          f"{', '.join(METRICS)}")
         return tuple(names)
 
     def table(self, item: Any, where: str, varied: Mapping[str, str]) -> TableSpec:

@@ -1,9 +1,11 @@
-"""Field paths into a scenario document, and applying a run's values to a copy of it.
+"""Field paths into a scenario document, and setting values in a copy of it before it is read.
 
 A field path names one value of a scenario file by its tables and keys, as written in the file:
 ``plant.M`` (table ``[plant]``, key ``M``), ``controller.mode``, ``command.amplitude``,
-``scenario.stop_time``, ``road[1].surface`` (the second ``[[road]]`` entry). Tables that the base
+``scenario.stop_time``, ``road[1].surface`` (the second ``[[road]]`` entry). Tables that the
 scenario leaves out (``[plant]`` when it overrides nothing) are created; array entries must exist.
+A study's runs (:mod:`antislip_fmu.studies.expand`) and ``antislip run --set`` set values this way;
+the document is then read by :mod:`.reader` as if the file said so, with the file's checks.
 """
 
 from __future__ import annotations
@@ -13,9 +15,6 @@ import re
 from typing import Any, Mapping
 
 _SEGMENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
-
-#: Top-level tables whose values a study cannot vary: the FMUs are the study's, sent to every worker.
-FIXED_TABLES = ("fmus",)
 
 
 class FieldPathError(ValueError):
@@ -38,9 +37,6 @@ def parse_field_path(path: str) -> tuple[tuple[str, int | None], ...]:
         parsed.append((match.group(1), int(match.group(2)) if match.group(2) is not None else None))
     if len(parsed) < 2:
         raise FieldPathError(f"{path!r} must name a table and a key, such as 'plant.M' or 'scenario.stop_time'")
-    if parsed[0][0] in FIXED_TABLES:
-        raise FieldPathError(f"{path!r}: the FMUs of a study are fixed (they are sent to every worker); "
-                             f"vary parameters instead")
     return tuple(parsed)
 
 
@@ -58,7 +54,7 @@ def apply_overrides(document: Mapping[str, Any], overrides: Mapping[str, Any]) -
             last = position == len(segments) - 1
             where = ".".join(s if i is None else f"{s}[{i}]" for s, i in segments[:position + 1])
             if not isinstance(node, dict):
-                raise FieldPathError(f"{path!r}: the base scenario's value before {name!r} is not a table")
+                raise FieldPathError(f"{path!r}: the scenario's value before {name!r} is not a table")
             if index is None:
                 if last:
                     node[name] = value
@@ -68,7 +64,7 @@ def apply_overrides(document: Mapping[str, Any], overrides: Mapping[str, Any]) -
             entries = node.get(name)
             if not isinstance(entries, list) or index >= len(entries):
                 count = len(entries) if isinstance(entries, list) else 0
-                raise FieldPathError(f"{path!r}: the base scenario has {count} entries in {name!r}, "
+                raise FieldPathError(f"{path!r}: the scenario has {count} entries in {name!r}, "
                                      f"so {where} does not exist")
             if last:
                 entries[index] = value
