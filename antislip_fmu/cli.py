@@ -32,9 +32,34 @@ def scenario_file(argument: str) -> Path:
     """The scenario file a command line names: a path, or the name of a shipped scenario."""
     from .files.locations import SCENARIO_DIR
 
+    return _shipped_or_path(argument, SCENARIO_DIR, "scenario")
+
+
+def study_file(argument: str) -> Path:
+    """The study file a command line names: a path, or the name of a shipped study."""
+    from .files.locations import STUDY_DIR
+
+    return _shipped_or_path(argument, STUDY_DIR, "study")
+
+
+def _shipped_or_path(argument: str, folder: Path, kind: str) -> Path:
+    """``argument`` as a path, or, when no such file exists and it is a plain name (no folder, no
+    suffix), the shipped file of that name in ``folder``.
+
+    Raises:
+        InputError: a plain name that no shipped file has, with the closest name and the shipped names.
+    """
+    from .errors import InputError, closest_name
+    from .files.locations import shipped_files
+
     path = Path(argument)
-    shipped = SCENARIO_DIR / f"{argument}.toml"
-    return shipped if not path.exists() and path.suffix == "" and shipped.is_file() else path
+    if path.exists() or path.suffix or len(path.parts) != 1:
+        return path  # a file, or a path whose absence the file's reader reports
+    shipped = shipped_files(folder)
+    if argument in shipped:
+        return shipped[argument]
+    raise InputError(f"{argument}: no such file, and no shipped {kind} of this name{closest_name(argument, shipped)}; "
+                     f"shipped {'studies' if kind == 'study' else kind + 's'}: {', '.join(shipped)} (antislip list)")
 
 
 #: Failures to store a file that the user's machine, not the input, causes: a full disk, a quota,
@@ -86,11 +111,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .files.output_folder import claimed_output_folder
     from .running.progress import ProgressBar
     from .running.runner import scenario_master, write_run
-    from .scenario import load_scenario
 
     out_dir = args.output if args.output is not None else Path("out") / Path(args.scenario).stem
     try:
-        scenario = load_scenario(scenario_file(args.scenario))
+        scenario = _scenario(args)
         with claimed_output_folder(out_dir), deferred_interrupts() as interrupt:
             try:
                 progress = None if args.quiet else ProgressBar(scenario.name)
@@ -120,6 +144,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return EXIT_INTERRUPTED if interrupt.requested else EXIT_OK
 
 
+def _scenario(args: argparse.Namespace):
+    """The scenario a command line names (``args.scenario``: a file or a shipped name), with the values
+    of ``--set``, ``--stop-time`` and ``--step-size`` (``args.overrides``, later ones win) set in its
+    document before it is read, so they are checked as the file's own values are.
+
+    Raises:
+        ScenarioError: the file, a field path or a value is wrong (the message names the file and field).
+        InputError: a plain name that is no shipped scenario.
+    """
+    from .scenario import load_scenario_file
+
+    return load_scenario_file(scenario_file(args.scenario), overrides=dict(args.overrides or ()))[0]
+
+
 def _write_boundaries(result, config, out_dir: Path) -> list[Path]:
     """``--record-boundaries``: each FMU's inputs as FMPy input files and the commands that replay them."""
     from .running.boundaries import write_boundaries
@@ -135,7 +173,7 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
     from .running.ssp import export_ssp
 
     try:
-        export = export_ssp(scenario_file(args.scenario), args.output, fmu_dir=args.fmu_dir)
+        export = export_ssp(_scenario(args), args.output, fmu_dir=args.fmu_dir)
     except _known_failures() as exc:
         return _report("export-ssp", exc)
     for part in export.not_expressed:
@@ -171,7 +209,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     out_dir = args.output if args.output is not None else Path("out") / Path(args.study).stem
     try:
-        study = load_study(args.study)
+        study = load_study(study_file(args.study))
         bar = None if args.quiet else ProgressBar(study.name, delay=0.0, unit="runs")
         report = run_study(study, out_dir, workers=args.workers, scheduler=args.scheduler, fmu_dir=args.fmu_dir,
                            keep_results=args.keep_results, progress=bar, stream=None if args.quiet else sys.stderr)
@@ -195,26 +233,152 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_list(args: argparse.Namespace) -> int:
+    """``antislip list``: the shipped scenarios and studies, each with its description."""
+    from .files.locations import SCENARIO_DIR, STUDY_DIR, shipped_files
+    from .scenario import load_scenario
+    from .studies import load_study
+
+    try:
+        sections = [("scenarios (antislip run NAME)", {name: load_scenario(path).description
+                                                       for name, path in shipped_files(SCENARIO_DIR).items()}),
+                    ("studies (antislip sweep NAME)", {name: load_study(path).description
+                                                       for name, path in shipped_files(STUDY_DIR).items()})]
+    except _known_failures() as exc:
+        return _report("list", exc)
+    width = max(len(name) for _title, entries in sections for name in entries)
+    for title, entries in sections:
+        print(f"{title}:")
+        for name, description in entries.items():
+            print(f"  {name:<{width}}  {description}")
+    return EXIT_OK
+
+
 def _run_ids(ids: list[str]) -> str:
     """The first ten run ids, comma-separated, with `` ...`` when there are more."""
     return f"{', '.join(ids[:10])}{' ...' if len(ids) > 10 else ''}"
 
 
+# -- options checked where they enter: a bad value is one line naming the option, exit code 2 -----------
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line, ``antislip run: argument --fmu-dir: ...``, and a
+    pointer to the help, with exit code 2 (argparse's own code for bad usage)."""
+
+    def error(self, message: str):
+        """Print the one line and exit with :data:`EXIT_BAD_INPUT`."""
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
+def folder_option(text: str) -> Path:
+    """A folder option (``--fmu-dir``, ``build -o``): a folder, or one that can be created.
+
+    Raises:
+        argparse.ArgumentTypeError: it is a file, or a part of its path is.
+    """
+    from .files.output_folder import folder_problem
+
+    problem = folder_problem(text)
+    if problem is not None:
+        raise argparse.ArgumentTypeError(f"{text} {problem}; give a folder")
+    return Path(text)
+
+
+def ssp_file_option(text: str) -> Path:
+    """``export-ssp -o``: the ``.ssp`` file to write (replaced if it exists), in a folder that is or can be made.
+
+    Raises:
+        argparse.ArgumentTypeError: it is a folder, or its folder cannot be one.
+    """
+    from .files.output_folder import folder_problem
+
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a folder; give the .ssp file to write (such as "
+                                         f"{path / 'system.ssp'})")
+    problem = folder_problem(path.absolute().parent)
+    if problem is not None:
+        raise argparse.ArgumentTypeError(f"{text}: its folder {problem}")
+    return path
+
+
+def override_option(text: str) -> tuple[str, object]:
+    """``--set FIELD=VALUE``: a field path of the scenario file and a TOML value (a bare word is a string).
+
+    Raises:
+        argparse.ArgumentTypeError: no ``=``, or nothing before it (the field path itself is checked
+            with the scenario, by :func:`antislip_fmu.scenario.load_scenario_file`).
+    """
+    from .files.tomlfiles import parse_toml_value
+
+    field, equals, value = text.partition("=")
+    if not equals or not field.strip():
+        raise argparse.ArgumentTypeError(f"{text!r} is not FIELD=VALUE, such as plant.M=0.09 or "
+                                         f"controller.mode=traction")
+    return field.strip(), parse_toml_value(value.strip())
+
+
+def _field_shorthand(field: str):
+    """The type of an option that sets one scenario field (``--stop-time 5`` is ``--set scenario.stop_time=5``)."""
+    from .files.tomlfiles import parse_toml_value
+
+    def parse(text: str) -> tuple[str, object]:
+        return field, parse_toml_value(text)
+
+    parse.__name__ = field
+    return parse
+
+
+def _add_overrides(command: argparse.ArgumentParser) -> None:
+    """``--set``, ``--stop-time`` and ``--step-size`` of a command that reads one scenario."""
+    command.add_argument("--set", dest="overrides", action="append", type=override_option, metavar="FIELD=VALUE",
+                         help="set a field of the scenario file before it is read, as if the file said so "
+                              "(plant.M=0.09, controller.mode=traction, road[0].surface=ice); repeatable")
+    command.add_argument("--stop-time", dest="overrides", action="append", type=_field_shorthand("scenario.stop_time"),
+                         metavar="SECONDS", help="the same as --set scenario.stop_time=SECONDS")
+    command.add_argument("--step-size", dest="overrides", action="append", type=_field_shorthand("scenario.step_size"),
+                         metavar="SECONDS", help="the same as --set scenario.step_size=SECONDS (the communication step)")
+
+
+#: What ``antislip --help`` says first.
+DESCRIPTION = """\
+Build, run and study the EV anti-slip plant and controller as FMI 2.0 Co-Simulation FMUs.
+A scenario file describes one run, a study file a sweep or Monte Carlo of runs; the shipped
+ones are named without .toml (antislip list). Each command has its own help: antislip run -h."""
+
+#: What ``antislip --help`` ends with: examples and the exit codes.
+EPILOG = """\
+examples:
+  antislip demo                  build the FMUs, run the paper's scenarios, compare them
+  antislip list                  the shipped scenarios and studies
+  antislip run paper_adaptive --set plant.M=0.09 --set controller.mode=traction --stop-time 5
+  antislip sweep traction_evaluation --workers 2 -o out/evaluation
+
+exit codes: 0 done, 1 a run or build failed, 2 bad input (nothing written), 130 interrupted"""
+
+
 def make_parser() -> argparse.ArgumentParser:
     """The argument parser with all subcommands."""
-    parser = argparse.ArgumentParser(prog="antislip", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="antislip", description=DESCRIPTION, epilog=EPILOG,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"antislip-fmu {__version__}")
-    commands = parser.add_subparsers(dest="command", required=True)
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    build = commands.add_parser("build", help="build AntiSlipPlant.fmu and AntiSlipController.fmu")
-    build.add_argument("-o", "--output", type=Path, default=None, help="destination folder (default: fmus/)")
+    build = commands.add_parser("build", help="build AntiSlipPlant.fmu and AntiSlipController.fmu",
+                                description="Build AntiSlipPlant.fmu and AntiSlipController.fmu from their adapter "
+                                            "scripts (a C compiler and the Python headers are needed).")
+    build.add_argument("-o", "--output", type=folder_option, default=None, help="destination folder (default: fmus/)")
     build.add_argument("--source", type=Path, default=None, help="folder of the adapter scripts (default: fmus/)")
     build.set_defaults(handler=_cmd_build)
 
-    run = commands.add_parser("run", help="run a scenario file: result.csv, metrics.json and figures")
-    run.add_argument("scenario", help="scenario TOML file, or the name of a shipped one (e.g. paper_adaptive)")
+    run = commands.add_parser("run", help="run a scenario: result.csv, metrics.json and figures",
+                              description="Run one scenario through the FMUs (built first if missing or stale) "
+                                          "and write result.csv, metrics.json and figures.")
+    run.add_argument("scenario", help="scenario TOML file, or the name of a shipped one (e.g. paper_adaptive; "
+                                      "antislip list)")
     run.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: out/<scenario>)")
-    run.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
+    run.add_argument("--fmu-dir", type=folder_option, default=None, help="folder of the built FMUs (default: fmus/)")
+    _add_overrides(run)
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     run.add_argument("--record-boundaries", action="store_true",
                      help="also write each FMU's inputs as an FMPy input file, and the fmpy commands that replay them")
@@ -225,36 +389,59 @@ def make_parser() -> argparse.ArgumentParser:
                           "no metrics or figures")
     run.set_defaults(handler=_cmd_run)
 
-    ssp = commands.add_parser("export-ssp", help="write a scenario's coupled system as an SSP 1.0 archive")
-    ssp.add_argument("scenario", help="scenario TOML file, or the name of a shipped one (e.g. paper_adaptive)")
-    ssp.add_argument("-o", "--output", type=Path, required=True, help="the .ssp file to write")
-    ssp.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
+    ssp = commands.add_parser("export-ssp", help="write a scenario's coupled system as an SSP 1.0 archive",
+                              description="Write a scenario's two FMUs, their connections and parameter values as "
+                                          "an SSP 1.0 archive for other hosts; what SSP cannot express is listed.")
+    ssp.add_argument("scenario", help="scenario TOML file, or the name of a shipped one (e.g. paper_adaptive; "
+                                      "antislip list)")
+    ssp.add_argument("-o", "--output", type=ssp_file_option, required=True, help="the .ssp file to write")
+    ssp.add_argument("--fmu-dir", type=folder_option, default=None, help="folder of the built FMUs (default: fmus/)")
+    _add_overrides(ssp)
     ssp.set_defaults(handler=_cmd_export_ssp)
 
-    doctor = commands.add_parser("doctor", help="which Python the FMUs start, whether libpython resolves, and "
-                                                "which installed hosts load and step them")
-    doctor.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
+    doctor = commands.add_parser("doctor", help="check the FMUs here: the Python they start, libpython, and "
+                                                "which installed hosts load and step them",
+                                 description="Check the built FMUs on this machine: which Python they start, "
+                                             "whether libpython resolves, and which installed FMI hosts load and "
+                                             "step them. Exit code 1 if a check fails.")
+    doctor.add_argument("--fmu-dir", type=folder_option, default=None, help="folder of the built FMUs (default: fmus/)")
     doctor.set_defaults(handler=_cmd_doctor)
 
-    demo = commands.add_parser("demo", help="build the FMUs, run the paper's open-loop and adaptive scenarios, "
-                                            "compare them")
-    demo.add_argument("-o", "--output", type=Path, default=Path("out") / "demo", help="output folder")
-    demo.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
+    from .running.demo import DEMO_SCENARIOS
+
+    demo = commands.add_parser("demo", help=f"build the FMUs, run {len(DEMO_SCENARIOS)} shipped scenarios and "
+                                            f"compare them",
+                               description=f"Build the FMUs if missing or stale, run the shipped scenarios "
+                                           f"{', '.join(DEMO_SCENARIOS[:-1])} and {DEMO_SCENARIOS[-1]}, write each "
+                                           f"one's results into the output folder with a comparison figure, and "
+                                           f"print a table of their metrics.")
+    demo.add_argument("-o", "--output", type=Path, default=Path("out") / "demo", help="output folder (default: out/demo)")
+    demo.add_argument("--fmu-dir", type=folder_option, default=None, help="folder of the built FMUs (default: fmus/)")
     demo.add_argument("--scenarios", type=Path, default=None, help="folder of the scenario files")
     demo.set_defaults(handler=_cmd_demo)
 
-    sweep = commands.add_parser("sweep", help="run a study (sweep or Monte Carlo): one row of metrics per run, "
-                                              "summary tables and figures; resumes an interrupted study")
-    sweep.add_argument("study", help="study TOML file (see scenarios/studies/)")
+    sweep = commands.add_parser("sweep", help="run a study (sweep or Monte Carlo): a row of metrics per run, "
+                                              "summary tables and figures",
+                                description="Run a study (a parameter sweep or Monte Carlo) on local worker "
+                                            "processes or a Dask cluster: a row of metrics per run in results.csv "
+                                            "and results.parquet, summary tables and figures. The same command "
+                                            "resumes an interrupted study.")
+    sweep.add_argument("study", help="study TOML file, or the name of a shipped one (e.g. traction_evaluation; "
+                                     "antislip list)")
     sweep.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: out/<study>)")
     sweep.add_argument("--workers", type=int, default=None, help="local worker processes (default: CPUs)")
     sweep.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="run on the Dask cluster of this scheduler (tcp://host:8786 or a scheduler file)")
     sweep.add_argument("--keep-results", action="store_true", help="keep each run's result.csv and metrics.json "
                                                                    "in runs/<id>/")
-    sweep.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
+    sweep.add_argument("--fmu-dir", type=folder_option, default=None, help="folder of the built FMUs (default: fmus/)")
     sweep.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     sweep.set_defaults(handler=_cmd_sweep)
+
+    listing = commands.add_parser("list", help="the shipped scenarios and studies, with their descriptions",
+                                  description="List the shipped scenarios (antislip run NAME) and studies "
+                                              "(antislip sweep NAME), each with its one-line description.")
+    listing.set_defaults(handler=_cmd_list)
     return parser
 
 

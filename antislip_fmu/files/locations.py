@@ -24,6 +24,14 @@ def _shipped(installed: str, checkout: str) -> Path:
 FMU_SOURCE_DIR = _shipped("fmu_sources", "fmus")
 #: The shipped scenario files.
 SCENARIO_DIR = _shipped("scenarios", "scenarios")
+#: The shipped study files.
+STUDY_DIR = SCENARIO_DIR / "studies"
+
+
+def shipped_files(folder: Path) -> dict[str, Path]:
+    """Name -> path of the shipped TOML files in ``folder`` (:data:`SCENARIO_DIR` or :data:`STUDY_DIR`),
+    in name order; a file's name is its file name without ``.toml`` (``paper_adaptive``)."""
+    return {path.stem: path for path in sorted(folder.glob("*.toml"))}
 
 
 def default_fmu_dir() -> Path:
