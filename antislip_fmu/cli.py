@@ -32,19 +32,20 @@ def scenario_file(argument: str) -> Path:
     """The scenario file a command line names: a path, or the name of a shipped scenario."""
     from .files.locations import SCENARIO_DIR
 
-    return _shipped_or_path(argument, SCENARIO_DIR, "scenario")
+    return _shipped_or_path(argument, SCENARIO_DIR, "scenario", "scenarios")
 
 
 def study_file(argument: str) -> Path:
     """The study file a command line names: a path, or the name of a shipped study."""
     from .files.locations import STUDY_DIR
 
-    return _shipped_or_path(argument, STUDY_DIR, "study")
+    return _shipped_or_path(argument, STUDY_DIR, "study", "studies")
 
 
-def _shipped_or_path(argument: str, folder: Path, kind: str) -> Path:
+def _shipped_or_path(argument: str, folder: Path, kind: str, kinds: str) -> Path:
     """``argument`` as a path, or, when no such file exists and it is a plain name (no folder, no
-    suffix), the shipped file of that name in ``folder``.
+    suffix), the shipped file of that name in ``folder``; ``kind`` and ``kinds`` name the files in
+    the message (``"study"``, ``"studies"``).
 
     Raises:
         InputError: a plain name that no shipped file has, with the closest name and the shipped names.
@@ -59,7 +60,7 @@ def _shipped_or_path(argument: str, folder: Path, kind: str) -> Path:
     if argument in shipped:
         return shipped[argument]
     raise InputError(f"{argument}: no such file, and no shipped {kind} of this name{closest_name(argument, shipped)}; "
-                     f"shipped {'studies' if kind == 'study' else kind + 's'}: {', '.join(shipped)} (antislip list)")
+                     f"shipped {kinds}: {', '.join(shipped)} (antislip list)")
 
 
 #: Failures to store a file that the user's machine, not the input, causes: a full disk, a quota,
@@ -445,9 +446,22 @@ def make_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _offer_completion(parser: argparse.ArgumentParser) -> None:
+    """Shell completion through argcomplete, if it is installed (an optional extra, never required):
+    when the shell asks for completions (argcomplete's environment variables), it prints them and
+    exits; otherwise nothing happens. Enable it with ``eval "$(register-python-argcomplete antislip)"``."""
+    try:
+        import argcomplete
+    except ImportError:
+        return
+    argcomplete.autocomplete(parser)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``antislip`` console script; returns the exit code."""
-    args = make_parser().parse_args(argv)
+    parser = make_parser()
+    _offer_completion(parser)
+    args = parser.parse_args(argv)
     return args.handler(args)
 
 

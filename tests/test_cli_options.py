@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import shlex
 import subprocess
 import sys
 import zipfile
@@ -231,3 +233,15 @@ def test_every_subcommand_has_a_help_line_and_a_description():
         assert subparser.description and subparser.description.endswith("."), name
     demo = " ".join(commands.choices["demo"].format_help().split())
     assert all(f" {name}," in demo or f" {name} and" in demo or f"and {name}," in demo for name in DEMO_SCENARIOS)
+
+
+def test_shell_completion_is_offered_when_argcomplete_is_installed(tmp_path):
+    """argcomplete is optional (not a dependency): with it, the shell's request completes subcommands
+    and options; without it the command runs as ever (the rest of this file)."""
+    pytest.importorskip("argcomplete")
+    line = "antislip run --st"
+    environment = dict(os.environ, COMP_LINE=line, COMP_POINT=str(len(line)), _ARGCOMPLETE="1", _ARGCOMPLETE_IFS=" ")
+    run = subprocess.run(["bash", "-c", f"{shlex.join(ANTISLIP)} 8>&1 9>/dev/null"], capture_output=True, text=True,
+                         cwd=tmp_path, env=environment, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert set(run.stdout.split()) == {"--stop-time", "--step-size", "--stream"}
