@@ -21,7 +21,8 @@ LAYERS = {
     "scenario": 5, "export": 5,
     "running": 6,
     "studies": 7, "hosts": 7,
-    "cli": 8, "__main__": 8,
+    "cli": 8,
+    "__main__": 9,
 }
 #: Parts that implement the models: plain Python and numpy, no FMI.
 MODELS = ("physics", "control")
