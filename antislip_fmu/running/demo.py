@@ -61,6 +61,7 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", fmu_dir: str | os.PathLike
     Returns:
         scenario name -> metrics.
     """
+    from ..files.output_folder import claimed_output_folder
     from .plots import comparison_figure, save_figures
     from .progress import ProgressBar
     from .evaluation import run_metrics, scenario_truth
@@ -69,21 +70,22 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", fmu_dir: str | os.PathLike
 
     out_dir = Path(out_dir)
     scenario_dir = Path(scenario_dir) if scenario_dir is not None else SCENARIO_DIR
-    fmu_paths = ensure_fmus(fmu_dir, ProgressBar("demo").phase)
-    results, rows = {}, {}
-    for stem in DEMO_SCENARIOS:
-        scenario = load_scenario(scenario_dir / f"{stem}.toml")
-        bar = ProgressBar(scenario.name)
-        result = run_scenario(scenario, fmu_dir=fmu_paths["plant"].parent, progress=bar)
-        bar.phase("metrics (traction limit)")
-        rows[scenario.name] = run_metrics(result)
-        write_run(result, out_dir / scenario.name, figures=figures, metrics=rows[scenario.name], phase=bar.phase)
-        results[scenario.name] = result
-    if figures:
-        ProgressBar("demo").phase("comparison figure")
-        first = next(iter(results.values()))
-        (written,) = save_figures({"comparison": comparison_figure(results, scenario_truth(first.scenario)[0])},
-                                  out_dir)
+    with claimed_output_folder(out_dir):  # checked (and held) before anything is built or run
+        fmu_paths = ensure_fmus(fmu_dir, ProgressBar("demo").phase)
+        results, rows = {}, {}
+        for stem in DEMO_SCENARIOS:
+            scenario = load_scenario(scenario_dir / f"{stem}.toml")
+            bar = ProgressBar(scenario.name)
+            result = run_scenario(scenario, fmu_dir=fmu_paths["plant"].parent, progress=bar)
+            bar.phase("metrics (traction limit)")
+            rows[scenario.name] = run_metrics(result)
+            write_run(result, out_dir / scenario.name, figures=figures, metrics=rows[scenario.name], phase=bar.phase)
+            results[scenario.name] = result
+        if figures:
+            ProgressBar("demo").phase("comparison figure")
+            first = next(iter(results.values()))
+            (written,) = save_figures({"comparison": comparison_figure(results, scenario_truth(first.scenario)[0])},
+                                      out_dir)
     if stream is not None:
         stream.write(metrics_table(rows) + "\n")
         stream.write(f"results and figures in {out_dir}/ (side by side: {written})\n" if figures
