@@ -210,6 +210,15 @@ class RunConfig:
 
     # -- derived ------------------------------------------------------------------------------
 
+    def variables_set(self, instance: str) -> frozenset[str]:
+        """The variables of ``instance`` (names without the instance) that a run of this
+        configuration may set: its parameter and start values, its connected and external inputs
+        and the targets of events."""
+        targets = [c.target for c in self.system.connections] + list(self.external_inputs)
+        targets += [scheduled.event.target for scheduled in self.events]
+        names = {parse_reference(target)[1] for target in targets if parse_reference(target)[0] == instance}
+        return frozenset(names | set(self.system.fmu(instance).parameters))
+
     def units(self) -> dict[str, str]:
         """Unit of each recorded column, from the model descriptions, where declared."""
         units: dict[str, str] = {}

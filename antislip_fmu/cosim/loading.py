@@ -318,6 +318,19 @@ class FmuInstance:
         self.component = self.fmu.component
         self.state = "instantiated"
 
+    def reset(self) -> None:
+        """``fmi2Reset``: the instance as after ``fmi2Instantiate`` (FMI 2.0, section 2.1.6), for its
+        next run; its log and warning count start empty again, as a fresh instance's do.
+
+        Raises:
+            SimulationError: the FMU did not reset (the instance is then in the state ``"error"``
+                or ``"fatal"`` and must not be reused).
+        """
+        self.log.clear()
+        self.warnings = 0
+        self.call("fmi2Reset")
+        self.state = "instantiated"
+
     def setup_experiment(self, start_time: float, stop_time: float | None) -> None:
         """``fmi2SetupExperiment`` without tolerance, with start and stop time in seconds."""
         defined = 0 if stop_time is None else 1
@@ -355,6 +368,29 @@ class FmuInstance:
             if status != _OK:
                 self.check(status, f"{_SETTERS[kind]}({variable.name})", time)
 
+    def end_run(self) -> list[str]:
+        """``fmi2Terminate`` where FMI allows it (after a successful initialization), keeping the
+        instance allocated for :meth:`reset`. Never raises: problems are returned as messages (and
+        logged); an instance with a problem must not be reused."""
+        problems = self._terminate()
+        for problem in problems:
+            FMU_LOGGER.warning("%s", problem)
+        return problems
+
+    def _terminate(self) -> list[str]:
+        """``fmi2Terminate`` in the states that allow it; the problems as messages."""
+        if self.state not in ("stepping", "step failed"):
+            return []
+        try:
+            status = self.fmu.dll.fmi2Terminate(self.component)
+        except Exception as exc:  # pragma: no cover - defensive
+            return [f"FMU instance '{self.name}': fmi2Terminate raised {exc!r}"]
+        if status > _WARNING:
+            label = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
+            return [f"FMU instance '{self.name}': fmi2Terminate returned fmi2{label}"]
+        self.state = "terminated"
+        return []
+
     def close(self, terminate: bool = True, free: bool = True) -> list[str]:
         """Terminate (where FMI allows it and ``terminate`` is true) and free the instance.
 
@@ -370,16 +406,8 @@ class FmuInstance:
                 self.state = "abandoned"
             _INSTANCES.pop(self._env_id, None)
             return problems
-        if terminate and self.state in ("stepping", "step failed"):
-            try:
-                status = self.fmu.dll.fmi2Terminate(self.component)
-                if status > _WARNING:
-                    label = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
-                    problems.append(f"FMU instance '{self.name}': fmi2Terminate returned fmi2{label}")
-                else:
-                    self.state = "terminated"
-            except Exception as exc:  # pragma: no cover - defensive
-                problems.append(f"FMU instance '{self.name}': fmi2Terminate raised {exc!r}")
+        if terminate:
+            problems.extend(self._terminate())
         if self.state != "freed":
             try:
                 if self.component is not None:

@@ -57,7 +57,10 @@ How a run ends
     :class:`~antislip_fmu.errors.SimulationError` naming the FMU, the function and ``t_k``, quoting
     the FMU's log, carrying the partial result). In every case the FMUs are terminated where FMI
     allows it and freed, their libraries unloaded and the extracted files removed (those of a killed
-    run by the next run: :mod:`antislip_fmu.files.scratch`). Only after
+    run by the next run: :mod:`antislip_fmu.files.scratch`) -- unless the run was given an
+    :class:`~antislip_fmu.cosim.instances.InstanceStore` that reuses instances: it keeps the
+    terminated instances of a clean run for ``fmi2Reset`` by the next run, and frees those of a
+    failed or interrupted one. Only after
     ``fmi2Fatal`` the instances of that FMU file are deliberately left allocated, because FMI 2.0
     forbids any further call to them. The latest result is also kept in :attr:`Master.last_result`.
 """
@@ -73,11 +76,11 @@ import fmpy
 
 from .. import __version__ as _MASTER_VERSION
 from ..errors import ConfigurationError, RunInterrupted, SimulationError
-from ..files.scratch import ScratchFolder
 from .config import ALGORITHMS, GAUSS_SEIDEL, JACOBI, RunConfig, ScheduledEvent
 from .interrupts import InterruptFlag, deferred_interrupts
 from .kernel import DONE, FAILED, SteppingKernel
-from .loading import FMU_LOGGER, FmuInstance, extract_fmus
+from .instances import InstanceStore
+from .loading import FMU_LOGGER, FmuInstance
 from .plan import ExchangePlan
 from .profiling import profile_report
 from .recording import Recorder, Result, ResultMetadata
@@ -98,8 +101,9 @@ class Master:
 
     The constructor validates the whole configuration (:class:`~antislip_fmu.cosim.config.RunConfig`;
     no FMU binary is loaded); :meth:`run` loads, initializes, steps, records and frees the FMUs. A
-    master can run several times; each run loads the FMUs afresh. See the module docstring for the
-    exact semantics.
+    master can run several times; each run loads the FMUs afresh, or takes them from the
+    :class:`~antislip_fmu.cosim.instances.InstanceStore` it is given. See the module docstring for
+    the exact semantics.
     """
 
     def __init__(
@@ -201,11 +205,16 @@ class Master:
 
     # -- running ------------------------------------------------------------------------------
 
-    def run(self, scenario: Any = None) -> Result:
+    def run(self, scenario: Any = None, instances: InstanceStore | None = None) -> Result:
         """Load, initialize, step and record the system; free everything afterwards.
 
         Parameters:
             scenario: what the run is made from, carried by the result (``result.scenario``).
+            instances: where the FMU instances come from and go back to
+                (:class:`~antislip_fmu.cosim.instances.InstanceStore`): a store that reuses them
+                resets an instance of an earlier clean run instead of extracting and loading its
+                FMU again, and keeps this run's instances if it ends cleanly. Default: fresh
+                instances, freed with their extracted files after the run.
 
         Returns:
             the :class:`~antislip_fmu.cosim.recording.Result` (``metadata.end_reason`` says whether
@@ -222,18 +231,16 @@ class Master:
         grid = self.config.grid
         recorder = (Recorder(self.config.record, grid.times()) if self.stream_to is None
                     else StreamingRecorder(self.config.record, grid, self.stream_to, self.chunk_rows))
+        own_store = instances is None  # a store of this run only: closed (files removed) after it
+        store = InstanceStore(reuse=False) if own_store else instances
         instances: dict[str, FmuInstance] = {}
-        scratch: ScratchFolder | None = None
         failure: BaseException | None = None
         plan: ExchangePlan | None = None
         with deferred_interrupts() as interrupt:
             try:
-                scratch, unzipdirs = extract_fmus(spec.path for spec in self.system.fmus)
                 for spec in self.system.fmus:
-                    instances[spec.name] = FmuInstance(spec.name, unzipdirs[spec.path],
-                                                       self.system.model_description(spec.name))
-                for instance in instances.values():
-                    instance.instantiate(logging_on=self.fmu_logging)
+                    instances[spec.name] = store.acquire(spec.name, spec.path, self.system.model_description(spec.name),
+                                                         self.fmu_logging, spec.parameters)
                 plan = ExchangePlan(self.config, instances)
                 kernel = plan.kernel(recorder.buffer)
                 self._initialize(plan, kernel)
@@ -249,7 +256,10 @@ class Master:
             except BaseException as exc:  # noqa: BLE001 - cleanup and partial result on every path
                 failure = exc
             finally:
-                cleanup_problems = self._cleanup(instances, scratch)
+                clean = failure is None and metadata.end_reason != "interrupted"
+                cleanup_problems = self._cleanup(instances, store, clean)
+                if own_store:
+                    cleanup_problems += store.close()
         metadata.wall_time = _time.perf_counter() - started
         metadata.events = plan.fired if plan is not None else []
         metadata.warnings = sum(inst.warnings for inst in instances.values())
@@ -457,8 +467,9 @@ class Master:
                 self._check(kernel, outcome, t)  # raises: a failed step
             self._note_warnings(kernel, t)
 
-    def _cleanup(self, instances: Mapping[str, FmuInstance], scratch: ScratchFolder | None) -> list[str]:
-        """Terminate (where allowed) and free every instance, then remove the extracted files.
+    def _cleanup(self, instances: Mapping[str, FmuInstance], store: InstanceStore, clean: bool) -> list[str]:
+        """Give every instance back to ``store``, in reverse order: kept for reuse after a ``clean``
+        run (no failure, no interrupt) if the store reuses, else terminated (where allowed) and freed.
 
         Instances of an FMU file of which an instance returned fmi2Fatal get no further FMI call
         (FMI 2.0: "it is not possible to call any other function for any of the FMU instances").
@@ -467,8 +478,6 @@ class Master:
         fatal_paths = {self.system.fmu(name).path for name, inst in instances.items() if inst.state == "fatal"}
         for name in reversed(list(instances)):
             untouchable = self.system.fmu(name).path in fatal_paths
-            problems.extend(instances[name].close(free=not untouchable))
-        if scratch is not None:
-            scratch.remove()
+            problems.extend(store.release(instances[name], reusable=clean,
+                                          variables_set=self.config.variables_set(name), free=not untouchable))
         return problems
-

@@ -23,6 +23,7 @@ __all__ = [
     "STRING",
     "kind_of",
     "coerce_value",
+    "start_value",
     "can_set_before_initialization",
     "can_set_during_run",
 ]
@@ -92,6 +93,23 @@ def coerce_value(variable: Any, value: Any, where: str) -> float | int | bool | 
     if isinstance(value, str):
         return value
     raise ConfigurationError(f"{where} is a String: expected a string, got {value!r} ({type(value).__name__})")
+
+
+def start_value(variable: Any) -> float | int | bool | str | None:
+    """The start value of ``variable`` from its model description, in the variable's Python type
+    (Real: float [the variable's unit], Integer and Enumeration: int, Boolean: bool, String: str);
+    None when the model description gives none."""
+    text = variable.start
+    if text is None:
+        return None
+    kind = kind_of(variable)
+    if kind == REAL:
+        return float(text)
+    if kind == INTEGER:
+        return int(text)
+    if kind == BOOLEAN:
+        return str(text).strip().lower() in ("true", "1")
+    return str(text)
 
 
 def can_set_before_initialization(variable: Any) -> bool:

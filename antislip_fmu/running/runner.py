@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from ..cosim import Master, Result, write_csv
+from ..cosim.instances import InstanceStore
 from ..export.build import build_all
 from ..files.atomic import atomic_write
 from ..files.locations import FMU_SOURCE_DIR, PACKAGE_DIR, default_fmu_dir
@@ -49,7 +50,7 @@ def ensure_fmus(fmu_dir: str | os.PathLike | None = None) -> dict[str, Path]:
 
 def run_scenario(source: str | os.PathLike | Mapping[str, Any] | Scenario, fmu_dir: str | os.PathLike | None = None,
                  progress: Callable[[int, int], None] | None = None, profile: bool = False,
-                 stream_to: str | os.PathLike | None = None) -> Result:
+                 stream_to: str | os.PathLike | None = None, instances: InstanceStore | None = None) -> Result:
     """Run a scenario (a TOML path, a mapping in the same schema, or a loaded :class:`Scenario`).
 
     The FMUs come from the scenario's ``[fmus]`` table, else from ``fmu_dir`` (default ``fmus/``,
@@ -57,7 +58,10 @@ def run_scenario(source: str | os.PathLike | Mapping[str, Any] | Scenario, fmu_d
     ``profile`` the FMI calls of the stepping loop are timed (``result.metadata.profile``). With
     ``stream_to`` (a CSV path) the rows go to that file in chunks while the run steps, so memory does
     not grow with the run's length; ``result.data`` then holds only the last chunk and
-    ``result.metadata.result_file`` names the file.
+    ``result.metadata.result_file`` names the file. ``instances``: an
+    :class:`~antislip_fmu.cosim.instances.InstanceStore` to take the FMU instances from and give
+    them back to (a study's worker reuses them across runs); default: fresh instances, freed after
+    the run.
 
     Returns:
         the result: ``result["plant.slip"]`` etc., ``result.metadata`` (algorithm, order, step size,
@@ -69,7 +73,8 @@ def run_scenario(source: str | os.PathLike | Mapping[str, Any] | Scenario, fmu_d
         RunInterrupted: Ctrl-C; ``error.result`` holds the partial result.
     """
     scenario = source if isinstance(source, Scenario) else load_scenario(source)
-    return scenario_master(scenario, fmu_dir, progress=progress, profile=profile, stream_to=stream_to).run(scenario)
+    master = scenario_master(scenario, fmu_dir, progress=progress, profile=profile, stream_to=stream_to)
+    return master.run(scenario, instances)
 
 
 def scenario_master(scenario: Scenario, fmu_dir: str | os.PathLike | None = None,
