@@ -174,7 +174,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         study = load_study(args.study)
         bar = None if args.quiet else ProgressBar(study.name, delay=0.0, unit="runs")
         report = run_study(study, out_dir, workers=args.workers, scheduler=args.scheduler, fmu_dir=args.fmu_dir,
-                           keep_results=args.keep_results, progress=bar, stream=None if args.quiet else sys.stderr)
+                           keep_results=args.keep_results, reuse=not args.no_reuse, progress=bar,
+                           stream=None if args.quiet else sys.stderr)
     except _known_failures() as exc:
         return _report("sweep", exc)
     except KeyboardInterrupt:
@@ -253,6 +254,9 @@ def make_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--keep-results", action="store_true", help="keep each run's result.csv and metrics.json "
                                                                    "in runs/<id>/")
     sweep.add_argument("--fmu-dir", type=Path, default=None, help="folder of the built FMUs (default: fmus/)")
+    sweep.add_argument("--no-reuse", action="store_true",
+                       help="each run writes, extracts and loads its FMUs afresh and computes its own traction "
+                            "limit (default: once per worker, instances reset between runs)")
     sweep.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     sweep.set_defaults(handler=_cmd_sweep)
     return parser

@@ -5,11 +5,14 @@ traction limit.
   values) and the friction peak of its surface, what the metrics compare estimates and slip with;
 * :func:`physical_limit` -- the best motion the plant's motor and tyre allow under the run's command
   (:func:`antislip_fmu.physics.limit.traction_limit`), on the run's road, whose surface changes reach
-  it through :class:`PlantChanges` by the same rule as the run itself.
+  it through :class:`PlantChanges` by the same rule as the run itself;
+* :class:`PhysicalLimits` -- the limits computed so far, by their exact inputs: runs that differ only
+  in the controller (a study's modes) share one limit instead of simulating it again.
 """
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 from functools import partial
 from typing import Any, Callable, Iterable, Mapping
@@ -23,7 +26,7 @@ from ..physics.plant import PlantParameters
 from ..physics.tyre import peak
 from ..timegrid import TimeGrid
 
-__all__ = ["true_plant_parameters", "PlantChanges", "physical_limit"]
+__all__ = ["true_plant_parameters", "PlantChanges", "physical_limit", "PhysicalLimits"]
 
 
 def true_plant_parameters(values: Mapping[str, Any]) -> dict[str, Any]:
@@ -87,3 +90,48 @@ def physical_limit(plant_values: Mapping[str, Any], command: np.ndarray, grid: T
 def _held(samples: np.ndarray, step: float, t: float) -> float:
     """The command sample of the point at time ``t`` [s]."""
     return float(samples[round(t / step)])
+
+
+class PhysicalLimits:
+    """The physical limits computed so far (:func:`physical_limit`), kept by their exact inputs, the
+    ``maxsize`` most recently used.
+
+    Two calls share a limit only if every input is the same: the plant's parameter values (each
+    with its type: ``1`` and ``1.0`` are two keys), the command samples bit for bit, the grid
+    (start, step [s] and number of steps), the road events and the plant's instance name; so a
+    shared limit is the one :func:`physical_limit` would compute. Its arrays are made read-only, as
+    every holder of it shares them.
+
+    Attributes:
+        computed, shared: how many limits were simulated and how many calls got a kept one.
+    """
+
+    def __init__(self, maxsize: int = 32) -> None:
+        self.maxsize = maxsize
+        self.computed = 0
+        self.shared = 0
+        self._limits: collections.OrderedDict[tuple, TractionLimit] = collections.OrderedDict()
+
+    def limit(self, plant_values: Mapping[str, Any], command: np.ndarray, grid: TimeGrid,
+              road_events: Iterable[Any] = (), plant: str = "plant") -> TractionLimit:
+        """:func:`physical_limit` of these inputs (the same arguments): the kept one, or computed now."""
+        samples = np.ascontiguousarray(command, dtype=float)
+        events = tuple(road_events)
+        key = (tuple(sorted((name, type(value).__name__, repr(value)) for name, value in plant_values.items())),
+               samples.shape, samples.tobytes(), (repr(grid.start), repr(grid.step), grid.n_steps),
+               tuple(repr(event) for event in events), plant)
+        kept = self._limits.get(key)
+        if kept is not None:
+            self._limits.move_to_end(key)
+            self.shared += 1
+            return kept
+        limit = physical_limit(plant_values, samples, grid, events, plant)
+        for field in dataclasses.fields(limit):
+            value = getattr(limit, field.name)
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
+        self.computed += 1
+        self._limits[key] = limit
+        while len(self._limits) > self.maxsize:
+            self._limits.popitem(last=False)
+        return limit

@@ -19,7 +19,7 @@ import numpy as np
 from ..cosim import Result
 from ..pair.cases import Case
 from ..pair.road import evaluated_road, road_events
-from ..pair.truth import physical_limit, true_plant_parameters
+from ..pair.truth import PhysicalLimits, physical_limit, true_plant_parameters
 from ..scenario import Scenario, load_scenario
 from .metrics import compute_metrics
 
@@ -52,12 +52,14 @@ def _role_name(column: str, renamed: dict[str, str]) -> str:
     return f"{renamed[instance]}.{variable}" if dot and instance in renamed else column
 
 
-def scenario_truth(scenario: Scenario) -> tuple[dict[str, Any], Any]:
+def scenario_truth(scenario: Scenario, limits: PhysicalLimits | None = None) -> tuple[dict[str, Any], Any]:
     """``(true plant parameters, physical limit)`` of the evaluated part of a scenario: the plant's
     parameters with the friction peak (:func:`~antislip_fmu.pair.truth.true_plant_parameters`) and its
     :class:`~antislip_fmu.physics.limit.TractionLimit`. ``({}, None)`` without an AntiSlip plant; the
     limit is None unless the command drives the pair's controller. Events other than road changes
-    are not part of the truth."""
+    are not part of the truth. ``limits``: the limits computed before
+    (:class:`~antislip_fmu.pair.truth.PhysicalLimits`), to share the limit with earlier runs of the
+    same plant, command and road; default: computed for this call."""
     plant = scenario.plant
     if plant is None:
         return {}, None
@@ -71,17 +73,17 @@ def scenario_truth(scenario: Scenario) -> tuple[dict[str, Any], Any]:
     if pair is None or scenario.command is None or scenario.command_target != pair.command_target():
         return true, None
     command = scenario.command.sample(grid.times())[grid.index(start):]  # at the run's points, as the master does
-    limit = physical_limit(values, command, scenario.evaluation_grid(), road_events(road, plant.name), plant.name)
-    return true, limit
+    arguments = (values, command, scenario.evaluation_grid(), road_events(road, plant.name), plant.name)
+    return true, physical_limit(*arguments) if limits is None else limits.limit(*arguments)
 
 
-def run_metrics(result: Result) -> dict[str, Any]:
+def run_metrics(result: Result, limits: PhysicalLimits | None = None) -> dict[str, Any]:
     """The metrics of a complete run (:func:`~antislip_fmu.running.metrics.compute_metrics` on its
-    :func:`evaluated_part`), measured against its scenario's truth (:func:`scenario_truth`): what
-    ``metrics.json`` and a study's row hold."""
+    :func:`evaluated_part`), measured against its scenario's truth (:func:`scenario_truth`, which
+    takes the limit from ``limits`` if given): what ``metrics.json`` and a study's row hold."""
     if result.scenario is None:
         return compute_metrics(result, {})
-    true, limit = scenario_truth(result.scenario)
+    true, limit = scenario_truth(result.scenario, limits)
     return compute_metrics(evaluated_part(result), true, limit=limit)
 
 

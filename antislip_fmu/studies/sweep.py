@@ -101,7 +101,7 @@ def _write_kept_files(out_dir: Path, outcome: RunOutcome) -> None:
 def run_study(source: str | os.PathLike | Study, out_dir: str | os.PathLike, workers: int | None = None,
               scheduler: str | None = None, fmu_dir: str | os.PathLike | None = None,
               keep_results: bool = False, progress: Callable[[int, int], None] | None = None,
-              stream: TextIO | None = None, executor: Executor | None = None) -> StudyReport:
+              stream: TextIO | None = None, executor: Executor | None = None, reuse: bool = True) -> StudyReport:
     """Run (or resume) a study and write ``out_dir/results.parquet``, ``results.csv``, the summary tables
     (``<name>.md``) and the figures.
 
@@ -115,6 +115,10 @@ def run_study(source: str | os.PathLike | Study, out_dir: str | os.PathLike, wor
             ``scheduler`` choose (an :class:`~.executors.Executor`, entered before the first run).
         fmu_dir: folder of the built FMUs (default ``fmus/``), unless the base scenario names them.
         keep_results: also write each run's ``result.csv`` and ``metrics.json`` into ``out_dir/runs/<id>/``.
+        reuse: each worker writes, extracts and loads the FMUs once and resets their instances
+            between runs, and shares a traction limit between runs of the same plant, command and
+            road (:mod:`~.session`); False: every run does all of it afresh (``--no-reuse``). The
+            rows are the same either way.
         progress: called with (runs done, runs in total) after each run.
         stream: where to print one line about the executor (None: quiet).
 
@@ -148,7 +152,7 @@ def run_study(source: str | os.PathLike | Study, out_dir: str | os.PathLike, wor
             journal = Journal(out_dir / JOURNAL)
             by_id = {run.run_id: run for run in runs}
             tasks = [RunTask(run.run_id, run_document(study, run.overrides), f"{study.name}-{run.run_id}",
-                             keep_results) for run in runs if journal.may_write(run.run_id)]
+                             keep_results, reuse) for run in runs if journal.may_write(run.run_id)]
             if tasks and stream is not None:
                 again = sum(task.run_id in journal.rows for task in tasks)
                 stream.write(f"{study.name}: {len(tasks)} of {len(runs)} runs to do"

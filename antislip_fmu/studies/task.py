@@ -2,16 +2,19 @@
 
 Nothing here reads the driver's files: the FMUs travel as bytes with the SHA-256 the driver read
 (:class:`FmuPayload`), and the scenario travels as a document. So a worker needs only this package
-installed, no shared file system. Each run checks the bytes against their SHA-256 and writes them
-into a private temporary folder of its own (:class:`~antislip_fmu.files.scratch.ScratchFolder`, mode
-0700 in a folder only this user may enter), removed after the run; there is no cache that another
-user, or another study, could put a file into. The run itself is exactly what ``antislip run``
-does: :func:`~antislip_fmu.scenario.reader.load_scenario`, :func:`~antislip_fmu.running.runner.run_scenario`,
+installed, no shared file system. The bytes are checked against their SHA-256 and written into a
+private temporary folder (:class:`~antislip_fmu.files.scratch.ScratchFolder`, mode 0700 in a folder
+only this user may enter): by default once per worker, which then extracts and loads the FMUs once
+and reuses them (:mod:`~antislip_fmu.studies.session`); with :class:`RunTask` ``reuse`` off by each
+run into a folder of its own, removed after the run. There is no cache that another user, or
+another study, could put a file into. The
+run itself is exactly what ``antislip run`` does: :func:`~antislip_fmu.scenario.reader.load_scenario`, :func:`~antislip_fmu.running.runner.run_scenario`,
 :func:`~antislip_fmu.running.metrics.compute_metrics`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import time
@@ -71,12 +74,18 @@ class RunTask:
         document: the run's scenario document (base scenario with the run's values, no ``[fmus]``).
         name: default scenario name (when the document has none).
         keep_result: also return the run's ``result.csv`` and ``metrics.json`` as bytes.
+        reuse: use the worker's :class:`~.session.WorkerSession`: the FMU files written, extracted
+            and loaded once per worker, the instances reset between runs, and the physical limits
+            shared by runs of the same plant, command and road. False: the run writes, extracts
+            and loads its FMUs afresh and computes its own limit, carrying nothing from one run to
+            the next (``antislip sweep --no-reuse``).
     """
 
     run_id: str
     document: dict
     name: str
     keep_result: bool = False
+    reuse: bool = True
 
 
 @dataclass
@@ -102,8 +111,9 @@ class RunOutcome:
 def execute_run(task: RunTask, payload: FmuPayload) -> RunOutcome:
     """Run one study run on this worker; any failure becomes a failed outcome with its message.
 
-    Everything the run writes (its FMU files, the kept result files) goes into one private
-    temporary folder, removed when the run ends (if the worker is killed, by the next run).
+    Everything the run writes for itself (its FMU files without reuse, the kept result files) goes
+    into one private temporary folder, removed when the run ends (if the worker is killed, by the
+    next run); with reuse the FMUs come from the worker's session (:class:`RunTask` ``reuse``).
     """
     from ..cosim import ConfigurationError, SimulationError
     from ..running.evaluation import run_metrics
@@ -111,20 +121,23 @@ def execute_run(task: RunTask, payload: FmuPayload) -> RunOutcome:
     from ..scenario import ScenarioError, load_scenario
     from ..files.scratch import ScratchFolder
     from .expand import scenario_message
+    from .session import worker_session
 
     start = time.perf_counter()
     files: dict = {}
     try:
-        with ScratchFolder("study-run") as folder:
-            document = dict(task.document, fmus=payload.write(folder))
-            scenario = load_scenario(document, name=task.name)
+        session = worker_session() if task.reuse else None
+        with contextlib.ExitStack() as stack:
+            folder = stack.enter_context(ScratchFolder("study-run")) if session is None or task.keep_result else None
+            paths = payload.write(folder) if session is None else session.fmu_paths(payload)
+            scenario = load_scenario(dict(task.document, fmus=paths), name=task.name)
             try:
-                result = run_scenario(scenario)
+                result = run_scenario(scenario, instances=None if session is None else session.instances)
             except SimulationError as exc:
                 if task.keep_result and exc.result is not None and len(exc.result):
                     files = _result_files(exc.result, folder)
                 raise
-            metrics = run_metrics(result)
+            metrics = run_metrics(result, None if session is None else session.limits)
             if task.keep_result:
                 files = _result_files(result, folder, metrics)
         return RunOutcome(task.run_id, OK, "", time.perf_counter() - start, metrics, files)
