@@ -787,13 +787,24 @@ fmi2Status fmi2Terminate(fmi2Component component) {
 fmi2Status fmi2Reset(fmi2Component component) {
     Instance *c = component;
     if (!c || !allowed(c, "fmi2Reset", ~IN(S_FATAL))) return fmi2Error;
-    /* a new model instance: parameters back to their start values, as after fmi2Instantiate */
+    /* a new model instance: parameters back to their start values, as after fmi2Instantiate. It is
+     * made before the old one is released, so the private package keeps a live instance and stays
+     * imported: a reset neither imports the model's modules again nor collects the old ones. */
     PyGILState_STATE gil = PyGILState_Ensure();
     PyObject *lock = take_lock();
     int created = lock != NULL;
     if (created) {
-        release_python(c);
+        Instance previous = *c; /* the old model instance's Python references, released below */
+        c->slave = c->log_queue = c->strings = NULL;
+        memset(c->methods, 0, sizeof c->methods);
+        memset(c->get_refs, 0, sizeof c->get_refs);
+        memset(c->set_refs, 0, sizeof c->set_refs);
+        memset(c->set_values, 0, sizeof c->set_values);
         created = create_slave(c) == 0;
+        PyObject *type, *value, *trace;
+        PyErr_Fetch(&type, &value, &trace); /* a failed creation's exception, for python_failure */
+        release_python(&previous);
+        PyErr_Restore(type, value, trace);
     }
     fmi2Status status = fmi2OK;
     if (!created) {
