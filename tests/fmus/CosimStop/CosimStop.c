@@ -15,14 +15,17 @@
  * instead of refusing the step: the step that reaches t_end returns fmi2Discard with the termination
  * request and fmi2LastSuccessfulTime = t_end -- its end if t_end is the step's end (the step counts
  * in y, like the Modelica Reference FMU Stair, which ends with its last step), a time inside it
- * otherwise (a partial step, not counted). */
+ * otherwise (a partial step, not counted).
+ * Parameter fail_reset (Boolean, vr 7, fixed, start false): with true fmi2Reset returns fmi2Error.
+ * Its fmi2Reset sets the time, the step count and the termination back but leaves the parameters and
+ * the input as they were set (FMI 2.0 asks for their start values): an FMU with an incomplete reset. */
 #include <stdlib.h>
 #include <string.h>
 #include "fmi2Functions.h"
 
 typedef struct {
     fmi2Real time, t_end, steps, warn_until, u;
-    fmi2Boolean terminated, request_end, discarded, reach_end;
+    fmi2Boolean terminated, request_end, discarded, reach_end, fail_reset;
     const fmi2CallbackFunctions *callbacks;
 } Model;
 
@@ -50,7 +53,13 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tol_defined, fmi2Rea
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) { return fmi2OK; }
 fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
-fmi2Status fmi2Reset(fmi2Component c) { Model *m = (Model *)c; m->time = m->steps = 0; m->terminated = m->discarded = 0; return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component c) {
+    Model *m = (Model *)c;
+    if (m->fail_reset) return fmi2Error;
+    m->time = m->steps = 0;
+    m->terminated = m->discarded = 0;
+    return fmi2OK;
+}
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real value[]) {
     Model *m = (Model *)c;
@@ -80,6 +89,7 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     for (size_t k = 0; k < n; k++) {
         if (vr[k] == 3) v[k] = ((Model *)c)->request_end;
         else if (vr[k] == 6) v[k] = ((Model *)c)->reach_end;
+        else if (vr[k] == 7) v[k] = ((Model *)c)->fail_reset;
         else return fmi2Error;
     }
     return fmi2OK;
@@ -92,6 +102,7 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     for (size_t k = 0; k < n; k++) {
         if (vr[k] == 3) m->request_end = v[k];
         else if (vr[k] == 6) m->reach_end = v[k];
+        else if (vr[k] == 7) m->fail_reset = v[k];
         else return fmi2Error;
     }
     return fmi2OK;

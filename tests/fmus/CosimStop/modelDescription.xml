@@ -20,6 +20,8 @@
                     description="not used; setting it after a discarded step returns fmi2Error"><Real start="0"/></ScalarVariable>
     <ScalarVariable name="reach_end" valueReference="6" causality="parameter" variability="fixed" initial="exact"
                     description="compute up to t_end and end there (true) or refuse the step that passes it (false)"><Boolean start="false"/></ScalarVariable>
+    <ScalarVariable name="fail_reset" valueReference="7" causality="parameter" variability="fixed" initial="exact"
+                    description="fmi2Reset returns fmi2Error (true)"><Boolean start="false"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
