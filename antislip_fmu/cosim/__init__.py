@@ -16,6 +16,7 @@ Modules (one concern each):
     events     -- :class:`TimedEvent`, :class:`ThresholdEvent`
     inputs     -- :class:`ExternalInput`: u(t) callables and tables for unconnected inputs
     loading    -- :class:`FmuInstance`: one fmpy FMU2Slave with captured log and status checks
+    instances  -- :class:`~.instances.InstanceStore`: extracted FMUs and instances kept across runs (fmi2Reset)
     variables  -- FMI variable kinds, typed value coercion, who may set what
 
 Its exceptions (:class:`~antislip_fmu.errors.ConfigurationError`,

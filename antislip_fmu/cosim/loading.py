@@ -24,7 +24,7 @@
   would release again (a later segmentation fault in the garbage collector).
 
 :func:`extract_fmus` extracts each distinct ``.fmu`` file once into one private temporary folder
-per run, through :func:`antislip_fmu.cosim.archives.extract` (member names, links, sizes and
+(for :class:`~.instances.InstanceStore`: per run, or once for a store that reuses), through :func:`antislip_fmu.cosim.archives.extract` (member names, links, sizes and
 checksums checked).
 """
 
