@@ -361,7 +361,7 @@ def test_sigkill_of_the_driver_takes_its_workers_down(fmu_dir, tmp_path):
                               env=environment)
     try:
         deadline = time.monotonic() + 120
-        while len(list(private_folder(tmp_path).glob("study-run-*"))) < 2:  # both workers are running a run
+        while len(list(private_folder(tmp_path).glob("study-fmus-*"))) < 2:  # both workers hold their FMUs
             assert driver.poll() is None and time.monotonic() < deadline, driver.communicate()
             time.sleep(0.01)
         workers = session_processes(driver.pid)
@@ -377,7 +377,7 @@ def test_sigkill_of_the_driver_takes_its_workers_down(fmu_dir, tmp_path):
             os.killpg(driver.pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
-    assert list(private_folder(tmp_path).glob("study-run-*"))  # what the killed runs left, until the next run:
+    assert list(private_folder(tmp_path).glob("study-fmus-*"))  # what the killed workers left, until the next run:
     short = tmp_path / "short.toml"
     short.write_text((STUDIES / "base.toml").read_text().replace("stop_time = 0.2", "stop_time = 0.01"))
     assert antislip("run", short, "-o", tmp_path / "short", "--fmu-dir", fmu_dir, "-q", env=environment).returncode == 0

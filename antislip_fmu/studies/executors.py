@@ -36,6 +36,9 @@ from .task import LOST, FmuPayload, RunOutcome, RunTask, execute_run, worker_ver
 #: What a worker runs for one task (replaceable for tests).
 TaskFunction = Callable[[RunTask, FmuPayload], RunOutcome]
 
+#: Seconds the idle workers of a finished study get to end by themselves before they are terminated.
+_GRACE = 10.0
+
 #: Hint printed when the optional dependencies of studies are missing.
 INSTALL_HINT = "pip install 'antislip-fmu[studies]'"
 
@@ -134,7 +137,7 @@ class LocalPool:
         return self
 
     def __exit__(self, *exc_info) -> None:
-        self._stop()
+        self._stop(graceful=exc_info[0] is None)
 
     def describe(self) -> str:
         """``"local pool of N worker processes"``."""
@@ -146,12 +149,19 @@ class LocalPool:
                                          initargs=(os.getpid(),))
         return self._pool
 
-    def _stop(self) -> None:
+    def _stop(self, graceful: bool = False) -> None:
+        """Stop the workers; ``graceful`` (the study ended without an exception): give the idle workers
+        up to :data:`_GRACE` [s] to end by themselves, closing their sessions (the FMUs they kept,
+        :mod:`~.session`), before the rest are terminated."""
         pool, self._pool = self._pool, None
         if pool is None:
             return
         processes = list(getattr(pool, "_processes", {}).values())  # no public way before Python 3.14
         pool.shutdown(wait=False, cancel_futures=True)
+        if graceful:
+            deadline = time.monotonic() + _GRACE
+            for process in processes:
+                process.join(max(0.0, deadline - time.monotonic()))
         for process in processes:
             if process.is_alive():
                 process.terminate()

@@ -15,11 +15,14 @@ once per worker:
 
 Each thread has its own session (:func:`worker_session`): a local worker process has one, a Dask
 worker one per thread. A payload with other FMUs (another study on the same Dask worker) replaces
-the session's files and instances.
+the session's files and instances. The files are written again when they are gone (a test's
+temporary folder removed) or when the payload's bytes differ from those written.
 """
 
 from __future__ import annotations
 
+import multiprocessing.util
+import os
 import threading
 
 from ..cosim.instances import InstanceStore
@@ -43,7 +46,7 @@ class WorkerSession:
         self.instances = InstanceStore(reuse=True)
         self.limits = PhysicalLimits()
         self._folder: ScratchFolder | None = None
-        self._digests: dict[str, str] | None = None
+        self._written: dict[str, tuple] | None = None  # the payload's files as written: name -> entry
         self._paths: dict[str, str] = {}
 
     def fmu_paths(self, payload) -> dict[str, str]:
@@ -54,17 +57,24 @@ class WorkerSession:
             ValueError: an FMU's bytes do not match its SHA-256 (nothing of it is written).
             TemporaryFolderError: the private temporary folder cannot be used.
         """
-        digests = {name: digest for name, (_file, digest, _content) in payload.files.items()}
-        if digests != self._digests:
+        if not self._holds(payload):
             self.close()
             folder = ScratchFolder("study-fmus")
             try:
-                self._paths = payload.write(folder.path)
+                self._paths = payload.write(folder.path)  # checks every FMU against its SHA-256
             except BaseException:
                 folder.remove()
                 raise
-            self._folder, self._digests = folder, digests
+            self._folder, self._written = folder, dict(payload.files)
         return dict(self._paths)
+
+    def _holds(self, payload) -> bool:
+        """True if the files written are the payload's: the same names, digests and bytes (those were
+        checked against their SHA-256 when written), and still there."""
+        written = self._written
+        return (written is not None and written.keys() == payload.files.keys()
+                and all(written[name] == entry for name, entry in payload.files.items())
+                and all(os.path.isfile(path) for path in self._paths.values()))
 
     def close(self) -> None:
         """Free the instances and remove the FMU files (the limits stay)."""
@@ -72,12 +82,15 @@ class WorkerSession:
         self.instances = InstanceStore(reuse=True)
         if self._folder is not None:
             self._folder.remove()
-        self._folder, self._digests, self._paths = None, None, {}
+        self._folder, self._written, self._paths = None, None, {}
 
 
 def worker_session() -> WorkerSession:
-    """This thread's :class:`WorkerSession`, made on first use."""
+    """This thread's :class:`WorkerSession`, made on first use; closed when the process ends
+    normally (a local worker when its pool shuts down; a killed worker's files are removed by the
+    next run)."""
     session = getattr(_LOCAL, "session", None)
     if session is None:
         session = _LOCAL.session = WorkerSession()
+        multiprocessing.util.Finalize(None, session.close, exitpriority=10)
     return session
