@@ -36,7 +36,7 @@ def ensure_fmus(fmu_dir: str | os.PathLike | None = None, phase: Callable[[str],
                 ) -> dict[str, Path]:
     """Paths of the built FMUs in ``fmu_dir`` (default ``fmus/``), building them if missing or stale.
 
-    Stale means older than any adapter script or package source file. ``phase("building FMUs")`` is
+    Stale means older than any adapter script or package source file (Python, or C of the native layer). ``phase("building FMUs")`` is
     called before a build (it takes seconds), so the user knows what is being waited for.
 
     Returns:
@@ -44,7 +44,9 @@ def ensure_fmus(fmu_dir: str | os.PathLike | None = None, phase: Callable[[str],
     """
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir()
     paths = {instance: fmu_dir / f"{model}.fmu" for instance, model in DEFAULT_INSTANCES.items()}
-    sources = list(PACKAGE_DIR.rglob("*.py")) + [FMU_SOURCE_DIR / f"{m}.py" for m in MODEL_NAMES]
+    native = PACKAGE_DIR / "native"  # the FMUs' C layer is compiled into them too
+    sources = (list(PACKAGE_DIR.rglob("*.py")) + list(native.glob("*.c")) + list(native.glob("*.h"))
+               + [FMU_SOURCE_DIR / f"{m}.py" for m in MODEL_NAMES])
     newest = max(p.stat().st_mtime for p in sources if p.exists())
     if any(not p.exists() or p.stat().st_mtime < newest for p in paths.values()):
         if phase is not None:
