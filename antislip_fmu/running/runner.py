@@ -36,8 +36,9 @@ def ensure_fmus(fmu_dir: str | os.PathLike | None = None, phase: Callable[[str],
                 ) -> dict[str, Path]:
     """Paths of the built FMUs in ``fmu_dir`` (default ``fmus/``), building them if missing or stale.
 
-    Stale means older than any adapter script or package source file (Python, or C of the native layer). ``phase("building FMUs")`` is
-    called before a build (it takes seconds), so the user knows what is being waited for.
+    Stale means older than any adapter script or package source file (Python, or C of the native
+    layer). ``phase("building FMUs")`` is called before a build (it takes seconds), so the user knows
+    what is being waited for.
 
     Returns:
         default instance name (``plant``, ``controller``) -> FMU path.
