@@ -434,7 +434,10 @@ def make_parser() -> argparse.ArgumentParser:
     run.set_defaults(handler=_cmd_run)
 
     plot = commands.add_parser("plot", help="draw the figures of a finished run from its output folder "
-                                            "(result.csv and metrics.json), e.g. after `antislip run --no-figures`")
+                                            "(result.csv and metrics.json), e.g. after antislip run --no-figures",
+                               description="Draw the figures of a finished run into its output folder, from its "
+                                           "result.csv and metrics.json (a run written with --no-figures, or "
+                                           "figures to draw again).")
     plot.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="the output folder of an `antislip run`")
     plot.set_defaults(handler=_cmd_plot)
 
