@@ -12,8 +12,10 @@ with and the controller's output ``u``, equal under this order). The controller 
 values (mode ``adaptive``). Needs only FMPy (any Python from 3.10); imports nothing of antislip-fmu.
 """
 
+import atexit
 import json
 import os
+import shutil
 import sys
 import tempfile
 
@@ -45,10 +47,14 @@ def open_fmu(path, name, folder):
 
 def closed_loop(plant_path, controller_path, steps):
     """Run the coupled FMUs for ``steps`` steps (each FMU extracted afresh into a temporary folder,
-    removed afterwards); returns the rows ``[time, w, v, slip, i, u, controller_u]`` at every point
-    and the final plant outputs by name."""
-    with tempfile.TemporaryDirectory(prefix="antislip-fmpy-") as work:
-        return _closed_loop(plant_path, controller_path, steps, work)
+    removed when the process ends); returns the rows ``[time, w, v, slip, i, u, controller_u]`` at
+    every point and the final plant outputs by name."""
+    work = tempfile.mkdtemp(prefix="antislip-fmpy-")
+    # removed at exit, not at once: FMPy loads a binary with the working directory changed to the
+    # binary's folder and then changed back, so while another thread of this host loads one, the
+    # process may still stand in this folder
+    atexit.register(shutil.rmtree, work, True)
+    return _closed_loop(plant_path, controller_path, steps, work)
 
 
 def _closed_loop(plant_path, controller_path, steps, work):
