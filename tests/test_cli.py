@@ -37,6 +37,7 @@ def antislip(*args, cwd=None, timeout=600):
     (GOOD + "[output]\nvariables = ['plant.sllip']\n", "output.variables[0]",
      "'plant.sllip' is not an output of plant (did you mean 'slip'?)"),
 ])
+@pytest.mark.slow
 def test_bad_scenarios_exit_2_with_one_clear_message(tmp_path, built_fmus, change, field, text):
     if change.startswith("[scenario]"):
         change += "[command]\ntype = 'step'\namplitude = 0.3\n"

@@ -67,6 +67,7 @@ def refused(run: subprocess.CompletedProcess, *expected: str) -> str:
     (["demo", "-o", "a_file", "--fmu-dir", "new_fmus"],
      ["a_file: the output folder is a file, not a folder; give a folder (-o DIR)"]),
 ], ids=["ssp-folder", "ssp-in-file", "build-file", "build-in-file", "doctor", "run", "sweep", "demo"])
+@pytest.mark.slow
 def test_a_file_or_folder_option_of_the_wrong_kind_is_refused_and_nothing_is_written(tmp_path, fmu_dir, args,
                                                                                    expected):
     """The option is checked before anything is built, claimed or run: a sweep or demo into a file
@@ -95,6 +96,7 @@ def test_a_misspelled_shipped_name_says_what_was_meant_and_lists_the_names(tmp_p
     assert tree(tmp_path) == before
 
 
+@pytest.mark.slow
 def test_a_missing_path_is_still_a_missing_file(tmp_path):
     """Only a plain name is looked up among the shipped files; a path keeps the reader's message."""
     refused(antislip("run", "sub/paper_adaptve", cwd=tmp_path), "sub/paper_adaptve: no such scenario file")
@@ -128,6 +130,7 @@ def test_a_misspelled_metric_of_a_study_figure_is_refused_before_any_run(tmp_pat
 
 # -- --set, --stop-time, --step-size -----------------------------------------------------------------
 
+@pytest.mark.slow
 def test_set_runs_the_scenario_as_if_the_file_said_so(tmp_path, fmu_dir):
     """``--set`` and ``--stop-time`` give the run of a file with those values written in, and the
     run's record says what was set."""
@@ -149,6 +152,7 @@ def test_set_runs_the_scenario_as_if_the_file_said_so(tmp_path, fmu_dir):
                                            f'plant.surface = "ice", scenario.stop_time = 0.03)')
 
 
+@pytest.mark.slow
 def test_the_last_value_given_for_a_field_wins(tmp_path, fmu_dir):
     run = antislip("run", "paper_adaptive", "-o", "out", "--fmu-dir", fmu_dir, "-q", "--stop-time", "7",
                    "--set", "scenario.stop_time=0.02", "--step-size", "0.002", cwd=tmp_path)
@@ -171,6 +175,7 @@ def test_the_last_value_given_for_a_field_wins(tmp_path, fmu_dir):
     (["--step-size", "soon"], ["scenario.step_size: must be a number, got string 'soon'"]),
 ])
 @pytest.mark.parametrize("command", ["run", "export-ssp"])
+@pytest.mark.slow
 def test_a_bad_set_is_refused_by_the_scenario_checks_in_one_line(tmp_path, fmu_dir, command, args, expected):
     scenario = SCENARIO_DIR / "paper_adaptive.toml"
     output = ["-o", "out.ssp"] if command == "export-ssp" else ["-o", "out"]
@@ -180,6 +185,7 @@ def test_a_bad_set_is_refused_by_the_scenario_checks_in_one_line(tmp_path, fmu_d
     assert tree(tmp_path) == before
 
 
+@pytest.mark.slow
 def test_a_set_value_is_refused_with_the_message_the_file_gets(tmp_path, fmu_dir):
     """The same field, value and words as when the file holds the value: one path checks both."""
     path = tmp_path / "heavy.toml"
@@ -190,6 +196,7 @@ def test_a_set_value_is_refused_with_the_message_the_file_gets(tmp_path, fmu_dir
     assert from_set.replace(" (with plant.M = -1)", "") == from_file
 
 
+@pytest.mark.slow
 def test_export_ssp_takes_the_set_values(tmp_path, fmu_dir):
     run = antislip("export-ssp", "paper_adaptive", "-o", "heavy.ssp", "--fmu-dir", fmu_dir,
                    "--set", "plant.M=0.0875", cwd=tmp_path)

@@ -23,6 +23,7 @@ def _rel(estimate, true):
 
 # -- no-slip model: J + M r^2, M_hat ---------------------------------------------------------------
 @pytest.mark.parametrize("M", [0.06, 0.09])
+@pytest.mark.slow
 def test_noslip_identification_on_dry_asphalt(M):
     """Adaptive mode, nominal guesses (J0 = J, M0 = 0.06 kg), paper's pulses on dry asphalt, 10 s:
     J + M r^2 and M_hat within 3 % (measured: -0.27 %/-0.48 % at 0.06 kg, -0.50 %/-0.74 % at 0.09 kg)."""
@@ -87,6 +88,7 @@ def test_identification_sequence_dry_then_snow_from_wrong_guesses(M):
     assert abs(_rel(res["controller.M_hat"][-1], M)) < 0.03
 
 
+@pytest.mark.slow
 def test_adaptive_paper_condition_gives_the_slip_model_no_data():
     """The honest limit: with the feedback on and the paper's 0.3 V command on snow, the slip is
     controlled within tens of milliseconds of each start, never reaches slip_on, and the slip model

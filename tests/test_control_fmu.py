@@ -56,6 +56,7 @@ def _in_process_like_fmpy(rows):
     return records
 
 
+@pytest.mark.slow
 def test_fmpy_simulate_with_the_example_input_reproduces_the_in_process_controller(controller_fmu, tmp_path):
     out = tmp_path / "out.csv"
     run = subprocess.run(FMPY + ["simulate", str(controller_fmu), "--input-file", str(EXAMPLE_INPUT),

@@ -71,6 +71,7 @@ def test_jacobi_closed_loop_has_one_sample_delay_in_the_feedthrough_path(cosim_f
     assert np.max(np.abs(gs["integ.x"] - x)) > 1e-4
 
 
+@pytest.mark.slow
 def test_gauss_seidel_order_matters(cosim_fmus):
     """Gain before Integrator: the gain sees x from the previous point, as under Jacobi."""
     gain_first = Master(closed_loop(cosim_fmus, A), H, N * H, order=["gain", "integ"]).run()
@@ -186,6 +187,7 @@ def test_external_inputs_callable_and_table(cosim_fmus):
     np.testing.assert_allclose(result["b.x"], expected, rtol=0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_progress_callback_is_rate_limited_and_finishes(cosim_fmus):
     seen = []
     n = 2000

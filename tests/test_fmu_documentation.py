@@ -48,6 +48,7 @@ def test_the_fmu_reproduces_its_reference_result(built_fmus, tmp_path, model):
         np.testing.assert_allclose(result[name], reference[name], rtol=0, atol=1e-6 * scale, err_msg=name)
 
 
+@pytest.mark.slow
 def test_a_hosts_tolerance_tightens_the_plants_integration_and_the_description_says_so(built_fmus):
     """A host's tolerance looser than rtol (1e-3) leaves the run as without one; a tighter one (1e-10)
     applies. The parameter rtol keeps its value either way."""

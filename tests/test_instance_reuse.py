@@ -55,6 +55,7 @@ def traction_document(plant_fmu, controller_fmu, mode, surface):
     return document
 
 
+@pytest.mark.slow
 def test_project_fmus_reused_give_the_columns_of_fresh_instances(plant_fmu, controller_fmu, private_tempdir):
     documents = [traction_document(plant_fmu, controller_fmu, "traction", "paper_snow"),
                  traction_document(plant_fmu, controller_fmu, "adaptive", "ice"),

@@ -232,6 +232,7 @@ def test_loader_never_raises_anything_but_scenario_error(document):
 
 @settings(max_examples=200, deadline=None)
 @given(st.sampled_from(["scenario", "command"]), field_names, values)
+@pytest.mark.slow
 def test_mutating_a_valid_scenario_gives_a_scenario_or_a_scenario_error(section, key, value):
     document = copy.deepcopy(BASE)
     document[section][key] = value

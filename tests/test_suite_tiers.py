@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 HERE = Path(__file__).resolve().parent
 
 
@@ -18,6 +20,7 @@ def _collected(*arguments: str) -> list[str]:
     return [line for line in done.stdout.splitlines() if "::" in line]
 
 
+@pytest.mark.slow
 def test_the_default_run_is_the_fast_tier_and_full_adds_the_slow_tests():
     module = "tests/test_native_layer.py"
     fast, full = _collected(module), _collected(module, "--full")
