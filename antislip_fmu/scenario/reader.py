@@ -365,24 +365,33 @@ class _Reader:
                 raise self.fail("command.target", "is required when the instances are not the AntiSlip pair")
         else:
             target = pair.command_target()
-        settings: dict[str, Any] = {}
-        for key, (_required, check) in declared.items():
-            if key not in entry:
-                continue
-            where = f"command.{key}"
-            if isinstance(check, tuple):
-                settings[key] = self.string(entry[key], where, check)
-            elif check == "numbers":
-                if not isinstance(entry[key], list) or not entry[key]:
-                    raise self.fail(where, f"must be a non-empty array of numbers, got {type_name(entry[key])}")
-                settings[key] = tuple(self.number(x, f"{where}[{j}]") for j, x in enumerate(entry[key]))
-            else:
-                settings[key] = self.number(entry[key], where, check)
-        command = COMMAND_TYPES[kind](**settings)
+        command = COMMAND_TYPES[kind](**self.declared_values(entry, declared, "command", None))
         problem = command.relation_error()
         if problem is not None:
             raise self.fail(f"command.{problem[0]}", problem[1])
         return command, target
+
+    def declared_values(self, entry: Mapping[str, Any], declared: Mapping[str, tuple[bool, Any]], where: str,
+                        grid: TimeGrid | None) -> dict[str, Any]:
+        """The values of a table's fields, each checked by the check its declaration names (``declared``:
+        field -> ``(required, check)``): the allowed strings, ``"numbers"`` (a non-empty array),
+        ``"time"`` (a communication point of ``grid``), or a number check."""
+        values: dict[str, Any] = {}
+        for key, (_required, check) in declared.items():
+            if key not in entry:
+                continue
+            field = f"{where}.{key}"
+            if isinstance(check, tuple):
+                values[key] = self.string(entry[key], field, check)
+            elif check == "numbers":
+                if not isinstance(entry[key], list) or not entry[key]:
+                    raise self.fail(field, f"must be a non-empty array of numbers, got {type_name(entry[key])}")
+                values[key] = tuple(self.number(x, f"{field}[{j}]") for j, x in enumerate(entry[key]))
+            elif check == "time":
+                values[key] = self.time_in_run(entry[key], field, grid)
+            else:
+                values[key] = self.number(entry[key], field, check)
+        return values
 
     def time_in_run(self, value: Any, where: str, grid: TimeGrid) -> float:
         """A time [s] of an event: a communication point of the run."""
@@ -412,17 +421,7 @@ class _Reader:
         for k, item in enumerate(value):
             where = f"road[{k}]"
             entry = self.table(item, where, tuple(declared), tuple(n for n, (required, _c) in declared.items() if required))
-            settings: dict[str, Any] = {}
-            for key, (_required, check) in declared.items():
-                if key not in entry:
-                    continue
-                if isinstance(check, tuple):
-                    settings[key] = self.string(entry[key], f"{where}.{key}", check)
-                elif check == "time":
-                    settings[key] = self.time_in_run(entry[key], f"{where}.{key}", grid)
-                else:
-                    settings[key] = self.number(entry[key], f"{where}.{key}", check)
-            change = RoadChange(**settings)
+            change = RoadChange(**self.declared_values(entry, declared, where, grid))
             problem = change.relation_error()
             if problem is not None:
                 raise self.fail(f"{where}.{problem[0]}" if problem[0] else where, problem[1])
