@@ -242,6 +242,7 @@ def traction_limit(plant_params: PlantParameters, command: Callable[[float], flo
     n = int(round(stop_time / step))
     h = step / substeps
     changes = changes if changes is not None else _NoChanges()
+    plant_output = partial(getattr, plant)
     columns = {name: np.zeros(n + 1) for name in ("time", "x", "v", "w", "F", "mu_peak")}
     held = np.zeros(n + 1, dtype=bool)
     path: _PeakPath | None = None  # the tyre-limited path while on it
@@ -251,7 +252,7 @@ def traction_limit(plant_params: PlantParameters, command: Callable[[float], flo
         columns["time"][k], columns["x"][k], columns["v"][k] = t, plant.x, plant.v
         columns["w"][k], columns["F"][k], columns["mu_peak"][k] = plant.w, plant.F, plant.mu_peak
         held[k] = path is not None
-        path = _changed(plant, path, changes.after_outputs(partial(getattr, plant)))
+        path = _changed(plant, path, changes.after_outputs(plant_output))
         if k == n:
             break
         u_r = float(command(t))

@@ -162,6 +162,13 @@ def run_closed_loop(plant_params: PlantParameters | None, controller_params: Con
             instance, name = parse_reference(event.target)
             models[instance].set_parameter(name, event.value)
 
+    def recorded(variable: str) -> float:
+        """A variable's value in the row just recorded (``k`` of the loop below)."""
+        if variable in index:
+            return rows[k][index[variable]]
+        instance, name = parse_reference(variable)
+        return getattr(models[instance], name)
+
     for k in range(n + 1):
         t = k * T
         apply(schedule.timed(k))
@@ -169,8 +176,7 @@ def run_closed_loop(plant_params: PlantParameters | None, controller_params: Con
         out = ctrl.output(plant.i, plant.w_meas, u_r)
         row = rows[k]
         row[1:] = [getattr(plant, name) for name in PLANT_NAMES] + [u_r] + [getattr(out, name) for name in OUTPUT_NAMES]
-        apply(schedule.fired(lambda variable: row[index[variable]] if variable in index else
-                             getattr(models[parse_reference(variable)[0]], parse_reference(variable)[1])))
+        apply(schedule.fired(recorded))
         if k < n:
             ctrl.update(plant.i, plant.w_meas, u_r)
             plant.step(out.u, T)
