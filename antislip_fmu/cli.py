@@ -370,6 +370,17 @@ def _field_shorthand(field: str):
     return parse
 
 
+def _add_scenario_argument(command: argparse.ArgumentParser) -> None:
+    """The scenario positional argument of a command that reads one scenario."""
+    command.add_argument("scenario", help="scenario TOML file, or the name of a shipped one (e.g. paper_adaptive; "
+                                          "antislip list)")
+
+
+def _add_fmu_dir(command: argparse.ArgumentParser) -> None:
+    """``--fmu-dir`` of a command that uses the built FMUs."""
+    command.add_argument("--fmu-dir", type=folder_option, default=None, help="folder of the built FMUs (default: fmus/)")
+
+
 def _add_overrides(command: argparse.ArgumentParser) -> None:
     """``--set``, ``--stop-time`` and ``--step-size`` of a command that reads one scenario."""
     command.add_argument("--set", dest="overrides", action="append", type=override_option, metavar="FIELD=VALUE",
@@ -415,10 +426,9 @@ def make_parser() -> argparse.ArgumentParser:
     run = commands.add_parser("run", help="run a scenario: result.csv, metrics.json and figures",
                               description="Run one scenario through the FMUs (built first if missing or stale) "
                                           "and write result.csv, metrics.json and figures.")
-    run.add_argument("scenario", help="scenario TOML file, or the name of a shipped one (e.g. paper_adaptive; "
-                                      "antislip list)")
+    _add_scenario_argument(run)
     run.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: out/<scenario>)")
-    run.add_argument("--fmu-dir", type=folder_option, default=None, help="folder of the built FMUs (default: fmus/)")
+    _add_fmu_dir(run)
     _add_overrides(run)
     run.add_argument("-q", "--quiet", action="store_true",
                      help="no progress bar and no phase names (the headline metrics are still printed)")
@@ -444,10 +454,9 @@ def make_parser() -> argparse.ArgumentParser:
     ssp = commands.add_parser("export-ssp", help="write a scenario's coupled system as an SSP 1.0 archive",
                               description="Write a scenario's two FMUs, their connections and parameter values as "
                                           "an SSP 1.0 archive for other hosts; what SSP cannot express is listed.")
-    ssp.add_argument("scenario", help="scenario TOML file, or the name of a shipped one (e.g. paper_adaptive; "
-                                      "antislip list)")
+    _add_scenario_argument(ssp)
     ssp.add_argument("-o", "--output", type=ssp_file_option, required=True, help="the .ssp file to write")
-    ssp.add_argument("--fmu-dir", type=folder_option, default=None, help="folder of the built FMUs (default: fmus/)")
+    _add_fmu_dir(ssp)
     _add_overrides(ssp)
     ssp.set_defaults(handler=_cmd_export_ssp)
 
@@ -456,7 +465,7 @@ def make_parser() -> argparse.ArgumentParser:
                                  description="Check the built FMUs on this machine: which Python they start, "
                                              "whether libpython resolves, and which installed FMI hosts load and "
                                              "step them. Exit code 1 if a check fails.")
-    doctor.add_argument("--fmu-dir", type=folder_option, default=None, help="folder of the built FMUs (default: fmus/)")
+    _add_fmu_dir(doctor)
     doctor.set_defaults(handler=_cmd_doctor)
 
     from .running.demo import DEMO_SCENARIOS
@@ -468,7 +477,7 @@ def make_parser() -> argparse.ArgumentParser:
                                            f"one's results into the output folder with a comparison figure, and "
                                            f"print a table of their metrics.")
     demo.add_argument("-o", "--output", type=Path, default=Path("out") / "demo", help="output folder (default: out/demo)")
-    demo.add_argument("--fmu-dir", type=folder_option, default=None, help="folder of the built FMUs (default: fmus/)")
+    _add_fmu_dir(demo)
     demo.add_argument("--scenarios", type=Path, default=None, help="folder of the scenario files")
     demo.add_argument("--no-figures", action="store_true", help="no figures: each run's result.csv and metrics.json, "
                                                                 "and the table")
@@ -488,7 +497,7 @@ def make_parser() -> argparse.ArgumentParser:
                        help="run on the Dask cluster of this scheduler (tcp://host:8786 or a scheduler file)")
     sweep.add_argument("--keep-results", action="store_true", help="keep each run's result.csv and metrics.json "
                                                                    "in runs/<id>/")
-    sweep.add_argument("--fmu-dir", type=folder_option, default=None, help="folder of the built FMUs (default: fmus/)")
+    _add_fmu_dir(sweep)
     sweep.add_argument("--no-reuse", action="store_true",
                        help="each run writes, extracts and loads its FMUs afresh and computes its own traction "
                             "limit (default: once per worker, instances reset between runs)")
